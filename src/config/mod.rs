@@ -1,0 +1,756 @@
+//! Vehicle configuration: every parameter of SPEC §8 in validated settings structs.
+//!
+//! One struct per component, `Default` = the paper's Table 1 plus the documented
+//! assumptions (the commented template `default_vehicle.toml`, printed by
+//! `brakeblend vehicle --print-default`), `serde(default, deny_unknown_fields)` so a partial
+//! file overrides the defaults key by key, and [`VehicleConfig::validate`] that names the
+//! offending key. SI units throughout; a field name carries its unit.
+
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The commented default vehicle file (the source of truth for the defaults' docs).
+pub const DEFAULT_VEHICLE_TOML: &str = include_str!("default_vehicle.toml");
+
+/// Car body, aerodynamics and road loads (SPEC §3, eq. 1–4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Body {
+    /// Vehicle mass m, kg (paper Table 1: 1928).
+    pub mass_kg: f64,
+    /// Wheelbase l, m (2.675).
+    pub wheelbase_m: f64,
+    /// CG to front axle a, m (1.263); b = l − a.
+    pub cg_to_front_axle_m: f64,
+    /// CG height h_g, m (0.530).
+    pub cg_height_m: f64,
+    /// Drag coefficient C_d, – (0.29).
+    pub drag_coefficient: f64,
+    /// Frontal area A_F, m² (2.4).
+    pub frontal_area_m2: f64,
+    /// Air density ρ_a, kg/m³ (1.206).
+    pub air_density_kgpm3: f64,
+    /// Rolling resistance coefficient f_r, – (0.009).
+    pub rolling_resistance: f64,
+    /// Road grade, % (0), positive uphill.
+    pub grade_pct: f64,
+}
+
+impl Default for Body {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1928.0,
+            wheelbase_m: 2.675,
+            cg_to_front_axle_m: 1.263,
+            cg_height_m: 0.53,
+            drag_coefficient: 0.29,
+            frontal_area_m2: 2.4,
+            air_density_kgpm3: 1.206,
+            rolling_resistance: 0.009,
+            grade_pct: 0.0,
+        }
+    }
+}
+
+impl Body {
+    /// CG to rear axle b = l − a, m.
+    pub fn cg_to_rear_axle_m(&self) -> f64 {
+        self.wheelbase_m - self.cg_to_front_axle_m
+    }
+    /// Grade angle θ, rad.
+    pub fn grade_rad(&self) -> f64 {
+        (self.grade_pct / 100.0).atan()
+    }
+}
+
+/// Wheels and tyres.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Wheels {
+    /// Inertia of one wheel J_w, kg·m² (1.12).
+    pub wheel_inertia_kgm2: f64,
+    /// Rolling radius R_t, m (0.308).
+    pub tire_radius_m: f64,
+}
+
+impl Default for Wheels {
+    fn default() -> Self {
+        Self {
+            wheel_inertia_kgm2: 1.12,
+            tire_radius_m: 0.308,
+        }
+    }
+}
+
+/// Reduction gear between motor and front axle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Driveline {
+    /// Total ratio i_t, – (8.28).
+    pub gear_ratio: f64,
+    /// Gear efficiency η_g in (0, 1] (0.97).
+    pub efficiency: f64,
+    /// Rotor inertia J_rotor, kg·m² (0.039), reflected as J_rotor·i_t².
+    pub rotor_inertia_kgm2: f64,
+}
+
+impl Default for Driveline {
+    fn default() -> Self {
+        Self {
+            gear_ratio: 8.28,
+            efficiency: 0.97,
+            rotor_inertia_kgm2: 0.039,
+        }
+    }
+}
+
+/// Hydraulic friction brakes (SPEC §3 actuators, eq. 9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Brakes {
+    /// Front share β of friction torque in (0, 1] (0.7).
+    pub front_share: f64,
+    /// First-order lag τ_h, s (0.08).
+    pub time_constant_s: f64,
+    /// Rate limit of the front friction torque, N·m/s (30 000).
+    pub rate_limit_nmps: f64,
+    /// Largest front-axle friction torque, N·m (8000).
+    pub max_front_torque_nm: f64,
+}
+
+impl Default for Brakes {
+    fn default() -> Self {
+        Self {
+            front_share: 0.7,
+            time_constant_s: 0.08,
+            rate_limit_nmps: 30000.0,
+            max_front_torque_nm: 8000.0,
+        }
+    }
+}
+
+/// Traction motor: envelope, lag and loss model (SPEC §3, eq. 12–13).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorConfig {
+    /// Peak driving torque, N·m (300).
+    pub peak_torque_nm: f64,
+    /// Peak driving power, W (150 000).
+    pub peak_power_w: f64,
+    /// Peak regenerative torque magnitude, N·m (300).
+    pub regen_peak_torque_nm: f64,
+    /// Peak regenerative power magnitude, W (150 000).
+    pub regen_peak_power_w: f64,
+    /// Top speed, rpm (12 000).
+    pub max_speed_rpm: f64,
+    /// Torque lag τ_m, s (0.01).
+    pub time_constant_s: f64,
+    /// k_c, W/(N·m)² (0.05).
+    pub loss_copper_w_per_nm2: f64,
+    /// k_i, W/(rad/s) (2.0).
+    pub loss_iron_w_per_radps: f64,
+    /// k_w, W/(rad/s)³ (5e-7).
+    pub loss_windage_w_per_radps3: f64,
+    /// C₀, W (150).
+    pub loss_constant_w: f64,
+    /// Optional bench loss map CSV (relative to the vehicle file); empty = generated.
+    pub loss_map_csv: String,
+    /// Torque points of the generated table (61).
+    pub loss_map_torque_points: usize,
+    /// Speed points of the generated table (49).
+    pub loss_map_speed_points: usize,
+}
+
+impl Default for MotorConfig {
+    fn default() -> Self {
+        Self {
+            peak_torque_nm: 300.0,
+            peak_power_w: 150000.0,
+            regen_peak_torque_nm: 300.0,
+            regen_peak_power_w: 150000.0,
+            max_speed_rpm: 12000.0,
+            time_constant_s: 0.01,
+            loss_copper_w_per_nm2: 0.05,
+            loss_iron_w_per_radps: 2.0,
+            loss_windage_w_per_radps3: 5.0e-7,
+            loss_constant_w: 150.0,
+            loss_map_csv: String::new(),
+            loss_map_torque_points: 61,
+            loss_map_speed_points: 49,
+        }
+    }
+}
+
+/// Traction battery: R_int model with OCV and charge-limit tables (SPEC §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BatteryConfig {
+    /// Cells in series (96).
+    pub cells_in_series: u32,
+    /// Capacity Q, A·h (180).
+    pub capacity_ah: f64,
+    /// Pack internal resistance, Ω (0.1).
+    pub internal_resistance_ohm: f64,
+    /// OCV table SOC breakpoints, fraction.
+    pub ocv_soc: Vec<f64>,
+    /// OCV table cell voltages, V.
+    pub ocv_cell_v: Vec<f64>,
+    /// Cell voltage limit, V (4.2); V_max = cells × this.
+    pub max_cell_voltage_v: f64,
+    /// Discharge current limit, A (540).
+    pub max_discharge_current_a: f64,
+    /// Charge current limit before shaping, A (360 = 2C).
+    pub max_charge_current_a: f64,
+    /// Charge-limit table SOC breakpoints.
+    pub charge_limit_soc: Vec<f64>,
+    /// Charge-limit table temperatures, °C.
+    pub charge_limit_temperature_c: Vec<f64>,
+    /// Charge-limit fractions `[temperature][soc]`.
+    pub charge_limit_fraction: Vec<Vec<f64>>,
+    /// Pack temperature, °C (25).
+    pub temperature_c: f64,
+}
+
+impl Default for BatteryConfig {
+    fn default() -> Self {
+        Self {
+            cells_in_series: 96,
+            capacity_ah: 180.0,
+            internal_resistance_ohm: 0.1,
+            ocv_soc: vec![0.0, 0.035, 0.085, 0.136, 0.29, 0.45, 0.84, 0.95, 1.0],
+            ocv_cell_v: vec![2.5, 3.12, 3.32, 3.42, 3.58, 3.69, 4.07, 4.11, 4.2],
+            max_cell_voltage_v: 4.2,
+            max_discharge_current_a: 540.0,
+            max_charge_current_a: 360.0,
+            charge_limit_soc: vec![0.0, 0.4, 0.7, 0.8, 0.9, 1.0],
+            charge_limit_temperature_c: vec![10.0, 25.0],
+            charge_limit_fraction: vec![
+                vec![0.5, 0.5, 0.4, 0.34, 0.18, 0.0],
+                vec![1.0, 1.0, 0.8, 0.68, 0.36, 0.0],
+            ],
+            temperature_c: 25.0,
+        }
+    }
+}
+
+/// Brake-ECU calibration shared by the rule-based strategies (SPEC §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Calibration {
+    /// Regen is zero below this speed, m/s (0.5).
+    pub regen_fade_low_mps: f64,
+    /// Regen is unfaded above this speed, m/s (3.0).
+    pub regen_fade_high_mps: f64,
+    /// Parallel strategy's motor share r_par of the demand (0.5).
+    pub parallel_regen_share: f64,
+    /// Series strategy: cut-back starts at this fraction of s_max (0.6).
+    pub series_slip_threshold_fraction: f64,
+    /// Series strategy: recovery rate of the cut-back factor, 1/s (2.0).
+    pub series_recovery_rate_per_s: f64,
+}
+
+impl Default for Calibration {
+    fn default() -> Self {
+        Self {
+            regen_fade_low_mps: 0.5,
+            regen_fade_high_mps: 3.0,
+            parallel_regen_share: 0.5,
+            series_slip_threshold_fraction: 0.6,
+            series_recovery_rate_per_s: 2.0,
+        }
+    }
+}
+
+/// Pacejka magic-formula set of one road (eq. 5) and its slip limit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RoadConfig {
+    /// Stiffness factor B.
+    pub b: f64,
+    /// Shape factor C.
+    pub c: f64,
+    /// Peak factor D.
+    pub d: f64,
+    /// Curvature factor E.
+    pub e: f64,
+    /// Slip limit s_max (magnitude) for the constraint (eq. 27) and metrics.
+    pub slip_limit: f64,
+}
+
+/// Road presets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Roads {
+    pub dry: RoadConfig,
+    pub wet: RoadConfig,
+    pub snow: RoadConfig,
+    pub ice: RoadConfig,
+}
+
+impl Default for Roads {
+    fn default() -> Self {
+        Self {
+            dry: RoadConfig {
+                b: 10.0,
+                c: 1.9,
+                d: 1.0,
+                e: 0.97,
+                slip_limit: 0.15,
+            },
+            wet: RoadConfig {
+                b: 12.0,
+                c: 2.3,
+                d: 0.82,
+                e: 1.0,
+                slip_limit: 0.08,
+            },
+            snow: RoadConfig {
+                b: 5.0,
+                c: 2.0,
+                d: 0.3,
+                e: 1.0,
+                slip_limit: 0.25,
+            },
+            ice: RoadConfig {
+                b: 4.0,
+                c: 2.0,
+                d: 0.1,
+                e: 1.0,
+                slip_limit: 0.3,
+            },
+        }
+    }
+}
+
+/// Road surface preset (`--road`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Road {
+    Dry,
+    Wet,
+    Snow,
+    Ice,
+}
+
+impl Road {
+    /// All presets, in order.
+    pub const ALL: [Road; 4] = [Road::Dry, Road::Wet, Road::Snow, Road::Ice];
+    /// Lower-case name as on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Road::Dry => "dry",
+            Road::Wet => "wet",
+            Road::Snow => "snow",
+            Road::Ice => "ice",
+        }
+    }
+}
+
+impl std::fmt::Display for Road {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The whole car and its brake-ECU calibration.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VehicleConfig {
+    pub body: Body,
+    pub wheels: Wheels,
+    pub driveline: Driveline,
+    pub brakes: Brakes,
+    pub motor: MotorConfig,
+    pub battery: BatteryConfig,
+    pub calibration: Calibration,
+    pub roads: Roads,
+}
+
+impl Roads {
+    /// The set of one preset.
+    pub fn get(&self, road: Road) -> &RoadConfig {
+        match road {
+            Road::Dry => &self.dry,
+            Road::Wet => &self.wet,
+            Road::Snow => &self.snow,
+            Road::Ice => &self.ice,
+        }
+    }
+}
+
+/// Checks that `value` is finite and passes `ok`; otherwise an error naming `key`.
+fn check(file: &str, key: &str, value: f64, ok: bool, what: &str) -> Result<()> {
+    if !value.is_finite() {
+        return Err(Error::invalid(file, key, format!("{value} is not a finite number")));
+    }
+    if !ok {
+        return Err(Error::invalid(file, key, format!("{value}: must be {what}")));
+    }
+    Ok(())
+}
+
+fn positive(file: &str, key: &str, v: f64) -> Result<()> {
+    check(file, key, v, v > 0.0, "> 0")
+}
+
+fn non_negative(file: &str, key: &str, v: f64) -> Result<()> {
+    check(file, key, v, v >= 0.0, ">= 0")
+}
+
+/// Checks a table axis: at least two finite points, strictly increasing.
+pub(crate) fn check_axis(file: &str, key: &str, xs: &[f64]) -> Result<()> {
+    if xs.len() < 2 {
+        return Err(Error::invalid(
+            file,
+            key,
+            format!("needs at least 2 points, has {}", xs.len()),
+        ));
+    }
+    for (i, x) in xs.iter().enumerate() {
+        if !x.is_finite() {
+            return Err(Error::invalid(
+                file,
+                &format!("{key}[{i}]"),
+                format!("{x} is not a finite number"),
+            ));
+        }
+        if i > 0 && *x <= xs[i - 1] {
+            return Err(Error::invalid(
+                file,
+                &format!("{key}[{i}]"),
+                format!("{x} after {}: the table must be strictly increasing", xs[i - 1]),
+            ));
+        }
+    }
+    Ok(())
+}
+
+impl VehicleConfig {
+    /// Loads a (partial) vehicle TOML file over the defaults and validates it.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let name = path.display().to_string();
+        let mut cfg = Self::from_toml_str(&text, &name)?;
+        // A loss map path is relative to the vehicle file.
+        if !cfg.motor.loss_map_csv.is_empty() {
+            let p = Path::new(&cfg.motor.loss_map_csv);
+            if p.is_relative() {
+                if let Some(dir) = path.parent() {
+                    cfg.motor.loss_map_csv = dir.join(p).display().to_string();
+                }
+            }
+        }
+        Ok(cfg)
+    }
+
+    /// Parses TOML text (named `file` in messages) over the defaults and validates it.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self> {
+        let cfg: Self = toml::from_str(text).map_err(|e| Error::Parse {
+            file: file.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(file)?;
+        Ok(cfg)
+    }
+
+    /// Checks every value for physical sense; `file` names the source in errors.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        let b = &self.body;
+        positive(file, "body.mass_kg", b.mass_kg)?;
+        positive(file, "body.wheelbase_m", b.wheelbase_m)?;
+        check(
+            file,
+            "body.cg_to_front_axle_m",
+            b.cg_to_front_axle_m,
+            b.cg_to_front_axle_m > 0.0 && b.cg_to_front_axle_m < b.wheelbase_m,
+            "between 0 and the wheelbase (exclusive)",
+        )?;
+        check(
+            file,
+            "body.cg_height_m",
+            b.cg_height_m,
+            b.cg_height_m > 0.0 && b.cg_height_m < b.wheelbase_m,
+            "> 0 and below the wheelbase",
+        )?;
+        non_negative(file, "body.drag_coefficient", b.drag_coefficient)?;
+        non_negative(file, "body.frontal_area_m2", b.frontal_area_m2)?;
+        non_negative(file, "body.air_density_kgpm3", b.air_density_kgpm3)?;
+        check(
+            file,
+            "body.rolling_resistance",
+            b.rolling_resistance,
+            (0.0..0.1).contains(&b.rolling_resistance),
+            "in [0, 0.1)",
+        )?;
+        check(
+            file,
+            "body.grade_pct",
+            b.grade_pct,
+            b.grade_pct.abs() <= 30.0,
+            "within ±30 %",
+        )?;
+
+        positive(file, "wheels.wheel_inertia_kgm2", self.wheels.wheel_inertia_kgm2)?;
+        positive(file, "wheels.tire_radius_m", self.wheels.tire_radius_m)?;
+
+        let d = &self.driveline;
+        positive(file, "driveline.gear_ratio", d.gear_ratio)?;
+        check(
+            file,
+            "driveline.efficiency",
+            d.efficiency,
+            d.efficiency > 0.0 && d.efficiency <= 1.0,
+            "in (0, 1]",
+        )?;
+        non_negative(file, "driveline.rotor_inertia_kgm2", d.rotor_inertia_kgm2)?;
+
+        let br = &self.brakes;
+        check(
+            file,
+            "brakes.front_share",
+            br.front_share,
+            br.front_share > 0.0 && br.front_share <= 1.0,
+            "in (0, 1]",
+        )?;
+        positive(file, "brakes.time_constant_s", br.time_constant_s)?;
+        positive(file, "brakes.rate_limit_nmps", br.rate_limit_nmps)?;
+        positive(file, "brakes.max_front_torque_nm", br.max_front_torque_nm)?;
+
+        let m = &self.motor;
+        positive(file, "motor.peak_torque_nm", m.peak_torque_nm)?;
+        positive(file, "motor.peak_power_w", m.peak_power_w)?;
+        non_negative(file, "motor.regen_peak_torque_nm", m.regen_peak_torque_nm)?;
+        non_negative(file, "motor.regen_peak_power_w", m.regen_peak_power_w)?;
+        positive(file, "motor.max_speed_rpm", m.max_speed_rpm)?;
+        positive(file, "motor.time_constant_s", m.time_constant_s)?;
+        non_negative(file, "motor.loss_copper_w_per_nm2", m.loss_copper_w_per_nm2)?;
+        non_negative(file, "motor.loss_iron_w_per_radps", m.loss_iron_w_per_radps)?;
+        non_negative(file, "motor.loss_windage_w_per_radps3", m.loss_windage_w_per_radps3)?;
+        non_negative(file, "motor.loss_constant_w", m.loss_constant_w)?;
+        if m.loss_map_torque_points < 2 {
+            return Err(Error::invalid(file, "motor.loss_map_torque_points", "needs at least 2"));
+        }
+        if m.loss_map_speed_points < 2 {
+            return Err(Error::invalid(file, "motor.loss_map_speed_points", "needs at least 2"));
+        }
+        let top_speed_mps = crate::units::rpm_to_radps(m.max_speed_rpm) / d.gear_ratio * self.wheels.tire_radius_m;
+        check(
+            file,
+            "motor.max_speed_rpm",
+            m.max_speed_rpm,
+            top_speed_mps > 20.0,
+            "high enough for at least 20 m/s at the wheels",
+        )?;
+
+        let bt = &self.battery;
+        if bt.cells_in_series == 0 {
+            return Err(Error::invalid(file, "battery.cells_in_series", "must be at least 1"));
+        }
+        positive(file, "battery.capacity_ah", bt.capacity_ah)?;
+        non_negative(file, "battery.internal_resistance_ohm", bt.internal_resistance_ohm)?;
+        check_axis(file, "battery.ocv_soc", &bt.ocv_soc)?;
+        if bt.ocv_cell_v.len() != bt.ocv_soc.len() {
+            return Err(Error::invalid(
+                file,
+                "battery.ocv_cell_v",
+                format!(
+                    "has {} values but battery.ocv_soc has {}",
+                    bt.ocv_cell_v.len(),
+                    bt.ocv_soc.len()
+                ),
+            ));
+        }
+        for (i, v) in bt.ocv_cell_v.iter().enumerate() {
+            let key = format!("battery.ocv_cell_v[{i}]");
+            positive(file, &key, *v)?;
+            if i > 0 && *v < bt.ocv_cell_v[i - 1] {
+                return Err(Error::invalid(
+                    file,
+                    &key,
+                    format!("{v} after {}: OCV must not decrease with SOC", bt.ocv_cell_v[i - 1]),
+                ));
+            }
+        }
+        if bt.ocv_soc[0] > 0.0 || *bt.ocv_soc.last().unwrap() < 1.0 {
+            return Err(Error::invalid(file, "battery.ocv_soc", "must span SOC 0 to 1"));
+        }
+        let vmax = bt.max_cell_voltage_v;
+        check(
+            file,
+            "battery.max_cell_voltage_v",
+            vmax,
+            vmax >= *bt.ocv_cell_v.last().unwrap(),
+            "at least the OCV at full charge",
+        )?;
+        positive(file, "battery.max_discharge_current_a", bt.max_discharge_current_a)?;
+        non_negative(file, "battery.max_charge_current_a", bt.max_charge_current_a)?;
+        check_axis(file, "battery.charge_limit_soc", &bt.charge_limit_soc)?;
+        if bt.charge_limit_temperature_c.len() == 1 {
+            check(
+                file,
+                "battery.charge_limit_temperature_c[0]",
+                bt.charge_limit_temperature_c[0],
+                true,
+                "",
+            )?;
+        } else {
+            check_axis(
+                file,
+                "battery.charge_limit_temperature_c",
+                &bt.charge_limit_temperature_c,
+            )?;
+        }
+        if bt.charge_limit_fraction.len() != bt.charge_limit_temperature_c.len() {
+            return Err(Error::invalid(
+                file,
+                "battery.charge_limit_fraction",
+                format!(
+                    "has {} rows but battery.charge_limit_temperature_c has {} temperatures",
+                    bt.charge_limit_fraction.len(),
+                    bt.charge_limit_temperature_c.len()
+                ),
+            ));
+        }
+        for (r, row) in bt.charge_limit_fraction.iter().enumerate() {
+            if row.len() != bt.charge_limit_soc.len() {
+                return Err(Error::invalid(
+                    file,
+                    &format!("battery.charge_limit_fraction[{r}]"),
+                    format!(
+                        "has {} values but battery.charge_limit_soc has {}",
+                        row.len(),
+                        bt.charge_limit_soc.len()
+                    ),
+                ));
+            }
+            for (i, f) in row.iter().enumerate() {
+                let key = format!("battery.charge_limit_fraction[{r}][{i}]");
+                check(file, &key, *f, (0.0..=1.0).contains(f), "in [0, 1]")?;
+                if i > 0 && *f > row[i - 1] {
+                    return Err(Error::invalid(file, &key, "the charge limit must not rise with SOC"));
+                }
+            }
+        }
+        check(
+            file,
+            "battery.temperature_c",
+            bt.temperature_c,
+            (-40.0..=80.0).contains(&bt.temperature_c),
+            "in [-40, 80] °C",
+        )?;
+
+        let c = &self.calibration;
+        non_negative(file, "calibration.regen_fade_low_mps", c.regen_fade_low_mps)?;
+        check(
+            file,
+            "calibration.regen_fade_high_mps",
+            c.regen_fade_high_mps,
+            c.regen_fade_high_mps > c.regen_fade_low_mps,
+            "above calibration.regen_fade_low_mps",
+        )?;
+        check(
+            file,
+            "calibration.parallel_regen_share",
+            c.parallel_regen_share,
+            (0.0..=1.0).contains(&c.parallel_regen_share),
+            "in [0, 1]",
+        )?;
+        check(
+            file,
+            "calibration.series_slip_threshold_fraction",
+            c.series_slip_threshold_fraction,
+            c.series_slip_threshold_fraction > 0.0 && c.series_slip_threshold_fraction < 1.0,
+            "in (0, 1)",
+        )?;
+        positive(
+            file,
+            "calibration.series_recovery_rate_per_s",
+            c.series_recovery_rate_per_s,
+        )?;
+
+        for road in Road::ALL {
+            let r = self.roads.get(road);
+            let k = |f: &str| format!("roads.{}.{}", road.name(), f);
+            positive(file, &k("b"), r.b)?;
+            check(file, &k("c"), r.c, r.c > 0.0 && r.c < 3.0, "in (0, 3)")?;
+            check(file, &k("d"), r.d, r.d > 0.0 && r.d <= 2.0, "in (0, 2]")?;
+            check(file, &k("e"), r.e, r.e <= 1.0, "<= 1")?;
+            check(
+                file,
+                &k("slip_limit"),
+                r.slip_limit,
+                r.slip_limit > 0.0 && r.slip_limit < 1.0,
+                "in (0, 1)",
+            )?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn template_parses_to_the_defaults() {
+        let cfg = VehicleConfig::from_toml_str(DEFAULT_VEHICLE_TOML, "default").unwrap();
+        assert_eq!(cfg, VehicleConfig::default());
+    }
+
+    #[test]
+    fn every_template_key_has_a_comment() {
+        let lines: Vec<&str> = DEFAULT_VEHICLE_TOML.lines().collect();
+        for (i, l) in lines.iter().enumerate() {
+            let t = l.trim();
+            if t.is_empty() || t.starts_with('#') || t.starts_with('[') {
+                continue;
+            }
+            assert!(
+                lines[i - 1].trim().starts_with('#'),
+                "line {}: `{t}` has no comment",
+                i + 1
+            );
+        }
+    }
+
+    #[test]
+    fn partial_file_overrides_only_its_keys() {
+        let cfg = VehicleConfig::from_toml_str("[body]\nmass_kg = 1500.0\n", "x.toml").unwrap();
+        assert_eq!(cfg.body.mass_kg, 1500.0);
+        assert_eq!(cfg.body.wheelbase_m, 2.675);
+        assert_eq!(cfg.motor, MotorConfig::default());
+    }
+
+    fn err(text: &str) -> String {
+        VehicleConfig::from_toml_str(text, "car.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn impossible_values_name_key_and_file() {
+        let e = err("[body]\nmass_kg = -5.0\n");
+        assert!(e.contains("car.toml") && e.contains("body.mass_kg"), "{e}");
+        let e = err("[body]\ncg_height_m = 3.0\n");
+        assert!(e.contains("body.cg_height_m"), "{e}");
+        let e = err("[brakes]\nfront_share = 0.0\n");
+        assert!(e.contains("brakes.front_share"), "{e}");
+        let e = err("[brakes]\nfront_share = 1.5\n");
+        assert!(e.contains("brakes.front_share"), "{e}");
+        let e = err("[body]\nmass_kg = nan\n");
+        assert!(e.contains("body.mass_kg") && e.contains("finite"), "{e}");
+        let e = err("[battery]\nocv_soc = [0.0, 0.5, 0.4, 1.0]\nocv_cell_v = [3.0, 3.5, 3.6, 4.2]\n");
+        assert!(e.contains("battery.ocv_soc[2]") && e.contains("increasing"), "{e}");
+        let e = err("[battery]\ncharge_limit_fraction = [[1, 1, 1, 1, 1, 0], [1, 1, 0.8, 0.9, 0.36, 0]]\n");
+        assert!(e.contains("battery.charge_limit_fraction[1][3]"), "{e}");
+    }
+
+    #[test]
+    fn unknown_key_and_bad_type_are_parse_errors() {
+        let e = err("[body]\nmass = 1500.0\n");
+        assert!(e.contains("car.toml") && e.contains("mass"), "{e}");
+        let e = err("[body]\nmass_kg = \"heavy\"\n");
+        assert!(e.contains("car.toml") && e.contains("mass_kg"), "{e}");
+        let e = err("[body\n");
+        assert!(e.contains("car.toml"), "{e}");
+    }
+}

@@ -1,0 +1,15 @@
+//! brakeblend: closed-loop simulation and control of cooperative regenerative braking
+//! in a front-wheel-drive electric car (SPEC.md; Chu et al., World Electr. Veh. J. 2021, 12, 173).
+
+pub mod config;
+pub mod cycle;
+pub mod error;
+pub mod units;
+
+pub use error::{Error, Result};
+pub mod driver;
+pub mod metrics;
+pub mod plant;
+pub mod report;
+pub mod sim;
+pub mod strategy;

@@ -1,0 +1,301 @@
+//! Run metrics (SPEC §6, paper eq. 29–31): energies, recovery rates, tracking, slip, and the
+//! energy balance that proves the physics.
+//!
+//! Integrals are accumulated at every plant step from the step-mean powers of
+//! [`StepOutputs`] (never from the decimated record), so they do not depend on the
+//! recording rate.
+
+use crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
+use crate::plant::{Plant, PlantState, StepOutputs};
+use crate::units::{j_to_kj, mps_to_kmh};
+use serde::Serialize;
+
+/// Energies over a run, kJ (SPEC §6). Signs: every entry is a magnitude ≥ 0 except
+/// `motor_wheel_net`, `kinetic_change` and `rotational_change`.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct EnergyKj {
+    /// E_reg: charging energy at the battery terminals while braking (eq. 30).
+    pub regen_battery: f64,
+    /// E_brk = E_μf + E_μr + E_μm: braking energy at the wheels (eq. 31).
+    pub braking_total: f64,
+    /// E_μf = ∫T_f1·ω₁ dt.
+    pub friction_front: f64,
+    /// E_μr = ∫T_f2·ω₂ dt.
+    pub friction_rear: f64,
+    /// E_μm = ∫|T_m,wheel|·ω₁ dt while generating.
+    pub motor_braking: f64,
+    /// The paper's ∫F·u_a dt form: braking tyre force times vehicle speed while braking.
+    pub braking_force_work: f64,
+    /// Kinetic-energy drop: Σ of every decrease of ½mv² (deceleration phases).
+    pub kinetic_drop: f64,
+    /// Aerodynamic drag work.
+    pub aero: f64,
+    /// Rolling-resistance work.
+    pub rolling: f64,
+    /// Grade work (negative downhill).
+    pub grade: f64,
+    /// Tyre slip loss E_slip = ∫−F_x·(v − R·ω) dt.
+    pub slip: f64,
+    /// Energy out of the battery at its terminals (traction and losses).
+    pub traction_battery: f64,
+    /// Net motor work at the wheels ∫T_m,wheel·ω₁ dt (negative while regenerating).
+    pub motor_wheel_net: f64,
+    /// ΔE_kin, end − start.
+    pub kinetic_change: f64,
+    /// ΔE_rot, end − start.
+    pub rotational_change: f64,
+}
+
+/// The four recovery rates in use (SPEC §6), fractions.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct RecoveryRates {
+    /// (a) η_reg = E_reg / E_brk, battery energy in ÷ braking energy at the wheels (the paper's).
+    pub battery_over_wheel_braking: f64,
+    /// (b) E_reg ÷ kinetic-energy drop.
+    pub battery_over_kinetic_drop: f64,
+    /// (c) E_μm ÷ E_brk, the motor's share of wheel braking energy.
+    pub motor_share_of_wheel_braking: f64,
+    /// (d) E_reg ÷ battery energy out ("regen adds X % range").
+    pub battery_in_over_out: f64,
+}
+
+/// Summary of one run: the keys of `summary.json`.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Summary {
+    pub strategy: String,
+    pub cycle: String,
+    pub road: String,
+    pub duration_s: f64,
+    pub distance_km: f64,
+    pub energy_kj: EnergyKj,
+    /// η_reg (eq. 29) as a fraction.
+    pub recovery_rate: f64,
+    pub recovery_rates: RecoveryRates,
+    pub soc_start: f64,
+    pub soc_end: f64,
+    /// RMSE of target − actual speed over the control periods, km/h.
+    pub speed_rmse_kmh: f64,
+    pub speed_max_error_kmh: f64,
+    /// Largest regenerative motor torque magnitude (motor shaft), N·m.
+    pub motor_brake_torque_max_nm: f64,
+    /// Σ|ΔT_m| of the motor braking command over control periods, N·m.
+    pub torque_variation_nm: f64,
+    /// Most negative slip while the car moves (v > v_ε).
+    pub slip_front_min: f64,
+    pub slip_rear_min: f64,
+    /// Time with front slip beyond −s_max while moving, s.
+    pub slip_violation_s: f64,
+    /// Time any wheel turns below 5 % of its free-rolling speed while moving, s.
+    pub wheel_lock_s: f64,
+    /// Residual of the SPEC §6 energy balance ÷ its largest term.
+    pub energy_balance_rel_error: f64,
+    /// Road slip limit s_max used.
+    pub slip_limit: f64,
+    /// Stop scenarios only.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stop: Option<StopMetrics>,
+    /// Controller statistics (NMPC).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub controller: Option<serde_json::Value>,
+    /// Wall-clock time of the run, s (the only field that varies between identical runs).
+    pub wall_time_s: f64,
+}
+
+/// Hard-stop figures (SPEC §6).
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct StopMetrics {
+    pub from_kmh: f64,
+    pub intensity: f64,
+    /// Distance from brake onset to standstill, m.
+    pub stopping_distance_m: f64,
+    /// Time from brake onset to standstill, s.
+    pub time_to_stop_s: f64,
+    /// Mean fully developed deceleration between 0.8·v₀ and 0.1·v₀ (ECE R13-H), m/s².
+    pub mfdd_mps2: f64,
+    /// Whether the car reached standstill before the time limit.
+    pub stopped: bool,
+}
+
+/// Accumulates the metrics step by step.
+#[derive(Debug, Clone)]
+pub struct Metrics {
+    e: EnergyJ,
+    soc_start: f64,
+    kin_start: f64,
+    rot_start: f64,
+    sq_err_sum: f64,
+    err_count: usize,
+    max_err: f64,
+    motor_brake_max: f64,
+    torque_variation: f64,
+    last_motor_cmd: f64,
+    slip_min: [f64; 2],
+    slip_violation_s: f64,
+    wheel_lock_s: f64,
+    slip_limit: f64,
+    radius: f64,
+    start_position: f64,
+    start_time: f64,
+}
+
+/// Energies in J while accumulating.
+#[derive(Debug, Clone, Default)]
+struct EnergyJ {
+    regen_battery: f64,
+    friction_front: f64,
+    friction_rear: f64,
+    motor_braking: f64,
+    braking_force_work: f64,
+    kinetic_drop: f64,
+    aero: f64,
+    rolling: f64,
+    grade: f64,
+    slip: f64,
+    traction_battery: f64,
+    motor_wheel_net: f64,
+}
+
+impl Metrics {
+    /// Starts at state `s` of `plant`.
+    pub fn new(plant: &Plant, s: &PlantState) -> Self {
+        Self {
+            e: EnergyJ::default(),
+            soc_start: s.soc,
+            kin_start: plant.kinetic_energy(s),
+            rot_start: plant.rotational_energy(s),
+            sq_err_sum: 0.0,
+            err_count: 0,
+            max_err: 0.0,
+            motor_brake_max: 0.0,
+            torque_variation: 0.0,
+            last_motor_cmd: 0.0,
+            slip_min: [0.0, 0.0],
+            slip_violation_s: 0.0,
+            wheel_lock_s: 0.0,
+            slip_limit: plant.slip_limit(),
+            radius: plant.tire_radius_m,
+            start_position: s.position_m,
+            start_time: s.time_s,
+        }
+    }
+
+    /// Adds one control period's tracking error (m/s) and motor braking command (N·m, ≤ 0).
+    pub fn control_period(&mut self, speed_error_mps: f64, motor_brake_cmd_nm: f64) {
+        self.sq_err_sum += speed_error_mps * speed_error_mps;
+        self.err_count += 1;
+        self.max_err = self.max_err.max(speed_error_mps.abs());
+        self.torque_variation += (motor_brake_cmd_nm - self.last_motor_cmd).abs();
+        self.last_motor_cmd = motor_brake_cmd_nm;
+    }
+
+    /// Adds one plant step of length `dt` that ended in state `s`; `braking` when T_total > 0.
+    pub fn plant_step(
+        &mut self,
+        o: &StepOutputs,
+        s: &PlantState,
+        kin_before: f64,
+        kin_after: f64,
+        braking: bool,
+        dt: f64,
+    ) {
+        let e = &mut self.e;
+        if braking {
+            e.regen_battery += (-o.electrical_power_w).max(0.0) * dt;
+            e.braking_force_work += (-(o.tire_force_n[0] + o.tire_force_n[1])).max(0.0) * o.v_mean_mps * dt;
+        }
+        e.traction_battery += o.electrical_power_w.max(0.0) * dt;
+        e.friction_front += o.power_friction_front_w * dt;
+        e.friction_rear += o.power_friction_rear_w * dt;
+        e.motor_braking += (-o.power_motor_wheel_w).max(0.0) * dt;
+        e.motor_wheel_net += o.power_motor_wheel_w * dt;
+        e.aero += o.power_aero_w * dt;
+        e.rolling += o.power_rolling_w * dt;
+        e.grade += o.power_grade_w * dt;
+        e.slip += o.power_slip_w * dt;
+        e.kinetic_drop += (kin_before - kin_after).max(0.0);
+        self.motor_brake_max = self.motor_brake_max.max(-o.motor_torque_nm);
+        if s.v_mps > SLIP_SPEED_FLOOR_MPS {
+            self.slip_min[0] = self.slip_min[0].min(o.slip[0]);
+            self.slip_min[1] = self.slip_min[1].min(o.slip[1]);
+            if o.slip[0] < -self.slip_limit {
+                self.slip_violation_s += dt;
+            }
+            let free = s.v_mps / self.radius;
+            if s.omega_front < 0.05 * free || s.omega_rear < 0.05 * free {
+                self.wheel_lock_s += dt;
+            }
+        }
+    }
+
+    /// The summary at final state `s`. Names and `wall_time_s` are filled by the caller.
+    pub fn finish(&self, plant: &Plant, s: &PlantState) -> Summary {
+        let e = &self.e;
+        let kin_change = plant.kinetic_energy(s) - self.kin_start;
+        let rot_change = plant.rotational_energy(s) - self.rot_start;
+        let braking_total = e.friction_front + e.friction_rear + e.motor_braking;
+        // SPEC §6: ∫T_m,wheel·ω₁ = ΔE_kin + ΔE_rot + E_aero + E_roll + E_grade + E_fric + E_slip.
+        let rhs_terms = [
+            kin_change,
+            rot_change,
+            e.aero,
+            e.rolling,
+            e.grade,
+            e.friction_front,
+            e.friction_rear,
+            e.slip,
+        ];
+        let residual = e.motor_wheel_net - rhs_terms.iter().sum::<f64>();
+        let largest = rhs_terms
+            .iter()
+            .chain([e.motor_wheel_net].iter())
+            .fold(0.0_f64, |m, x| m.max(x.abs()));
+        let rel = if largest > 0.0 { residual.abs() / largest } else { 0.0 };
+        let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { 0.0 };
+        let rates = RecoveryRates {
+            battery_over_wheel_braking: ratio(e.regen_battery, braking_total),
+            battery_over_kinetic_drop: ratio(e.regen_battery, e.kinetic_drop),
+            motor_share_of_wheel_braking: ratio(e.motor_braking, braking_total),
+            battery_in_over_out: ratio(e.regen_battery, e.traction_battery),
+        };
+        Summary {
+            duration_s: s.time_s - self.start_time,
+            distance_km: (s.position_m - self.start_position) / 1000.0,
+            energy_kj: EnergyKj {
+                regen_battery: j_to_kj(e.regen_battery),
+                braking_total: j_to_kj(braking_total),
+                friction_front: j_to_kj(e.friction_front),
+                friction_rear: j_to_kj(e.friction_rear),
+                motor_braking: j_to_kj(e.motor_braking),
+                braking_force_work: j_to_kj(e.braking_force_work),
+                kinetic_drop: j_to_kj(e.kinetic_drop),
+                aero: j_to_kj(e.aero),
+                rolling: j_to_kj(e.rolling),
+                grade: j_to_kj(e.grade),
+                slip: j_to_kj(e.slip),
+                traction_battery: j_to_kj(e.traction_battery),
+                motor_wheel_net: j_to_kj(e.motor_wheel_net),
+                kinetic_change: j_to_kj(kin_change),
+                rotational_change: j_to_kj(rot_change),
+            },
+            recovery_rate: rates.battery_over_wheel_braking,
+            recovery_rates: rates,
+            soc_start: self.soc_start,
+            soc_end: s.soc,
+            speed_rmse_kmh: mps_to_kmh(if self.err_count > 0 {
+                (self.sq_err_sum / self.err_count as f64).sqrt()
+            } else {
+                0.0
+            }),
+            speed_max_error_kmh: mps_to_kmh(self.max_err),
+            motor_brake_torque_max_nm: self.motor_brake_max.max(0.0),
+            torque_variation_nm: self.torque_variation,
+            slip_front_min: self.slip_min[0],
+            slip_rear_min: self.slip_min[1],
+            slip_violation_s: self.slip_violation_s,
+            wheel_lock_s: self.wheel_lock_s,
+            energy_balance_rel_error: rel,
+            slip_limit: self.slip_limit,
+            ..Summary::default()
+        }
+    }
+}

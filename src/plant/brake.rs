@@ -1,0 +1,80 @@
+//! Hydraulic friction brakes (SPEC §3 actuators, paper eq. 9).
+//!
+//! The front torque follows its command through a first-order lag τ_h (discretised exactly,
+//! so stable at any step) and a rate limit; the rear follows by the fixed proportioning
+//! T_f2 = T_f1·(1 − β)/β. Torques are magnitudes ≥ 0 (SPEC §2).
+
+use crate::config::Brakes;
+
+/// First-order lag with rate limit: state y follows command u with
+/// y ← y + clamp((1 − e^{−Δt/τ})·(u − y), ±rate·Δt).
+pub fn lag_step(y: f64, u: f64, tau_s: f64, rate_per_s: f64, dt: f64) -> f64 {
+    let step = (1.0 - (-dt / tau_s).exp()) * (u - y);
+    let max = rate_per_s * dt;
+    y + step.clamp(-max, max)
+}
+
+/// The friction brake actuator: its state is the front-axle torque T_f1, N·m.
+#[derive(Debug, Clone)]
+pub struct FrictionBrake {
+    pub front_share: f64,
+    pub time_constant_s: f64,
+    pub rate_limit_nmps: f64,
+    pub max_front_torque_nm: f64,
+}
+
+impl FrictionBrake {
+    /// From the validated config.
+    pub fn new(b: &Brakes) -> Self {
+        Self {
+            front_share: b.front_share,
+            time_constant_s: b.time_constant_s,
+            rate_limit_nmps: b.rate_limit_nmps,
+            max_front_torque_nm: b.max_front_torque_nm,
+        }
+    }
+
+    /// Rear torque for a front torque (eq. 9), N·m.
+    pub fn rear_torque(&self, front_nm: f64) -> f64 {
+        front_nm * (1.0 - self.front_share) / self.front_share
+    }
+
+    /// Advances the front torque `t_f1` towards `command_nm` (clamped to [0, max]) by `dt` s.
+    pub fn step(&self, t_f1: f64, command_nm: f64, dt: f64) -> f64 {
+        let u = if command_nm.is_finite() {
+            command_nm.clamp(0.0, self.max_front_torque_nm)
+        } else {
+            0.0
+        };
+        lag_step(t_f1, u, self.time_constant_s, self.rate_limit_nmps, dt).max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lag_reaches_63_percent_after_one_time_constant() {
+        let b = FrictionBrake::new(&Brakes {
+            rate_limit_nmps: 1e9,
+            ..Brakes::default()
+        });
+        let dt = 1e-3;
+        let mut y = 0.0;
+        for _ in 0..80 {
+            y = b.step(y, 1000.0, dt);
+        }
+        assert!((y - 1000.0 * (1.0 - (-1.0f64).exp())).abs() < 1e-9, "{y}");
+    }
+
+    #[test]
+    fn rate_limit_caps_the_slope_and_rear_follows_beta() {
+        let b = FrictionBrake::new(&Brakes::default());
+        let y = b.step(0.0, 8000.0, 0.01); // lag alone would give 8000·(1 − e^{−0.125}) = 940
+        assert!((y - 300.0).abs() < 1e-9);
+        assert!((b.rear_torque(700.0) - 300.0).abs() < 1e-9);
+        assert_eq!(b.step(0.0, -50.0, 0.01), 0.0);
+        assert_eq!(b.step(0.0, f64::NAN, 0.01), 0.0);
+    }
+}

@@ -1,0 +1,381 @@
+//! The plant: the "real car" the strategies act on (SPEC §3).
+//!
+//! States: forward speed v, axle-lumped wheel speeds ω₁ (front, driven) and ω₂ (rear),
+//! actual motor torque T_m, actual front friction torque T_f1, SOC and position.
+//!
+//! # Integration scheme
+//! The wheel equations are stiff at low speed (their eigenvalue is ≈ −R²·F_z·μ'(s)/(J·v)),
+//! so one plant step is **linearly implicit Euler** in (v, ω₁, ω₂): the tyre force is
+//! linearised in the slip velocity u_i = R·ω_i − v about the step's start,
+//! F_i ≈ F_i⁰ + c_i·(R·Δω_i − Δv) with c_i = F_zi·max(μ'(s_i), 0)/max(v, v_ε) ≥ 0, and the
+//! three linear equations are solved in closed form. On the stable side of the μ peak this is
+//! unconditionally stable; past the peak (c_i = 0) it is explicit, which matches the
+//! physical instability (the wheel locks). Load transfer uses the closed-form v̇ of SPEC §3 at
+//! the step's start slips. Friction brakes are set-valued: a wheel that would turn backwards
+//! is locked at ω = 0 and its friction torque is the holding torque (never more than needed,
+//! never reversing the wheel); the car never rolls backwards (v ≥ 0).
+//!
+//! # Discrete energy balance
+//! Each step reports the power of every term evaluated with the *step-mean* speeds
+//! v̄ = (vⁿ + vⁿ⁺¹)/2, ω̄ = (ωⁿ + ωⁿ⁺¹)/2 and the forces actually applied in the step. Since
+//! (x²ⁿ⁺¹ − x²ⁿ)/2 = x̄·Δx exactly, the SPEC §6 balance holds for the discrete scheme to
+//! round-off; any residual means a bookkeeping (physics) error.
+
+pub mod battery;
+pub mod brake;
+pub mod motor;
+pub mod tire;
+pub mod vehicle;
+
+use crate::config::{Road, VehicleConfig};
+use crate::error::Result;
+use battery::Battery;
+use brake::FrictionBrake;
+use motor::Motor;
+use tire::{Pacejka, SLIP_SPEED_FLOOR_MPS};
+use vehicle::Body;
+
+/// Largest plant step accepted, s (the stability tests cover 0.1 ms to 5 ms; 10 ms is the
+/// controller period and still stable, only less accurate).
+pub const MAX_PLANT_STEP_S: f64 = 0.01;
+/// Smallest plant step accepted, s.
+pub const MIN_PLANT_STEP_S: f64 = 1e-5;
+
+/// Dynamic state of the plant (SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlantState {
+    pub time_s: f64,
+    pub position_m: f64,
+    /// Forward speed v ≥ 0, m/s.
+    pub v_mps: f64,
+    /// Front wheel speed ω₁ ≥ 0, rad/s.
+    pub omega_front: f64,
+    /// Rear wheel speed ω₂ ≥ 0, rad/s.
+    pub omega_rear: f64,
+    /// Actual motor torque T_m (after lag and limits), N·m, < 0 generating.
+    pub motor_torque_nm: f64,
+    /// Actual front friction torque T_f1 (after lag), N·m, ≥ 0.
+    pub friction_front_nm: f64,
+    /// State of charge, fraction.
+    pub soc: f64,
+}
+
+/// What the controller asks of the actuators.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ActuatorCommand {
+    /// Motor torque command T_m, N·m (< 0 generating, > 0 driving).
+    pub motor_torque_nm: f64,
+    /// Front friction torque command T_f1 ≥ 0, N·m; the rear follows by β.
+    pub friction_front_nm: f64,
+}
+
+/// Everything one plant step did, for metrics and recording. Powers are step means, W.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepOutputs {
+    pub motor_torque_nm: f64,
+    /// Motor torque at the wheels T_m,wheel (SPEC §3), N·m.
+    pub motor_wheel_torque_nm: f64,
+    /// Lower motor torque bound applied this step (envelope and battery), N·m (≤ 0).
+    pub motor_torque_min_nm: f64,
+    pub friction_front_nm: f64,
+    pub friction_rear_nm: f64,
+    /// Longitudinal tyre forces applied in the step, N (negative brakes).
+    pub tire_force_n: [f64; 2],
+    pub normal_force_n: [f64; 2],
+    /// Slips at the end of the step.
+    pub slip: [f64; 2],
+    pub accel_mps2: f64,
+    pub motor_speed_radps: f64,
+    /// Electrical power at the battery terminals, W (< 0 charging).
+    pub electrical_power_w: f64,
+    pub battery_current_a: f64,
+    pub battery_voltage_v: f64,
+    /// Effective charge-current limit this step, A.
+    pub charge_limit_a: f64,
+    pub v_mean_mps: f64,
+    pub omega_mean: [f64; 2],
+    pub power_motor_wheel_w: f64,
+    pub power_friction_front_w: f64,
+    pub power_friction_rear_w: f64,
+    pub power_aero_w: f64,
+    pub power_rolling_w: f64,
+    pub power_grade_w: f64,
+    pub power_slip_w: f64,
+}
+
+/// The car: body, tyre of the current road, motor, battery and brakes.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    pub body: Body,
+    pub tire: Pacejka,
+    pub road: Road,
+    pub motor: Motor,
+    pub battery: Battery,
+    pub brake: FrictionBrake,
+    pub tire_radius_m: f64,
+    pub gear_ratio: f64,
+    pub gear_efficiency: f64,
+    /// Front axle inertia 2·J_w + J_rotor·i_t², kg·m² (SPEC §3).
+    pub inertia_front: f64,
+    /// Rear axle inertia 2·J_w, kg·m².
+    pub inertia_rear: f64,
+    config: VehicleConfig,
+}
+
+impl Plant {
+    /// Builds the plant from a validated config on `road`.
+    pub fn new(cfg: &VehicleConfig, road: Road) -> Result<Self> {
+        let jw = cfg.wheels.wheel_inertia_kgm2;
+        let i = cfg.driveline.gear_ratio;
+        Ok(Self {
+            body: Body::new(cfg),
+            tire: Pacejka::from(cfg.roads.get(road)),
+            road,
+            motor: Motor::new(&cfg.motor)?,
+            battery: Battery::new(&cfg.battery),
+            brake: FrictionBrake::new(&cfg.brakes),
+            tire_radius_m: cfg.wheels.tire_radius_m,
+            gear_ratio: i,
+            gear_efficiency: cfg.driveline.efficiency,
+            inertia_front: 2.0 * jw + cfg.driveline.rotor_inertia_kgm2 * i * i,
+            inertia_rear: 2.0 * jw,
+            config: cfg.clone(),
+        })
+    }
+
+    /// The config it was built from.
+    pub fn config(&self) -> &VehicleConfig {
+        &self.config
+    }
+
+    /// Changes the road surface (e.g. a μ-jump).
+    pub fn set_road(&mut self, road: Road) {
+        self.road = road;
+        self.tire = Pacejka::from(self.config.roads.get(road));
+    }
+
+    /// Slip limit s_max of the current road (magnitude).
+    pub fn slip_limit(&self) -> f64 {
+        self.config.roads.get(self.road).slip_limit
+    }
+
+    /// A state rolling freely at `v_mps` with no torques.
+    pub fn rolling_state(&self, v_mps: f64, soc: f64) -> PlantState {
+        PlantState {
+            time_s: 0.0,
+            position_m: 0.0,
+            v_mps,
+            omega_front: v_mps / self.tire_radius_m,
+            omega_rear: v_mps / self.tire_radius_m,
+            motor_torque_nm: 0.0,
+            friction_front_nm: 0.0,
+            soc,
+        }
+    }
+
+    /// Motor torque at the wheels (SPEC §3): i_t·T_m·η_g driving, i_t·T_m/η_g generating, N·m.
+    pub fn motor_wheel_torque(&self, motor_torque_nm: f64) -> f64 {
+        if motor_torque_nm >= 0.0 {
+            self.gear_ratio * motor_torque_nm * self.gear_efficiency
+        } else {
+            self.gear_ratio * motor_torque_nm / self.gear_efficiency
+        }
+    }
+
+    /// Motor torque for a wheel torque (inverse of [`Plant::motor_wheel_torque`]), N·m.
+    pub fn motor_torque_for_wheel(&self, wheel_torque_nm: f64) -> f64 {
+        if wheel_torque_nm >= 0.0 {
+            wheel_torque_nm / (self.gear_ratio * self.gear_efficiency)
+        } else {
+            wheel_torque_nm * self.gear_efficiency / self.gear_ratio
+        }
+    }
+
+    /// Motor torque bounds (lo ≤ 0 ≤ hi), N·m, at motor speed `w_m` and `soc` from the envelope
+    /// and the battery's charge/discharge power, evaluated only where a torque `probe_lo`
+    /// (`probe_hi`) would need them.
+    fn motor_bounds(&self, w_m: f64, soc: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
+        let env_lo = self.motor.max_regen_torque(w_m);
+        let mut lo = -env_lo;
+        if probe_lo < 0.0 {
+            let p_min = -self.battery.max_charge_power(soc);
+            let t = probe_lo.max(lo);
+            if self.motor.electrical_power(t, w_m) < p_min {
+                lo = self.motor.regen_torque_for_power(-t, w_m, p_min);
+            }
+        }
+        let mut hi = self.motor.max_drive_torque(w_m);
+        if probe_hi > 0.0 {
+            let p_max = self.battery.max_discharge_power(soc);
+            let t = probe_hi.min(hi);
+            if self.motor.electrical_power(t, w_m) > p_max {
+                // P_e rises monotonically with T > 0: bisection on [0, t].
+                let (mut a, mut b) = (0.0, t);
+                for _ in 0..40 {
+                    let m = 0.5 * (a + b);
+                    if self.motor.electrical_power(m, w_m) <= p_max {
+                        a = m
+                    } else {
+                        b = m
+                    }
+                }
+                hi = a;
+            }
+        }
+        (lo.min(0.0), hi.max(0.0))
+    }
+
+    /// Advances `s` by `dt` seconds under command `cmd`; returns what happened in the step.
+    ///
+    /// # Panics
+    /// Never for finite inputs; non-finite commands are treated as zero torque.
+    pub fn step(&self, s: &mut PlantState, cmd: &ActuatorCommand, dt: f64) -> StepOutputs {
+        let r = self.tire_radius_m;
+        let v0 = s.v_mps;
+        let w0 = [s.omega_front, s.omega_rear];
+        let w_m0 = self.gear_ratio * w0[0];
+
+        // Actuators (SPEC §3): motor lag τ_m with envelope and battery limits; friction lag
+        // τ_h and rate limit, rear by β.
+        let t_cmd = if cmd.motor_torque_nm.is_finite() {
+            cmd.motor_torque_nm
+        } else {
+            0.0
+        };
+        let (lo, hi) = self.motor_bounds(w_m0, s.soc, t_cmd.min(s.motor_torque_nm), t_cmd.max(s.motor_torque_nm));
+        let t_target = t_cmd.clamp(lo, hi);
+        let alpha = 1.0 - (-dt / self.motor.time_constant_s).exp();
+        let t_m = (s.motor_torque_nm + alpha * (t_target - s.motor_torque_nm)).clamp(lo, hi);
+        let t_f1 = self.brake.step(s.friction_front_nm, cmd.friction_front_nm, dt);
+        let t_f2 = self.brake.rear_torque(t_f1);
+        let t_mw = self.motor_wheel_torque(t_m);
+
+        // Tyre forces and their slip-velocity stiffness at the step's start (eq. 5–6).
+        let v_floor = v0.max(SLIP_SPEED_FLOOR_MPS);
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let (mu1, d1) = self.tire.mu_and_slope(s0[0]);
+        let (mu2, d2) = self.tire.mu_and_slope(s0[1]);
+        let aero = self.body.aero_force(v0);
+        let roll = self.body.rolling_force(v0);
+        let grade = self.body.grade_force();
+        let accel_est = self.body.load_transfer_accel(mu1, mu2, aero + roll);
+        let (fz1, fz2) = self.body.axle_loads(accel_est);
+        let f0 = [mu1 * fz1, mu2 * fz2];
+        let c = [fz1 * d1.max(0.0) / v_floor, fz2 * d2.max(0.0) / v_floor];
+        let inertia = [self.inertia_front, self.inertia_rear];
+        // Wheel torques other than the tyre's, with full friction opposing rotation.
+        let tau = [t_mw - t_f1, -t_f2];
+        let f_res = aero + roll + grade;
+        let m = self.body.mass_kg;
+
+        // Linearly implicit step with wheel locking (at most one pass per axle).
+        let mut locked = [false, false];
+        let mut dv = 0.0;
+        let mut dw = [0.0; 2];
+        let mut f_eff = f0;
+        for _ in 0..3 {
+            // F_eff,i = α_i + β_i·Δv (see module docs).
+            let mut alpha_sum = 0.0;
+            let mut beta_sum = 0.0;
+            let mut ab = [(0.0, 0.0); 2];
+            for i in 0..2 {
+                let (a, b) = if locked[i] {
+                    (f0[i] - c[i] * r * w0[i], -c[i])
+                } else {
+                    let d = inertia[i] + dt * r * r * c[i];
+                    (f0[i] + c[i] * dt * r * (tau[i] - r * f0[i]) / d, -c[i] * inertia[i] / d)
+                };
+                ab[i] = (a, b);
+                alpha_sum += a;
+                beta_sum += b;
+            }
+            dv = dt * (alpha_sum - f_res) / (m - dt * beta_sum);
+            let mut changed = false;
+            for i in 0..2 {
+                f_eff[i] = ab[i].0 + ab[i].1 * dv;
+                if locked[i] {
+                    dw[i] = -w0[i];
+                } else {
+                    dw[i] = dt * (tau[i] - r * f_eff[i]) / inertia[i];
+                    if w0[i] + dw[i] < 0.0 {
+                        locked[i] = true;
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+
+        // New state; the car cannot roll backwards (SPEC §2: v ≥ 0).
+        let v1 = (v0 + dv).max(0.0);
+        let w1 = [(w0[0] + dw[0]).max(0.0), (w0[1] + dw[1]).max(0.0)];
+        let dv_real = v1 - v0;
+        let dw_real = [w1[0] - w0[0], w1[1] - w0[1]];
+        // Effective friction torques: full when the wheel slid, holding torque when locked.
+        let fr_eff = [
+            t_mw - r * f_eff[0] - inertia[0] * dw_real[0] / dt,
+            -r * f_eff[1] - inertia[1] * dw_real[1] / dt,
+        ];
+        let fric = [
+            if locked[0] { fr_eff[0] } else { t_f1 },
+            if locked[1] { fr_eff[1] } else { t_f2 },
+        ];
+        // Rolling resistance takes what the clamp at standstill removed (static friction).
+        let roll_eff = f_eff[0] + f_eff[1] - aero - grade - m * dv_real / dt;
+
+        let v_mean = 0.5 * (v0 + v1);
+        let w_mean = [0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1])];
+        let w_m = self.gear_ratio * w_mean[0];
+        let p_e = self.motor.electrical_power(t_m, w_m);
+        let current = self.battery.current(p_e, s.soc);
+        let voltage = self.battery.terminal_voltage(current, s.soc);
+        let charge_limit = self.battery.max_charge_current(s.soc);
+
+        s.time_s += dt;
+        s.position_m += v_mean * dt;
+        s.v_mps = v1;
+        s.omega_front = w1[0];
+        s.omega_rear = w1[1];
+        s.motor_torque_nm = t_m;
+        s.friction_front_nm = t_f1;
+        s.soc -= current * dt / self.battery.capacity_c();
+
+        StepOutputs {
+            motor_torque_nm: t_m,
+            motor_wheel_torque_nm: t_mw,
+            motor_torque_min_nm: lo,
+            friction_front_nm: fric[0],
+            friction_rear_nm: fric[1],
+            tire_force_n: f_eff,
+            normal_force_n: [fz1, fz2],
+            slip: [tire::slip(w1[0], r, v1), tire::slip(w1[1], r, v1)],
+            accel_mps2: dv_real / dt,
+            motor_speed_radps: w_m,
+            electrical_power_w: p_e,
+            battery_current_a: current,
+            battery_voltage_v: voltage,
+            charge_limit_a: charge_limit,
+            v_mean_mps: v_mean,
+            omega_mean: w_mean,
+            power_motor_wheel_w: t_mw * w_mean[0],
+            power_friction_front_w: fric[0] * w_mean[0],
+            power_friction_rear_w: fric[1] * w_mean[1],
+            power_aero_w: aero * v_mean,
+            power_rolling_w: roll_eff * v_mean,
+            power_grade_w: grade * v_mean,
+            power_slip_w: f_eff[0] * (r * w_mean[0] - v_mean) + f_eff[1] * (r * w_mean[1] - v_mean),
+        }
+    }
+
+    /// Kinetic energy of translation ½·m·v², J.
+    pub fn kinetic_energy(&self, s: &PlantState) -> f64 {
+        0.5 * self.body.mass_kg * s.v_mps * s.v_mps
+    }
+
+    /// Rotational energy ½·(J₁ω₁² + J₂ω₂²), J.
+    pub fn rotational_energy(&self, s: &PlantState) -> f64 {
+        0.5 * (self.inertia_front * s.omega_front * s.omega_front + self.inertia_rear * s.omega_rear * s.omega_rear)
+    }
+}

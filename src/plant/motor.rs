@@ -1,0 +1,399 @@
+//! Traction motor (SPEC §3, paper eq. 12–13): torque envelope, loss map and torque lag.
+//!
+//! Sign convention (SPEC §2): T_m < 0 generates (brakes), T_m > 0 drives. Electrical power
+//! at the battery terminals P_e = T_m·ω_m + Loss(T_m, ω_m), W, so P_e < 0 charges.
+
+use crate::config::MotorConfig;
+use crate::error::{Error, Result};
+use crate::units::rpm_to_radps;
+
+/// Motor loss as a 2-D table over torque (N·m) and speed (rad/s), W, bilinear between
+/// points and clamped to the table's edges outside it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LossMap {
+    torque_nm: Vec<f64>,
+    speed_radps: Vec<f64>,
+    /// Row-major `[torque][speed]`, W, every value ≥ 0.
+    loss_w: Vec<f64>,
+}
+
+/// Index i of the cell [x_i, x_{i+1}] holding x (clamped) and the weight of x_{i+1}.
+fn cell(axis: &[f64], x: f64) -> (usize, f64) {
+    let n = axis.len();
+    if x <= axis[0] {
+        return (0, 0.0);
+    }
+    if x >= axis[n - 1] {
+        return (n - 2, 1.0);
+    }
+    let i = axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2);
+    (i, (x - axis[i]) / (axis[i + 1] - axis[i]))
+}
+
+impl LossMap {
+    /// Builds a table from axes and row-major values, checking shape and values.
+    pub fn new(torque_nm: Vec<f64>, speed_radps: Vec<f64>, loss_w: Vec<f64>, file: &str) -> Result<Self> {
+        crate::config::check_axis(file, "loss map torque axis", &torque_nm)?;
+        crate::config::check_axis(file, "loss map speed axis", &speed_radps)?;
+        if loss_w.len() != torque_nm.len() * speed_radps.len() {
+            return Err(Error::invalid(file, "loss map", "table size does not match its axes"));
+        }
+        if let Some(bad) = loss_w.iter().find(|l| !l.is_finite() || **l < 0.0) {
+            return Err(Error::invalid(
+                file,
+                "loss map",
+                format!("loss {bad} W: must be finite and >= 0"),
+            ));
+        }
+        Ok(Self {
+            torque_nm,
+            speed_radps,
+            loss_w,
+        })
+    }
+
+    /// The default table from the parametric model Loss = k_c·T² + k_i·ω + k_w·ω³ + C₀
+    /// (SPEC §3), on a uniform grid from −regen peak to +peak torque and 0 to top speed.
+    pub fn parametric(m: &MotorConfig) -> Self {
+        let nt = m.loss_map_torque_points.max(2);
+        let nw = m.loss_map_speed_points.max(2);
+        let t_lo = -m.regen_peak_torque_nm.max(1.0);
+        let t_hi = m.peak_torque_nm;
+        let w_hi = rpm_to_radps(m.max_speed_rpm);
+        let torque: Vec<f64> = (0..nt)
+            .map(|i| t_lo + (t_hi - t_lo) * i as f64 / (nt - 1) as f64)
+            .collect();
+        let speed: Vec<f64> = (0..nw).map(|j| w_hi * j as f64 / (nw - 1) as f64).collect();
+        let mut loss = Vec::with_capacity(nt * nw);
+        for &t in &torque {
+            for &w in &speed {
+                loss.push(parametric_loss(m, t, w));
+            }
+        }
+        Self {
+            torque_nm: torque,
+            speed_radps: speed,
+            loss_w: loss,
+        }
+    }
+
+    /// Reads a bench map CSV: first row `torque_nm\speed_rpm` (any label) then the speeds in
+    /// rpm; each further row a torque in N·m then the losses in W at those speeds.
+    pub fn from_csv_str(text: &str, file: &str) -> Result<Self> {
+        let mut rows = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.trim().trim_start_matches('\u{feff}');
+            if line.is_empty() {
+                continue;
+            }
+            rows.push((i + 1, line));
+        }
+        let Some(&(hline, header)) = rows.first() else {
+            return Err(Error::Csv {
+                file: file.into(),
+                line: 1,
+                message: "empty loss map: expected a header row of speeds in rpm".into(),
+            });
+        };
+        let num = |line: usize, cell: &str, what: &str| -> Result<f64> {
+            let v: f64 = cell.trim().parse().map_err(|_| Error::Csv {
+                file: file.into(),
+                line,
+                message: format!("{what}: `{}` is not a number", cell.trim()),
+            })?;
+            if !v.is_finite() {
+                return Err(Error::Csv {
+                    file: file.into(),
+                    line,
+                    message: format!("{what}: {v} is not finite"),
+                });
+            }
+            Ok(v)
+        };
+        let hcells: Vec<&str> = header.split(',').collect();
+        if hcells.len() < 3 {
+            return Err(Error::Csv {
+                file: file.into(),
+                line: hline,
+                message: "the header needs a label and at least 2 speeds (rpm)".into(),
+            });
+        }
+        let mut speed = Vec::new();
+        for (j, c) in hcells[1..].iter().enumerate() {
+            speed.push(rpm_to_radps(num(hline, c, &format!("speed column {}", j + 1))?));
+        }
+        let mut torque = Vec::new();
+        let mut loss = Vec::new();
+        for &(line, row) in &rows[1..] {
+            let cells: Vec<&str> = row.split(',').collect();
+            if cells.len() != hcells.len() {
+                return Err(Error::Csv {
+                    file: file.into(),
+                    line,
+                    message: format!("{} cells, the header has {}", cells.len(), hcells.len()),
+                });
+            }
+            let t = num(line, cells[0], "torque_nm")?;
+            if let Some(&prev) = torque.last() {
+                if t <= prev {
+                    return Err(Error::Csv {
+                        file: file.into(),
+                        line,
+                        message: format!("torque_nm {t} after {prev}: torques must increase"),
+                    });
+                }
+            }
+            torque.push(t);
+            for (j, c) in cells[1..].iter().enumerate() {
+                let l = num(line, c, &format!("loss_w at speed column {}", j + 1))?;
+                if l < 0.0 {
+                    return Err(Error::Csv {
+                        file: file.into(),
+                        line,
+                        message: format!("loss_w at speed column {}: {l} W is negative", j + 1),
+                    });
+                }
+                loss.push(l);
+            }
+        }
+        if torque.len() < 2 {
+            return Err(Error::Csv {
+                file: file.into(),
+                line: rows.last().map_or(1, |r| r.0),
+                message: "the loss map needs at least 2 torque rows".into(),
+            });
+        }
+        Self::new(torque, speed, loss, file)
+    }
+
+    /// Reads a bench map CSV file (see [`LossMap::from_csv_str`]).
+    pub fn from_file(path: &std::path::Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::from_csv_str(&text, &path.display().to_string())
+    }
+
+    /// Loss at (T, ω), W; ω is taken as |ω|.
+    pub fn loss(&self, torque_nm: f64, speed_radps: f64) -> f64 {
+        self.loss_and_slopes(torque_nm, speed_radps).0
+    }
+
+    /// Loss and its partial derivatives (∂/∂T in W/(N·m), ∂/∂ω in W/(rad/s)) of the
+    /// bilinear interpolant (one-sided at cell edges, zero outside the table).
+    pub fn loss_and_slopes(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64) {
+        let w = speed_radps.abs();
+        let (i, ft) = cell(&self.torque_nm, torque_nm);
+        let (j, fw) = cell(&self.speed_radps, w);
+        let nw = self.speed_radps.len();
+        let l00 = self.loss_w[i * nw + j];
+        let l01 = self.loss_w[i * nw + j + 1];
+        let l10 = self.loss_w[(i + 1) * nw + j];
+        let l11 = self.loss_w[(i + 1) * nw + j + 1];
+        let lo = l00 + (l01 - l00) * fw;
+        let hi = l10 + (l11 - l10) * fw;
+        let loss = lo + (hi - lo) * ft;
+        let inside_t = torque_nm > self.torque_nm[0] && torque_nm < self.torque_nm[self.torque_nm.len() - 1];
+        let inside_w = w > self.speed_radps[0] && w < self.speed_radps[nw - 1];
+        let dt = if inside_t {
+            (hi - lo) / (self.torque_nm[i + 1] - self.torque_nm[i])
+        } else {
+            0.0
+        };
+        let dw = if inside_w {
+            ((l01 - l00) * (1.0 - ft) + (l11 - l10) * ft) / (self.speed_radps[j + 1] - self.speed_radps[j])
+        } else {
+            0.0
+        };
+        (loss, dt, dw)
+    }
+
+    /// Torque axis, N·m.
+    pub fn torque_axis(&self) -> &[f64] {
+        &self.torque_nm
+    }
+    /// Speed axis, rad/s.
+    pub fn speed_axis(&self) -> &[f64] {
+        &self.speed_radps
+    }
+}
+
+/// Parametric loss k_c·T² + k_i·|ω| + k_w·|ω|³ + C₀, W (SPEC §3).
+pub fn parametric_loss(m: &MotorConfig, torque_nm: f64, speed_radps: f64) -> f64 {
+    let w = speed_radps.abs();
+    m.loss_copper_w_per_nm2 * torque_nm * torque_nm
+        + m.loss_iron_w_per_radps * w
+        + m.loss_windage_w_per_radps3 * w * w * w
+        + m.loss_constant_w
+}
+
+/// The motor: envelope and loss map.
+#[derive(Debug, Clone)]
+pub struct Motor {
+    pub peak_torque_nm: f64,
+    pub peak_power_w: f64,
+    pub regen_peak_torque_nm: f64,
+    pub regen_peak_power_w: f64,
+    pub time_constant_s: f64,
+    pub map: LossMap,
+}
+
+impl Motor {
+    /// Builds the motor; loads the bench map if the config names one.
+    pub fn new(m: &MotorConfig) -> Result<Self> {
+        let map = if m.loss_map_csv.is_empty() {
+            LossMap::parametric(m)
+        } else {
+            LossMap::from_file(std::path::Path::new(&m.loss_map_csv))?
+        };
+        Ok(Self {
+            peak_torque_nm: m.peak_torque_nm,
+            peak_power_w: m.peak_power_w,
+            regen_peak_torque_nm: m.regen_peak_torque_nm,
+            regen_peak_power_w: m.regen_peak_power_w,
+            time_constant_s: m.time_constant_s,
+            map,
+        })
+    }
+
+    /// Largest driving torque at motor speed ω_m: min(T_peak, P_peak/ω_m), N·m.
+    pub fn max_drive_torque(&self, speed_radps: f64) -> f64 {
+        let w = speed_radps.abs();
+        if w * self.peak_torque_nm <= self.peak_power_w {
+            self.peak_torque_nm
+        } else {
+            self.peak_power_w / w
+        }
+    }
+
+    /// Largest regenerative torque *magnitude* at ω_m: min(T_reg, P_reg/ω_m), N·m
+    /// (eq. 26's T_min = −this).
+    pub fn max_regen_torque(&self, speed_radps: f64) -> f64 {
+        let w = speed_radps.abs();
+        if w * self.regen_peak_torque_nm <= self.regen_peak_power_w {
+            self.regen_peak_torque_nm
+        } else {
+            self.regen_peak_power_w / w
+        }
+    }
+
+    /// Electrical power P_e = T_m·ω_m + Loss(T_m, ω_m), W; negative charges (SPEC §3).
+    pub fn electrical_power(&self, torque_nm: f64, speed_radps: f64) -> f64 {
+        torque_nm * speed_radps + self.map.loss(torque_nm, speed_radps)
+    }
+
+    /// The regenerative torque (≤ 0) whose electrical power is no lower than `p_min_w`
+    /// (< 0, the most the battery accepts), searched in [−`t_env`, 0] by bisection; returns
+    /// −`t_env` if that already satisfies the limit.
+    pub fn regen_torque_for_power(&self, t_env: f64, speed_radps: f64, p_min_w: f64) -> f64 {
+        if self.electrical_power(-t_env, speed_radps) >= p_min_w {
+            return -t_env;
+        }
+        // P_e(T) rises towards T = 0 wherever the limit can bind (|P_e| large ⇒ ω large).
+        let (mut lo, mut hi) = (-t_env, 0.0);
+        for _ in 0..40 {
+            let mid = 0.5 * (lo + hi);
+            if self.electrical_power(mid, speed_radps) >= p_min_w {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn motor() -> Motor {
+        Motor::new(&MotorConfig::default()).unwrap()
+    }
+
+    #[test]
+    fn envelope_corner_is_power_over_torque() {
+        // 150 kW / 300 N·m → corner at 500 rad/s (4775 rpm).
+        let m = motor();
+        assert_eq!(m.max_drive_torque(0.0), 300.0);
+        assert_eq!(m.max_drive_torque(500.0), 300.0);
+        assert!((m.max_drive_torque(1000.0) - 150.0).abs() < 1e-12);
+        assert!((m.max_regen_torque(-750.0) - 200.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn generated_table_reproduces_the_parametric_model_at_its_nodes_and_between() {
+        let cfg = MotorConfig::default();
+        let m = motor();
+        // Nodes: exact. Torque axis spacing 10 N·m, speed 1256.6/48 rad/s.
+        for &t in &[-300.0, -100.0, 0.0, 250.0] {
+            for j in [0usize, 7, 48] {
+                let w = m.map.speed_axis()[j];
+                assert!((m.map.loss(t, w) - parametric_loss(&cfg, t, w)).abs() < 1e-9);
+            }
+        }
+        // Mid-cell: bilinear error of k_c·T² over a 10 N·m cell is k_c·(Δ/2)² = 1.25 W.
+        let w = m.map.speed_axis()[10];
+        let err = m.map.loss(-95.0, w) - parametric_loss(&cfg, -95.0, w);
+        assert!((err - 1.25).abs() < 1e-6, "{err}");
+    }
+
+    #[test]
+    fn loss_slopes_match_finite_differences_inside_a_cell() {
+        let m = motor();
+        let (t, w) = (-73.0, 401.3);
+        let (_, dt, dw) = m.map.loss_and_slopes(t, w);
+        let h = 1e-4;
+        let fdt = (m.map.loss(t + h, w) - m.map.loss(t - h, w)) / (2.0 * h);
+        let fdw = (m.map.loss(t, w + h) - m.map.loss(t, w - h)) / (2.0 * h);
+        assert!((dt - fdt).abs() < 1e-6 && (dw - fdw).abs() < 1e-6);
+    }
+
+    #[test]
+    fn electrical_power_hand_value() {
+        // T = −100 N·m at 400 rad/s: mech −40 kW; loss = 0.05·1e4 + 2·400 + 5e-7·6.4e7 + 150
+        // = 500 + 800 + 32 + 150 = 1482 W (at a node in T; bilinear in ω adds < 1 W).
+        let m = motor();
+        let p = m.electrical_power(-100.0, 400.0);
+        assert!((p - (-40000.0 + 1482.0)).abs() < 1.0, "{p}");
+        // Regen costs energy at crawl speed: T = −50 N·m at 5 rad/s.
+        assert!(m.electrical_power(-50.0, 5.0) > 0.0);
+    }
+
+    #[test]
+    fn regen_torque_for_power_meets_the_limit() {
+        let m = motor();
+        let t = m.regen_torque_for_power(300.0, 500.0, -60000.0);
+        assert!((m.electrical_power(t, 500.0) + 60000.0).abs() < 1.0);
+        assert_eq!(m.regen_torque_for_power(50.0, 500.0, -60000.0), -50.0);
+    }
+
+    #[test]
+    fn csv_map_round_trip_and_errors() {
+        let text = "torque_nm\\speed_rpm,0,1000,2000\n-100,600,900,1300\n0,100,300,600\n100,600,900,1300\n";
+        let map = LossMap::from_csv_str(text, "map.csv").unwrap();
+        assert!(
+            (map.loss(-50.0, rpm_to_radps(500.0)) - 0.5 * (0.5 * (600.0 + 900.0) + 0.5 * (100.0 + 300.0))).abs() < 1e-9
+        );
+        let e = LossMap::from_csv_str("", "map.csv").unwrap_err().to_string();
+        assert!(e.contains("map.csv") && e.contains("empty"), "{e}");
+        let e = LossMap::from_csv_str("x,0,1000\n-100,1,x\n0,1,2\n", "map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("not a number"), "{e}");
+        let e = LossMap::from_csv_str("x,0,1000\n-100,1,-2\n0,1,2\n", "map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("negative"), "{e}");
+        let e = LossMap::from_csv_str("x,0,1000\n0,1,2\n-100,1,2\n", "map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 3") && e.contains("increase"), "{e}");
+        let e = LossMap::from_csv_str("x,0,1000\n0,1,2\n", "map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("at least 2 torque rows"), "{e}");
+        let e = LossMap::from_csv_str("x,0,1000\n0,1\n", "map.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line 2") && e.contains("cells"), "{e}");
+    }
+}

@@ -1,0 +1,96 @@
+//! `series`: motor first up to every limit, friction makes up the rest (SPEC §5).
+//!
+//! Regen = min(T_total at the motor, envelope, battery charge power, low-speed fade), times a
+//! slip cut-back factor k: once the front slip magnitude passes `series_slip_threshold_fraction`
+//! × s_max, the target of k falls linearly to 0 at s_max; k drops at once and recovers at
+//! `series_recovery_rate_per_s`. Friction takes the rest, T_f1 = β·(T_total − |T_m,wheel|).
+
+use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
+use crate::plant::tire::slip;
+use crate::plant::Plant;
+
+/// Regen-first series blending.
+#[derive(Debug, Clone)]
+pub struct Series {
+    limits: RegenLimits,
+    threshold_fraction: f64,
+    recovery_rate: f64,
+    /// Slip cut-back factor k ∈ [0, 1].
+    cutback: f64,
+}
+
+impl Series {
+    pub fn new(plant: &Plant) -> Self {
+        let cal = &plant.config().calibration;
+        Self {
+            limits: RegenLimits::new(plant),
+            threshold_fraction: cal.series_slip_threshold_fraction,
+            recovery_rate: cal.series_recovery_rate_per_s,
+            cutback: 1.0,
+        }
+    }
+}
+
+impl Strategy for Series {
+    fn name(&self) -> &'static str {
+        "series"
+    }
+
+    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+        let demand = input.demand_nm.max(0.0);
+        let s1 = slip(input.omega_front, self.limits.plant().tire_radius_m, input.v_mps);
+        let s_max = input.slip_limit;
+        let thr = self.threshold_fraction * s_max;
+        let target = if s1 < -thr {
+            ((s_max + s1) / (s_max - thr)).clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.cutback = target.min(self.cutback + self.recovery_rate * input.dt_s);
+        let wanted = self.limits.motor_for_wheel(demand);
+        let motor = wanted.min(self.limits.max_regen_motor_torque(input)) * self.cutback;
+        let regen_wheel = self.limits.wheel_for_motor(motor);
+        BrakeCommand {
+            motor_torque_nm: -motor,
+            friction_front_nm: self.limits.friction_front(demand, regen_wheel),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategy::test_support::{input, plant};
+
+    #[test]
+    fn motor_takes_all_it_can_and_friction_the_rest() {
+        let p = plant();
+        let mut s = Series::new(&p);
+        // 1000 N·m at 15 m/s: motor needs 1000·0.97/8.28 = 117.1 N·m, within every limit.
+        let c = s.command(&input(&p, 15.0, 1000.0));
+        assert!((c.motor_torque_nm + 1000.0 * 0.97 / 8.28).abs() < 1e-9);
+        assert!(c.friction_front_nm.abs() < 1e-9);
+        // 4000 N·m: motor saturates at the envelope/battery limit, friction takes β of the rest.
+        let inp = input(&p, 15.0, 4000.0);
+        let c = s.command(&inp);
+        let max = RegenLimits::new(&p).max_regen_motor_torque(&inp);
+        assert!((c.motor_torque_nm + max).abs() < 1e-9);
+        let regen_wheel = 8.28 * max / 0.97;
+        assert!((c.friction_front_nm - 0.7 * (4000.0 - regen_wheel)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn slip_past_the_threshold_cuts_regen_back_and_it_recovers_slowly() {
+        let p = plant();
+        let mut s = Series::new(&p);
+        let mut inp = input(&p, 15.0, 1000.0);
+        // s1 = −0.12 with s_max 0.15, threshold 0.09 → k = (0.15 − 0.12)/(0.06) = 0.5.
+        inp.omega_front = 15.0 * (1.0 - 0.12) / p.tire_radius_m;
+        let c = s.command(&inp);
+        assert!((c.motor_torque_nm + 0.5 * 1000.0 * 0.97 / 8.28).abs() < 1e-9);
+        // Slip gone: k recovers by 2/s × 0.01 s per period.
+        inp.omega_front = 15.0 / p.tire_radius_m;
+        let c = s.command(&inp);
+        assert!((c.motor_torque_nm + 0.52 * 1000.0 * 0.97 / 8.28).abs() < 1e-9);
+    }
+}
