@@ -76,25 +76,39 @@ impl Battery {
     /// Effective charge-current limit I_max, A (≥ 0): the table and V_max, i.e.
     /// OCV + I·R_int ≤ V_max ⇒ I ≤ (V_max − OCV)/R_int.
     pub fn max_charge_current(&self, soc: f64) -> f64 {
+        self.max_charge_current_at(soc, self.ocv(soc))
+    }
+
+    /// [`Battery::max_charge_current`] with the OCV at `soc` already known, A.
+    pub fn max_charge_current_at(&self, soc: f64, ocv: f64) -> f64 {
         let table = self.table_charge_limit(soc);
         let r = self.cfg.internal_resistance_ohm;
         if r <= 0.0 {
             return table;
         }
-        let headroom = ((self.max_voltage() - self.ocv(soc)) / r).max(0.0);
+        let headroom = ((self.max_voltage() - ocv) / r).max(0.0);
         table.min(headroom)
     }
 
     /// Largest charging power magnitude at the terminals, W: (OCV + I_max·R)·I_max.
     pub fn max_charge_power(&self, soc: f64) -> f64 {
-        let i = self.max_charge_current(soc);
-        (self.ocv(soc) + i * self.cfg.internal_resistance_ohm) * i
+        self.max_charge_power_at(soc, self.ocv(soc))
+    }
+
+    /// [`Battery::max_charge_power`] with the OCV at `soc` already known, W.
+    pub fn max_charge_power_at(&self, soc: f64, ocv: f64) -> f64 {
+        let i = self.max_charge_current_at(soc, ocv);
+        (ocv + i * self.cfg.internal_resistance_ohm) * i
     }
 
     /// Largest discharge power at the terminals, W: (OCV − I_d·R)·I_d at the discharge limit
     /// (or at the matched-load maximum OCV/(2R) if that is lower).
     pub fn max_discharge_power(&self, soc: f64) -> f64 {
-        let ocv = self.ocv(soc);
+        self.max_discharge_power_at(self.ocv(soc))
+    }
+
+    /// [`Battery::max_discharge_power`] at a known open-circuit voltage `ocv`, W.
+    pub fn max_discharge_power_at(&self, ocv: f64) -> f64 {
         let r = self.cfg.internal_resistance_ohm;
         let mut i = self.cfg.max_discharge_current_a;
         if r > 0.0 {
@@ -107,7 +121,11 @@ impl Battery {
     /// I = 2P / (OCV + √(OCV² − 4·R·P)), the root that is continuous through P = 0.
     /// Powers beyond the matched-load maximum OCV²/(4R) are clamped to it.
     pub fn current(&self, p_w: f64, soc: f64) -> f64 {
-        let ocv = self.ocv(soc);
+        self.current_at(p_w, self.ocv(soc))
+    }
+
+    /// [`Battery::current`] at a known open-circuit voltage `ocv`, A.
+    pub fn current_at(&self, p_w: f64, ocv: f64) -> f64 {
         let r = self.cfg.internal_resistance_ohm;
         let disc = (ocv * ocv - 4.0 * r * p_w).max(0.0);
         2.0 * p_w / (ocv + disc.sqrt())

@@ -194,11 +194,11 @@ impl Plant {
     /// Motor torque bounds (lo ≤ 0 ≤ hi), N·m, at motor speed `w_m` and `soc` from the envelope
     /// and the battery's charge/discharge power, evaluated only where a torque `probe_lo`
     /// (`probe_hi`) would need them.
-    fn motor_bounds(&self, w_m: f64, soc: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
+    fn motor_bounds(&self, w_m: f64, soc: f64, ocv: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
         let env_lo = self.motor.max_regen_torque(w_m);
         let mut lo = -env_lo;
         if probe_lo < 0.0 {
-            let p_min = -self.battery.max_charge_power(soc);
+            let p_min = -self.battery.max_charge_power_at(soc, ocv);
             let t = probe_lo.max(lo);
             if self.motor.electrical_power(t, w_m) < p_min {
                 lo = self.motor.regen_torque_for_power(-t, w_m, p_min);
@@ -206,7 +206,7 @@ impl Plant {
         }
         let mut hi = self.motor.max_drive_torque(w_m);
         if probe_hi > 0.0 {
-            let p_max = self.battery.max_discharge_power(soc);
+            let p_max = self.battery.max_discharge_power_at(ocv);
             let t = probe_hi.min(hi);
             if self.motor.electrical_power(t, w_m) > p_max {
                 // P_e rises monotonically with T > 0: bisection on [0, t].
@@ -242,7 +242,14 @@ impl Plant {
         } else {
             0.0
         };
-        let (lo, hi) = self.motor_bounds(w_m0, s.soc, t_cmd.min(s.motor_torque_nm), t_cmd.max(s.motor_torque_nm));
+        let ocv = self.battery.ocv(s.soc);
+        let (lo, hi) = self.motor_bounds(
+            w_m0,
+            s.soc,
+            ocv,
+            t_cmd.min(s.motor_torque_nm),
+            t_cmd.max(s.motor_torque_nm),
+        );
         let t_target = t_cmd.clamp(lo, hi);
         let alpha = 1.0 - (-dt / self.motor.time_constant_s).exp();
         let t_m = (s.motor_torque_nm + alpha * (t_target - s.motor_torque_nm)).clamp(lo, hi);
@@ -329,9 +336,9 @@ impl Plant {
         let w_mean = [0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1])];
         let w_m = self.gear_ratio * w_mean[0];
         let p_e = self.motor.electrical_power(t_m, w_m);
-        let current = self.battery.current(p_e, s.soc);
-        let voltage = self.battery.terminal_voltage(current, s.soc);
-        let charge_limit = self.battery.max_charge_current(s.soc);
+        let current = self.battery.current_at(p_e, ocv);
+        let voltage = ocv - current * self.battery.resistance_ohm();
+        let charge_limit = self.battery.max_charge_current_at(s.soc, ocv);
 
         s.time_s += dt;
         s.position_m += v_mean * dt;

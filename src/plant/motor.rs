@@ -15,10 +15,23 @@ pub struct LossMap {
     speed_radps: Vec<f64>,
     /// Row-major `[torque][speed]`, W, every value ≥ 0.
     loss_w: Vec<f64>,
+    /// (first point, 1/spacing) of each axis when it is uniform: O(1) cell lookup.
+    uniform: [Option<(f64, f64)>; 2],
+}
+
+/// (x₀, 1/Δx) if `axis` is uniformly spaced (to 1e-9 relative), for O(1) lookups.
+fn uniform_spacing(axis: &[f64]) -> Option<(f64, f64)> {
+    let n = axis.len();
+    let dx = (axis[n - 1] - axis[0]) / (n - 1) as f64;
+    let uniform = axis
+        .iter()
+        .enumerate()
+        .all(|(i, &x)| (x - (axis[0] + dx * i as f64)).abs() <= 1e-9 * dx.abs().max(1.0));
+    uniform.then(|| (axis[0], 1.0 / dx))
 }
 
 /// Index i of the cell [x_i, x_{i+1}] holding x (clamped) and the weight of x_{i+1}.
-fn cell(axis: &[f64], x: f64) -> (usize, f64) {
+fn cell(axis: &[f64], uniform: Option<(f64, f64)>, x: f64) -> (usize, f64) {
     let n = axis.len();
     if x <= axis[0] {
         return (0, 0.0);
@@ -26,7 +39,10 @@ fn cell(axis: &[f64], x: f64) -> (usize, f64) {
     if x >= axis[n - 1] {
         return (n - 2, 1.0);
     }
-    let i = axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2);
+    let i = match uniform {
+        Some((x0, inv_dx)) => (((x - x0) * inv_dx) as usize).min(n - 2),
+        None => axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2),
+    };
     (i, (x - axis[i]) / (axis[i + 1] - axis[i]))
 }
 
@@ -45,10 +61,12 @@ impl LossMap {
                 format!("loss {bad} W: must be finite and >= 0"),
             ));
         }
+        let uniform = [uniform_spacing(&torque_nm), uniform_spacing(&speed_radps)];
         Ok(Self {
             torque_nm,
             speed_radps,
             loss_w,
+            uniform,
         })
     }
 
@@ -70,10 +88,12 @@ impl LossMap {
                 loss.push(parametric_loss(m, t, w));
             }
         }
+        let uniform = [uniform_spacing(&torque), uniform_spacing(&speed)];
         Self {
             torque_nm: torque,
             speed_radps: speed,
             loss_w: loss,
+            uniform,
         }
     }
 
@@ -181,8 +201,8 @@ impl LossMap {
     /// bilinear interpolant (one-sided at cell edges, zero outside the table).
     pub fn loss_and_slopes(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64) {
         let w = speed_radps.abs();
-        let (i, ft) = cell(&self.torque_nm, torque_nm);
-        let (j, fw) = cell(&self.speed_radps, w);
+        let (i, ft) = cell(&self.torque_nm, self.uniform[0], torque_nm);
+        let (j, fw) = cell(&self.speed_radps, self.uniform[1], w);
         let nw = self.speed_radps.len();
         let l00 = self.loss_w[i * nw + j];
         let l01 = self.loss_w[i * nw + j + 1];
@@ -281,20 +301,42 @@ impl Motor {
     }
 
     /// The regenerative torque (≤ 0) whose electrical power is no lower than `p_min_w`
-    /// (< 0, the most the battery accepts), searched in [−`t_env`, 0] by bisection; returns
-    /// −`t_env` if that already satisfies the limit.
+    /// (< 0, the most the battery accepts), in [−`t_env`, 0]; returns −`t_env` if that already
+    /// satisfies the limit. Safeguarded Newton on P_e(T) − p_min, which is piecewise linear in
+    /// T for a bilinear table (so it ends in a few steps), with bisection as the fallback.
     pub fn regen_torque_for_power(&self, t_env: f64, speed_radps: f64, p_min_w: f64) -> f64 {
-        if self.electrical_power(-t_env, speed_radps) >= p_min_w {
+        let w = speed_radps;
+        let f = |t: f64| {
+            let (loss, dl_dt, _) = self.map.loss_and_slopes(t, w);
+            (t * w + loss - p_min_w, w + dl_dt)
+        };
+        let (f_lo, _) = f(-t_env);
+        if f_lo >= 0.0 {
             return -t_env;
         }
-        // P_e(T) rises towards T = 0 wherever the limit can bind (|P_e| large ⇒ ω large).
+        // Bracket [lo, hi] with f(lo) < 0 ≤ f(hi); P_e rises towards T = 0 wherever the limit
+        // can bind (|P_e| large ⇒ ω large).
         let (mut lo, mut hi) = (-t_env, 0.0);
-        for _ in 0..40 {
-            let mid = 0.5 * (lo + hi);
-            if self.electrical_power(mid, speed_radps) >= p_min_w {
-                hi = mid;
+        let mut t = -t_env;
+        let (mut ft, mut slope) = (f_lo, f(-t_env).1);
+        for _ in 0..60 {
+            let newton = t - ft / slope;
+            t = if slope > 0.0 && newton > lo && newton < hi {
+                newton
             } else {
-                lo = mid;
+                0.5 * (lo + hi)
+            };
+            (ft, slope) = f(t);
+            if ft >= 0.0 {
+                hi = t;
+                if ft <= 1e-9 * p_min_w.abs() {
+                    break;
+                }
+            } else {
+                lo = t;
+            }
+            if hi - lo < 1e-9 {
+                break;
             }
         }
         hi

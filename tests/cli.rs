@@ -1,0 +1,258 @@
+//! End-to-end CLI checks: outputs of `run`/`compare`, and every input error gives a clear
+//! message naming the file/line/key and a non-zero exit, never a panic.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn bb(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_brakeblend"))
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts a clean failure: exit code 2, no panic, and every `needle` in the message.
+fn fails_with(args: &[&str], needles: &[&str]) {
+    let o = bb(args);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "args {args:?}: {e}");
+    assert!(!e.contains("panicked"), "args {args:?} panicked: {e}");
+    for n in needles {
+        assert!(e.contains(n), "args {args:?}: message lacks `{n}`: {e}");
+    }
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p.display().to_string()
+}
+
+#[test]
+fn bad_vehicle_files_name_the_file_and_key() {
+    let d = tempfile::tempdir().unwrap();
+    let cases = [
+        (
+            "neg.toml",
+            "[body]\nmass_kg = -1928.0\n",
+            vec!["neg.toml", "body.mass_kg"],
+        ),
+        (
+            "nan.toml",
+            "[body]\nmass_kg = nan\n",
+            vec!["nan.toml", "body.mass_kg", "finite"],
+        ),
+        (
+            "beta.toml",
+            "[brakes]\nfront_share = 1.2\n",
+            vec!["beta.toml", "brakes.front_share"],
+        ),
+        (
+            "hg.toml",
+            "[body]\ncg_height_m = 2.675\n",
+            vec!["hg.toml", "body.cg_height_m"],
+        ),
+        ("key.toml", "[body]\nmass = 1.0\n", vec!["key.toml", "mass"]),
+        ("syntax.toml", "[body\n", vec!["syntax.toml"]),
+        (
+            "table.toml",
+            "[battery]\nocv_soc = [0.0, 0.6, 0.5, 1.0]\nocv_cell_v = [3.0, 3.6, 3.7, 4.2]\n",
+            vec!["table.toml", "battery.ocv_soc[2]"],
+        ),
+        ("map.toml", "[motor]\nloss_map_csv = \"nomap.csv\"\n", vec!["nomap.csv"]),
+    ];
+    for (name, text, needles) in cases {
+        let f = write(d.path(), name, text);
+        let out = d.path().join("out").display().to_string();
+        fails_with(&["run", "--vehicle", &f, "--out", &out], &needles);
+    }
+    fails_with(
+        &["run", "--vehicle", "/nonexistent/car.toml"],
+        &["/nonexistent/car.toml"],
+    );
+}
+
+#[test]
+fn bad_cycle_files_name_the_file_and_line() {
+    let d = tempfile::tempdir().unwrap();
+    let cases = [
+        ("nohdr.csv", "0,0\n1,5\n", vec!["nohdr.csv", "line 1"]),
+        (
+            "cell.csv",
+            "time_s,speed_kmh\n0,0\n1,fast\n",
+            vec!["cell.csv", "line 3", "speed_kmh"],
+        ),
+        (
+            "back.csv",
+            "time_s,speed_kmh\n0,0\n2,5\n1,5\n",
+            vec!["back.csv", "line 4"],
+        ),
+        ("neg.csv", "time_s,speed_kmh\n0,0\n1,-5\n", vec!["neg.csv", "line 3"]),
+        ("nan.csv", "time_s,speed_kmh\n0,0\n1,NaN\n", vec!["nan.csv", "line 3"]),
+        ("empty.csv", "", vec!["empty.csv"]),
+    ];
+    for (name, text, needles) in cases {
+        let f = write(d.path(), name, text);
+        fails_with(
+            &["run", "--cycle", &f, "--out", &d.path().join("o").display().to_string()],
+            &needles,
+        );
+    }
+    fails_with(&["run", "--cycle", "nosuchcycle"], &["nosuchcycle", "wltc3b"]);
+    fails_with(&["run", "--cycle", "/nonexistent/c.csv"], &["/nonexistent/c.csv"]);
+}
+
+#[test]
+fn bad_loss_map_and_flags_are_clear_errors() {
+    let d = tempfile::tempdir().unwrap();
+    write(d.path(), "map.csv", "torque_nm\\speed_rpm,0,1000\n-100,1,x\n0,1,2\n");
+    let car = write(d.path(), "car.toml", "[motor]\nloss_map_csv = \"map.csv\"\n");
+    fails_with(&["run", "--vehicle", &car], &["map.csv", "line 2"]);
+    write(d.path(), "empty.csv", "");
+    let car = write(d.path(), "car2.toml", "[motor]\nloss_map_csv = \"empty.csv\"\n");
+    fails_with(&["run", "--vehicle", &car], &["empty.csv", "empty"]);
+    fails_with(&["run", "--soc0", "1.5"], &["SOC"]);
+    fails_with(&["run", "--plant-dt", "0.02"], &["plant step"]);
+    fails_with(&["run", "--plant-dt", "0.003"], &["multiple"]);
+    fails_with(&["stop", "--intensity=-1"], &["intensity"]);
+    let o = bb(&["run", "--strategy", "nosuch"]);
+    assert_ne!(o.status.code(), Some(0));
+    assert!(stderr(&o).contains("nosuch"));
+}
+
+#[test]
+fn unwritable_output_folder_is_a_clear_error() {
+    let d = tempfile::tempdir().unwrap();
+    let file = write(d.path(), "plain_file", "x");
+    let out = format!("{file}/sub");
+    fails_with(&["run", "--cycle", "us06", "--out", &out], &["plain_file"]);
+}
+
+#[test]
+fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("r");
+    let o = bb(&[
+        "run",
+        "--cycle",
+        "us06",
+        "--strategy",
+        "series",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "strategy",
+        "cycle",
+        "road",
+        "duration_s",
+        "distance_km",
+        "energy_kj",
+        "recovery_rate",
+        "recovery_rates",
+        "soc_start",
+        "soc_end",
+        "speed_rmse_kmh",
+        "speed_max_error_kmh",
+        "motor_brake_torque_max_nm",
+        "torque_variation_nm",
+        "slip_front_min",
+        "slip_rear_min",
+        "slip_violation_s",
+        "energy_balance_rel_error",
+        "wall_time_s",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    for key in [
+        "regen_battery",
+        "braking_total",
+        "friction_front",
+        "friction_rear",
+        "motor_braking",
+        "aero",
+        "rolling",
+        "traction_battery",
+    ] {
+        assert!(summary["energy_kj"].get(key).is_some(), "energy_kj lacks {key}");
+    }
+    assert_eq!(summary["cycle"], "us06");
+    assert!((summary["duration_s"].as_f64().unwrap() - 600.0).abs() < 1e-9);
+    let csv = std::fs::read_to_string(out.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(header.starts_with("time_s,target_speed_kmh,speed_kmh,"), "{header}");
+    // 100 Hz over 600 s: 60 000 rows + header.
+    assert_eq!(csv.lines().count(), 60_001);
+    // A second run into the same folder is refused without --force.
+    fails_with(
+        &["run", "--cycle", "us06", "--out", out.to_str().unwrap()],
+        &["--force"],
+    );
+    let o = bb(&[
+        "run",
+        "--cycle",
+        "us06",
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+        "--record-hz",
+        "10",
+    ]);
+    assert!(o.status.success());
+    assert_eq!(
+        std::fs::read_to_string(out.join("timeseries.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        6_001
+    );
+}
+
+#[test]
+fn compare_writes_table_json_and_a_folder_per_strategy() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("c");
+    let o = bb(&[
+        "compare",
+        "--cycle",
+        "us06",
+        "--strategies",
+        "friction,series",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("| friction |") && table.contains("| series |"),
+        "{table}"
+    );
+    assert!(
+        out.join("comparison.md").exists()
+            && out.join("friction/summary.json").exists()
+            && out.join("series/timeseries.csv").exists()
+    );
+    let cmp: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("comparison.json")).unwrap()).unwrap();
+    assert_eq!(cmp["runs"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn cycles_and_default_vehicle_print() {
+    let o = bb(&["cycles"]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && t.contains("wltc3b") && t.contains("23.266"),
+        "{t}"
+    );
+    let o = bb(&["vehicle", "--print-default"]);
+    let t = String::from_utf8_lossy(&o.stdout);
+    assert!(t.contains("mass_kg = 1928.0") && t.contains("# Vehicle mass in kg"));
+}

@@ -1,0 +1,197 @@
+//! Plant checks against hand calculations and invariants (SPEC §3): coast-down vs the
+//! analytic solution, a friction-only hard stop at several step sizes, static slip.
+
+use brakeblend::config::{Road, VehicleConfig};
+use brakeblend::plant::{tire, ActuatorCommand, Plant, PlantState};
+use brakeblend::units::{kmh_to_mps, G};
+
+fn plant() -> Plant {
+    Plant::new(&VehicleConfig::default(), Road::Dry).unwrap()
+}
+
+/// Coast-down with aero and rolling resistance only: m_eff·v̇ = −(c·v² + F_r), whose solution is
+/// v(t) = √(F_r/c)·tan(θ₀ − t·√(c·F_r)/m_eff), θ₀ = atan(v₀·√(c/F_r)), and distance
+/// x(t) = (m_eff/c)·ln(cos θ(t)/cos θ₀). m_eff = m + (J₁ + J₂)/R² (the wheels and rotor spin down
+/// with the car; their slip is negligible).
+#[test]
+fn coast_down_from_100_kmh_matches_the_analytic_solution() {
+    let p = plant();
+    let dt = 1e-3;
+    let v0 = kmh_to_mps(100.0);
+    let mut s = p.rolling_state(v0, 0.5);
+    let c = p.body.aero_coeff;
+    let fr = p.body.rolling_resistance * p.body.mass_kg * G;
+    let r = p.tire_radius_m;
+    let m_eff = p.body.mass_kg + (p.inertia_front + p.inertia_rear) / (r * r);
+    let k = (c * fr).sqrt() / m_eff;
+    let theta0 = (v0 * (c / fr).sqrt()).atan();
+    let t_stop = theta0 / k;
+    let cmd = ActuatorCommand::default();
+    let mut checked = 0;
+    let mut n = 0usize;
+    while s.v_mps > 0.0 && n < 400_000 {
+        p.step(&mut s, &cmd, dt);
+        n += 1;
+        let t = n as f64 * dt;
+        if n % 20_000 == 0 {
+            let th = theta0 - k * t;
+            let v_exact = (fr / c).sqrt() * th.tan();
+            let x_exact = m_eff / c * (th.cos() / theta0.cos()).ln();
+            assert!(
+                (s.v_mps - v_exact).abs() < 2e-3 * v0,
+                "t={t}: v {} vs {v_exact}",
+                s.v_mps
+            );
+            assert!(
+                (s.position_m - x_exact).abs() < 1e-3 * x_exact,
+                "t={t}: x {} vs {x_exact}",
+                s.position_m
+            );
+            checked += 1;
+        }
+    }
+    let t_end = n as f64 * dt;
+    assert!(checked >= 5);
+    // Stop time within 0.5 % of the analytic m_eff/√(c·F_r)·θ₀ (≈ 210 s for the default car).
+    assert!(
+        (t_end - t_stop).abs() < 5e-3 * t_stop,
+        "stopped at {t_end} s, analytic {t_stop} s"
+    );
+    assert!((t_stop - 210.0).abs() < 15.0, "{t_stop}");
+}
+
+/// Friction-only stop at intensity 0.8 from 100 km/h; returns (distance, min ω, front slip
+/// samples during the steady phase).
+fn friction_stop(dt: f64) -> (f64, f64, Vec<f64>, PlantState) {
+    let p = plant();
+    let v0 = kmh_to_mps(100.0);
+    let mut s = p.rolling_state(v0, 0.5);
+    let t_total = 0.8 * p.body.mass_kg * G * p.tire_radius_m;
+    let beta = p.brake.front_share;
+    let mut min_omega = f64::INFINITY;
+    let mut steady = Vec::new();
+    let steps = (30.0 / dt) as usize;
+    for n in 0..steps {
+        let t = n as f64 * dt;
+        let demand = t_total * (t / 0.3).min(1.0);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 0.0,
+            friction_front_nm: beta * demand,
+        };
+        let o = p.step(&mut s, &cmd, dt);
+        for x in [
+            s.v_mps,
+            s.omega_front,
+            s.omega_rear,
+            o.slip[0],
+            o.slip[1],
+            o.tire_force_n[0],
+        ] {
+            assert!(x.is_finite(), "non-finite state at t={t}: {s:?}");
+        }
+        min_omega = min_omega.min(s.omega_front.min(s.omega_rear));
+        if s.v_mps < 0.8 * v0 && s.v_mps > 0.2 * v0 {
+            steady.push(o.slip[0]);
+        }
+        if s.v_mps == 0.0 {
+            break;
+        }
+    }
+    (s.position_m, min_omega, steady, s)
+}
+
+#[test]
+fn friction_stop_at_1ms_is_stable_and_converged_against_0_1ms() {
+    let (x1, wmin1, slips, end) = friction_stop(1e-3);
+    let (x01, wmin01, _, _) = friction_stop(1e-4);
+    assert_eq!(end.v_mps, 0.0, "the car must come to rest");
+    assert!(wmin1 >= 0.0 && wmin01 >= 0.0);
+    assert!((x1 - x01).abs() < 5e-3 * x01, "1 ms: {x1} m, 0.1 ms: {x01} m");
+
+    // Slip settles at the static value where μ(s)·F_z1 balances the front brake:
+    // T_f1 = 0.7·0.8·m·g·R at decel ≈ 0.8 g ⇒ μ₁ = T_f1/(R·F_z1) minus the wheel's own spin-down.
+    let p = plant();
+    let fz1 = p.body.axle_loads(-0.8 * G).0;
+    let t_f1 = 0.7 * 0.8 * p.body.mass_kg * G * p.tire_radius_m;
+    let wheel_decel_torque = p.inertia_front * 0.8 * G / p.tire_radius_m;
+    let mu_needed = (t_f1 - wheel_decel_torque) / (p.tire_radius_m * fz1);
+    let (mut lo, mut hi) = (-0.18, 0.0);
+    for _ in 0..100 {
+        let m = 0.5 * (lo + hi);
+        if -p.tire.mu(m) > mu_needed {
+            lo = m
+        } else {
+            hi = m
+        }
+    }
+    let s_static = 0.5 * (lo + hi);
+    let mean = slips.iter().sum::<f64>() / slips.len() as f64;
+    let spread = slips.iter().fold(0.0_f64, |m, s| m.max((s - mean).abs()));
+    assert!(
+        (mean - s_static).abs() < 0.05 * s_static.abs(),
+        "mean slip {mean} vs static {s_static}"
+    );
+    assert!(spread < 0.1 * s_static.abs(), "slip does not settle: spread {spread}");
+    // Distance by hand: the demand's ramp (0.3 s: half of it lost) and the brake lag τ_h run
+    // at v₀, then the deceleration z·m·g/m_eff (part of the torque spins the wheels down):
+    // x ≈ v₀·(0.15 + τ_h) + v₀²·m_eff/(2·z·m·g) ≈ 57.3 m; drag (≈ 2 %) is left out.
+    let v0 = kmh_to_mps(100.0);
+    let r = p.tire_radius_m;
+    let m_eff = p.body.mass_kg + (p.inertia_front + p.inertia_rear) / (r * r);
+    let x_hand = v0 * (0.15 + p.brake.time_constant_s) + v0 * v0 * m_eff / (2.0 * 0.8 * p.body.mass_kg * G);
+    assert!((x1 - x_hand).abs() < 0.03 * x_hand, "{x1} vs {x_hand}");
+}
+
+#[test]
+fn plant_is_stable_at_5ms_and_0_1ms_down_to_standstill() {
+    for dt in [5e-3, 1e-4] {
+        let (x, wmin, _, end) = friction_stop(dt);
+        assert!(x.is_finite() && wmin >= 0.0 && end.v_mps == 0.0, "dt {dt}");
+    }
+}
+
+#[test]
+fn locked_wheels_on_ice_are_held_at_zero_and_the_car_still_stops() {
+    // 0.8 g demand on ice (μ = 0.1): the wheels lock; ω must stay exactly 0, never negative.
+    let p = Plant::new(&VehicleConfig::default(), Road::Ice).unwrap();
+    let mut s = p.rolling_state(20.0, 0.5);
+    let cmd = ActuatorCommand {
+        motor_torque_nm: 0.0,
+        friction_front_nm: 0.7 * 0.8 * p.body.mass_kg * G * p.tire_radius_m,
+    };
+    let mut locked_time = 0.0;
+    for _ in 0..60_000 {
+        p.step(&mut s, &cmd, 1e-3);
+        assert!(s.omega_front >= 0.0 && s.omega_rear >= 0.0);
+        if s.omega_front == 0.0 {
+            locked_time += 1e-3;
+        }
+        if s.v_mps == 0.0 {
+            break;
+        }
+    }
+    assert_eq!(s.v_mps, 0.0);
+    assert!(locked_time > 10.0, "front wheel locked only {locked_time} s");
+    // Sliding on ice: deceleration μ(−1)·g + f_r·g + drag, with the drag at the distance-mean
+    // v² = v₀²/2 of a uniform stop: x ≈ v₀² / (2·(0.0961·g + 0.009·g + c·v₀²/(2m))) ≈ 179 m.
+    let mu_locked = -p.tire.mu(-1.0);
+    assert!((mu_locked - 0.0961).abs() < 1e-4, "{mu_locked}");
+    let decel = (mu_locked + p.body.rolling_resistance) * G + p.body.aero_coeff * 200.0 / p.body.mass_kg;
+    let x_hand = 400.0 / (2.0 * decel);
+    assert!(
+        (s.position_m - x_hand).abs() < 0.06 * x_hand,
+        "{} vs {x_hand}",
+        s.position_m
+    );
+}
+
+#[test]
+fn slip_is_free_rolling_at_steady_speed_with_no_torque() {
+    let p = plant();
+    let mut s = p.rolling_state(25.0, 0.5);
+    for _ in 0..1000 {
+        let o = p.step(&mut s, &ActuatorCommand::default(), 1e-3);
+        assert!(o.slip[0].abs() < 1e-3 && o.slip[1].abs() < 1e-3);
+    }
+    let _ = tire::slip(s.omega_front, p.tire_radius_m, s.v_mps);
+}
