@@ -1,4 +1,4 @@
-//! Whole WLTC 3b run (1800 s simulated, 1 ms plant, 100 Hz recording) per strategy.
+//! Whole WLTC 3b run (1800 s simulated, 1 ms plant, 100 Hz recording) for each baseline strategy.
 //! Target (issue 2): > 2000× real time, i.e. < 0.9 s per run with `series` on 2 cores.
 //!
 //! `cargo bench --bench wltc`
@@ -17,7 +17,7 @@ fn wltc(c: &mut Criterion) {
     let plant = Plant::new(&car, settings.road).unwrap();
     let mut group = c.benchmark_group("wltc3b");
     group.sample_size(10);
-    for kind in [StrategyKind::Series] {
+    for kind in StrategyKind::ALL {
         group.bench_function(kind.name(), |b| {
             b.iter(|| {
                 let mut s = kind.build(&plant);

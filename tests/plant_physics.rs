@@ -33,7 +33,7 @@ fn coast_down_from_100_kmh_matches_the_analytic_solution() {
         p.step(&mut s, &cmd, dt);
         n += 1;
         let t = n as f64 * dt;
-        if n % 20_000 == 0 {
+        if n.is_multiple_of(20_000) {
             let th = theta0 - k * t;
             let v_exact = (fr / c).sqrt() * th.tan();
             let x_exact = m_eff / c * (th.cos() / theta0.cos()).ln();
