@@ -89,3 +89,26 @@ fn wltc3b_recovery_ordering_tracking_and_sanity_figures() {
     // Regeneration leaves more charge: SOC end ordered like the recovery.
     assert!(s.soc_end > p.soc_end && p.soc_end > f.soc_end);
 }
+
+#[test]
+fn recorded_series_does_not_grow_with_the_plant_step() {
+    // 20 s: accelerate to 50 km/h, brake to rest. 100 Hz recording at 1 ms and 0.1 ms.
+    let cycle = Cycle::new("ramp", vec![0.0, 8.0, 12.0, 20.0], vec![0.0, 13.9, 13.9, 0.0]).unwrap();
+    let car = VehicleConfig::default();
+    let mut lens = Vec::new();
+    let mut regen = Vec::new();
+    for dt in [1e-3, 1e-4] {
+        let settings = SimSettings {
+            plant_dt_s: dt,
+            ..SimSettings::default()
+        };
+        let plant = Plant::new(&car, settings.road).unwrap();
+        let mut s = StrategyKind::Series.build(&plant);
+        let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap();
+        lens.push(out.series.len());
+        regen.push(out.summary.energy_kj.regen_battery);
+    }
+    assert_eq!(lens, vec![2000, 2000]);
+    // And the result is converged in the step: E_reg agrees within 0.5 %.
+    assert!((regen[0] - regen[1]).abs() < 5e-3 * regen[1], "{regen:?}");
+}
