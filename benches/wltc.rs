@@ -17,7 +17,7 @@ fn wltc(c: &mut Criterion) {
     let plant = Plant::new(&car, settings.road).unwrap();
     let mut group = c.benchmark_group("wltc3b");
     group.sample_size(10);
-    for kind in StrategyKind::ALL {
+    for kind in StrategyKind::BASELINES {
         group.bench_function(kind.name(), |b| {
             b.iter(|| {
                 let mut s = kind.build(&plant);

@@ -8,8 +8,14 @@ pub mod units;
 
 pub use error::{Error, Result};
 pub mod driver;
+pub mod fault;
+pub mod figures;
+pub mod html;
 pub mod metrics;
+pub mod optimizer;
 pub mod plant;
 pub mod report;
+pub mod scenario;
 pub mod sim;
 pub mod strategy;
+pub mod supervisor;

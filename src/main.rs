@@ -1,14 +1,18 @@
 //! `brakeblend`: the command-line front end. A thin layer over the library: parse flags,
-//! call `brakeblend::sim`, write outputs with `brakeblend::report`.
+//! call `brakeblend::sim` / `brakeblend::scenario`, write outputs with `brakeblend::report`,
+//! `brakeblend::figures` and `brakeblend::html`.
 
 use brakeblend::config::{Road, VehicleConfig, DEFAULT_VEHICLE_TOML};
 use brakeblend::cycle::{Cycle, EMBEDDED};
 use brakeblend::error::{Error, Result};
+use brakeblend::figures::{self, RunKind};
 use brakeblend::metrics::Summary;
+use brakeblend::optimizer::NmpcSettings;
 use brakeblend::plant::Plant;
-use brakeblend::report;
+use brakeblend::scenario::{self, Scenario};
 use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
-use brakeblend::strategy::{Strategy, StrategyKind};
+use brakeblend::strategy::{StrategyKind, StrategySpec};
+use brakeblend::{html, report};
 use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -29,18 +33,23 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run one strategy on a drive cycle; writes DIR/summary.json and DIR/timeseries.csv.
+    /// Run one strategy on a drive cycle (or a named scenario); writes DIR/summary.json,
+    /// DIR/timeseries.csv and figures.
     Run(RunArgs),
-    /// Run several strategies on the same scenario and print a comparison table
+    /// Run several strategies on the same scenario: table, JSON, figures and report.html
     /// (no arguments: the paper's WLTC test, WLTC 3b, SOC 0.80, dry, into ./runs/).
     Compare(CompareArgs),
     /// Hard stop: steady at --from-kmh, then the demand ramps to z·m·g·R_t until standstill.
     Stop(StopArgs),
+    /// Every scenario with every strategy, in parallel: suite.csv, suite.md, report.html.
+    Suite(SuiteArgs),
+    /// List the named scenarios.
+    Scenarios,
     /// List the embedded drive cycles.
     Cycles,
     /// Vehicle parameters.
     Vehicle(VehicleArgs),
-    /// Time whole WLTC 3b runs (median of repeated runs, release build recommended).
+    /// Time whole WLTC 3b runs (median of repeated runs; build with --release).
     Bench(BenchArgs),
 }
 
@@ -49,32 +58,59 @@ struct CommonArgs {
     /// Vehicle TOML file (a partial file overrides the defaults; see `vehicle --print-default`).
     #[arg(long, value_name = "FILE")]
     vehicle: Option<PathBuf>,
-    /// Road surface preset.
-    #[arg(long, value_enum, default_value_t = Road::Dry)]
-    road: Road,
-    /// Initial state of charge, fraction.
-    #[arg(long, default_value_t = 0.8)]
-    soc0: f64,
+    /// Named scenario (see `scenarios`): sets the run kind, cycle, road and SOC.
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["road", "soc0"])]
+    scenario: Option<String>,
+    /// Road surface preset [default: dry].
+    #[arg(long, value_enum)]
+    road: Option<Road>,
+    /// Initial state of charge, fraction [default: 0.8].
+    #[arg(long)]
+    soc0: Option<f64>,
+    /// Switch the ABS off.
+    #[arg(long)]
+    no_abs: bool,
     /// Plant integration step, s.
     #[arg(long, default_value_t = 1e-3, value_name = "S")]
     plant_dt: f64,
     /// Time-series recording rate, Hz.
     #[arg(long, default_value_t = 100.0, value_name = "HZ")]
     record_hz: f64,
+    /// Skip the PNG figures.
+    #[arg(long)]
+    no_figures: bool,
     /// Overwrite results already in the output folder.
     #[arg(long)]
     force: bool,
+    #[command(flatten)]
+    nmpc: NmpcArgs,
+}
+
+#[derive(Args, Clone)]
+struct NmpcArgs {
+    /// NMPC horizon N (steps).
+    #[arg(long, value_name = "N")]
+    horizon: Option<usize>,
+    /// NMPC control period Δt, s (also the control period of the closed loop).
+    #[arg(long, value_name = "S")]
+    dt_control: Option<f64>,
+    /// NMPC weights w_u,w_s,w_p.
+    #[arg(long, value_name = "WU,WS,WP", value_delimiter = ',')]
+    weights: Option<Vec<f64>>,
+    /// Switch off the NMPC's prediction-error feedback (SPEC §5.1 part b).
+    #[arg(long)]
+    no_error_feedback: bool,
 }
 
 #[derive(Args)]
 struct RunArgs {
-    /// Embedded cycle name (see `cycles`) or a CSV file.
-    #[arg(long, default_value = "wltc3b")]
-    cycle: String,
+    /// Embedded cycle name (see `cycles`) or a CSV file [default: wltc3b].
+    #[arg(long, conflicts_with = "scenario")]
+    cycle: Option<String>,
     /// Blending strategy.
     #[arg(long, value_enum, default_value_t = StrategyKind::Series)]
     strategy: StrategyKind,
-    /// Output folder [default: runs/<strategy>-<cycle>].
+    /// Output folder [default: runs/<strategy>-<cycle or scenario>].
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     #[command(flatten)]
@@ -83,11 +119,11 @@ struct RunArgs {
 
 #[derive(Args)]
 struct CompareArgs {
-    /// Embedded cycle name or a CSV file.
-    #[arg(long, default_value = "wltc3b")]
-    cycle: String,
+    /// Embedded cycle name or a CSV file [default: wltc3b].
+    #[arg(long, conflicts_with = "scenario")]
+    cycle: Option<String>,
     /// Comma-separated strategies.
-    #[arg(long, value_delimiter = ',', default_value = "friction,parallel,series")]
+    #[arg(long, value_delimiter = ',', default_value = "friction,parallel,series,nmpc")]
     strategies: Vec<StrategyKind>,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "runs")]
@@ -99,13 +135,13 @@ struct CompareArgs {
 #[derive(Args)]
 struct StopArgs {
     /// Start speed, km/h.
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, conflicts_with = "scenario")]
     from_kmh: f64,
     /// Braking intensity z (demand z·m·g·R_t).
-    #[arg(long, default_value_t = 0.8)]
+    #[arg(long, default_value_t = 0.8, conflicts_with = "scenario")]
     intensity: f64,
     /// Ramp time of the demand, s.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, conflicts_with = "scenario")]
     ramp_s: f64,
     /// Blending strategy.
     #[arg(long, value_enum, default_value_t = StrategyKind::Series)]
@@ -115,6 +151,31 @@ struct StopArgs {
     out: Option<PathBuf>,
     #[command(flatten)]
     common: CommonArgs,
+}
+
+#[derive(Args)]
+struct SuiteArgs {
+    /// Comma-separated strategies.
+    #[arg(long, value_delimiter = ',', default_value = "friction,parallel,series,nmpc")]
+    strategies: Vec<StrategyKind>,
+    /// Comma-separated scenarios [default: all].
+    #[arg(long, value_delimiter = ',')]
+    scenarios: Option<Vec<String>>,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "runs/suite")]
+    out: PathBuf,
+    /// Vehicle TOML file.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Skip the PNG figures.
+    #[arg(long)]
+    no_figures: bool,
+    /// Overwrite results already in the output folder.
+    #[arg(long)]
+    force: bool,
 }
 
 #[derive(Args)]
@@ -137,109 +198,338 @@ struct BenchArgs {
     runs: usize,
 }
 
-fn load_vehicle(path: &Option<PathBuf>) -> Result<VehicleConfig> {
-    match path {
-        Some(p) => VehicleConfig::from_file(p),
-        None => Ok(VehicleConfig::default()),
+fn load_vehicle(path: &Option<PathBuf>, no_abs: bool) -> Result<VehicleConfig> {
+    let mut car = match path {
+        Some(p) => VehicleConfig::from_file(p)?,
+        None => VehicleConfig::default(),
+    };
+    if no_abs {
+        car.brakes.abs_enabled = false;
     }
+    Ok(car)
 }
 
 fn settings(c: &CommonArgs) -> Result<SimSettings> {
     if !(c.record_hz.is_finite() && c.record_hz > 0.0) {
         return Err(Error::Usage(format!("--record-hz {} must be > 0", c.record_hz)));
     }
-    let s = SimSettings {
+    let mut s = SimSettings {
         plant_dt_s: c.plant_dt,
         record_dt_s: 1.0 / c.record_hz,
-        soc0: c.soc0,
-        road: c.road,
+        soc0: c.soc0.unwrap_or(0.8),
+        road: c.road.unwrap_or(Road::Dry),
         ..SimSettings::default()
     };
+    if let Some(dt) = c.nmpc.dt_control {
+        s.control_dt_s = dt;
+    }
     s.validate()?;
     Ok(s)
 }
 
-fn build(kind: StrategyKind, car: &VehicleConfig, road: Road) -> Result<Box<dyn Strategy>> {
-    Ok(kind.build(&Plant::new(car, road)?))
+/// The strategy spec with the NMPC flags applied.
+fn spec(kind: StrategyKind, a: &NmpcArgs, control_dt_s: f64) -> Result<StrategySpec> {
+    let mut nmpc = NmpcSettings::default();
+    if let Some(n) = a.horizon {
+        nmpc.horizon = n;
+    }
+    nmpc.dt_s = control_dt_s;
+    if let Some(w) = &a.weights {
+        if w.len() != 3 {
+            return Err(Error::Usage(format!(
+                "--weights needs three values wu,ws,wp, got {}",
+                w.len()
+            )));
+        }
+        nmpc.weights.w_u = w[0];
+        nmpc.weights.w_s = w[1];
+        nmpc.weights.w_p = w[2];
+    }
+    nmpc.error_feedback = !a.no_error_feedback;
+    nmpc.validate_in("command line", "nmpc")?;
+    Ok(StrategySpec { kind, nmpc })
 }
 
-/// Refuses to overwrite earlier results (`marker` in `dir`) unless `force`.
+/// Refuses to overwrite earlier results (`marker` in `dir`) unless `force`; with `force` the
+/// old marker is removed first, so a run killed midway never leaves a complete-looking
+/// summary of the previous run beside this run's partial files.
 fn check_out_dir(dir: &Path, marker: &str, force: bool) -> Result<()> {
-    if !force && dir.join(marker).exists() {
-        return Err(Error::Usage(format!(
-            "{} already holds results ({marker}); pass --force to overwrite them or choose another --out",
-            dir.display()
-        )));
+    let path = dir.join(marker);
+    if path.exists() {
+        if !force {
+            return Err(Error::Usage(format!(
+                "{} already holds results ({marker}); pass --force to overwrite them or choose another --out",
+                dir.display()
+            )));
+        }
+        std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
     }
     Ok(())
 }
 
-fn finish_run(out: &RunOutput, dir: &Path) -> Result<()> {
+/// What `run`/`stop`/`compare` execute.
+enum Job {
+    Cycle(Cycle),
+    Stop(StopSpec),
+    Scenario(Scenario),
+}
+
+impl Job {
+    fn kind(&self) -> RunKind {
+        match self {
+            Job::Stop(_) => RunKind::Stop,
+            Job::Scenario(s) if s.is_stop() => RunKind::Stop,
+            _ => RunKind::Cycle,
+        }
+    }
+
+    fn label(&self) -> String {
+        match self {
+            Job::Cycle(c) => c.name().to_string(),
+            Job::Stop(_) => "stop".to_string(),
+            Job::Scenario(s) => s.name.to_string(),
+        }
+    }
+
+    fn describe(&self, s: &SimSettings) -> String {
+        match self {
+            Job::Cycle(c) => format!("cycle {}, road {}, SOC start {:.2}", c.name(), s.road, s.soc0),
+            Job::Stop(st) => format!(
+                "hard stop from {} km/h at z = {} (ramp {} s), road {}, SOC start {:.2}",
+                st.from_kmh, st.intensity, st.ramp_s, s.road, s.soc0
+            ),
+            Job::Scenario(sc) => format!("scenario {}: {}", sc.name, sc.description),
+        }
+    }
+
+    fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec) -> Result<RunOutput> {
+        match self {
+            Job::Cycle(c) => {
+                let mut s = spec.build(&Plant::new(car, settings.road)?)?;
+                run_cycle(car, c, s.as_mut(), settings)
+            }
+            Job::Stop(st) => {
+                let mut s = spec.build(&Plant::new(car, settings.road)?)?;
+                run_stop(car, st, s.as_mut(), settings)
+            }
+            Job::Scenario(sc) => sc.run(car, settings, &|p| spec.build(p)),
+        }
+    }
+
+    /// The car and settings the job really runs with (a scenario sets its own).
+    fn effective(&self, car: &VehicleConfig, settings: &SimSettings) -> (VehicleConfig, SimSettings) {
+        match self {
+            Job::Scenario(sc) => (sc.vehicle(car), sc.settings(settings)),
+            _ => (car.clone(), settings.clone()),
+        }
+    }
+}
+
+fn write_one(dir: &Path, out: &RunOutput, kind: RunKind, figures: bool) -> Result<()> {
     report::write_run(dir, out)?;
+    if figures && !out.series.is_empty() {
+        figures::run_figures(dir, &out.series, &out.summary, kind)?;
+    }
+    Ok(())
+}
+
+fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf>) -> Result<()> {
+    let car = load_vehicle(&common.vehicle, common.no_abs)?;
+    let s = settings(common)?;
+    let spec = spec(kind, &common.nmpc, s.control_dt_s)?;
+    let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", kind, job.label())));
+    check_out_dir(&dir, "summary.json", common.force)?;
+    let out = job.run(&car, &s, &spec)?;
+    write_one(&dir, &out, job.kind(), !common.no_figures)?;
     println!("{}", report::human_summary(&out.summary));
     println!("  wrote {}", dir.display());
     out.check_energy_balance(ENERGY_BALANCE_TOLERANCE)
 }
 
+fn job_from(scenario: &Option<String>, fallback: impl FnOnce() -> Result<Job>) -> Result<Job> {
+    match scenario {
+        Some(name) => Ok(Job::Scenario(scenario::find(name)?)),
+        None => fallback(),
+    }
+}
+
 fn cmd_run(a: RunArgs) -> Result<()> {
-    let car = load_vehicle(&a.common.vehicle)?;
-    let cycle = Cycle::load(&a.cycle)?;
-    let s = settings(&a.common)?;
-    let dir = a
-        .out
-        .unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", a.strategy, cycle.name())));
-    check_out_dir(&dir, "summary.json", a.common.force)?;
-    let mut strategy = build(a.strategy, &car, s.road)?;
-    let out = run_cycle(&car, &cycle, strategy.as_mut(), &s)?;
-    finish_run(&out, &dir)
+    let job = job_from(&a.common.scenario, || {
+        Ok(Job::Cycle(Cycle::load(a.cycle.as_deref().unwrap_or("wltc3b"))?))
+    })?;
+    single(job, a.strategy, &a.common, a.out)
 }
 
 fn cmd_stop(a: StopArgs) -> Result<()> {
-    let car = load_vehicle(&a.common.vehicle)?;
-    let s = settings(&a.common)?;
-    let dir = a
+    let job = job_from(&a.common.scenario, || {
+        Ok(Job::Stop(StopSpec {
+            from_kmh: a.from_kmh,
+            intensity: a.intensity,
+            ramp_s: a.ramp_s,
+            ..StopSpec::default()
+        }))
+    })?;
+    let out = a
         .out
-        .unwrap_or_else(|| PathBuf::from(format!("runs/stop-{}", a.strategy)));
-    check_out_dir(&dir, "summary.json", a.common.force)?;
-    let spec = StopSpec {
-        from_kmh: a.from_kmh,
-        intensity: a.intensity,
-        ramp_s: a.ramp_s,
-        ..StopSpec::default()
-    };
-    let mut strategy = build(a.strategy, &car, s.road)?;
-    let out = run_stop(&car, &spec, strategy.as_mut(), &s)?;
-    finish_run(&out, &dir)
+        .clone()
+        .or_else(|| Some(PathBuf::from(format!("runs/stop-{}", a.strategy))));
+    single(job, a.strategy, &a.common, out)
 }
 
 fn cmd_compare(a: CompareArgs) -> Result<()> {
     if a.strategies.is_empty() {
         return Err(Error::Usage("--strategies needs at least one strategy".into()));
     }
-    let car = load_vehicle(&a.common.vehicle)?;
-    let cycle = Cycle::load(&a.cycle)?;
+    let car = load_vehicle(&a.common.vehicle, a.common.no_abs)?;
     let s = settings(&a.common)?;
+    let job = job_from(&a.common.scenario, || {
+        Ok(Job::Cycle(Cycle::load(a.cycle.as_deref().unwrap_or("wltc3b"))?))
+    })?;
     check_out_dir(&a.out, "comparison.json", a.common.force)?;
-    let mut summaries: Vec<Summary> = Vec::new();
+    let mut outs = Vec::new();
     let mut broken = Vec::new();
     for kind in &a.strategies {
-        eprintln!("running {kind} on {} ...", cycle.name());
-        let mut strategy = build(*kind, &car, s.road)?;
-        let out = run_cycle(&car, &cycle, strategy.as_mut(), &s)?;
-        report::write_run(&a.out.join(kind.name()), &out)?;
+        eprintln!("running {kind} on {} ...", job.label());
+        let out = spec(*kind, &a.common.nmpc, s.control_dt_s).and_then(|sp| job.run(&car, &s, &sp))?;
+        write_one(&a.out.join(kind.name()), &out, job.kind(), !a.common.no_figures)?;
         if let Err(e) = out.check_energy_balance(ENERGY_BALANCE_TOLERANCE) {
             broken.push(e.to_string());
         }
-        summaries.push(out.summary);
+        outs.push(out);
     }
+    let summaries: Vec<Summary> = outs.iter().map(|o| o.summary.clone()).collect();
     report::write_comparison(&a.out, &summaries)?;
+    let (eff_car, eff_s) = job.effective(&car, &s);
+    let mut figs = Vec::new();
+    if !a.common.no_figures {
+        let runs: Vec<(&str, &[brakeblend::sim::Sample])> = outs
+            .iter()
+            .map(|o| (o.summary.strategy.as_str(), o.series.as_slice()))
+            .collect();
+        let slip_limit = eff_car.roads.get(eff_s.road).slip_limit;
+        figs = figures::compare_figures(&a.out, &runs, slip_limit, job.kind())?;
+    }
+    html::write_report(
+        &a.out.join("report.html"),
+        "brakeblend comparison",
+        &job.describe(&eff_s),
+        &eff_car,
+        &summaries,
+        &figs,
+    )?;
     println!("{}", report::comparison_markdown(&summaries));
     println!(
-        "wrote {}/comparison.json, comparison.md and one folder per strategy",
+        "wrote {}/comparison.json, comparison.md, report.html and one folder per strategy",
         a.out.display()
     );
     if !broken.is_empty() {
         return Err(Error::Physics(broken.join("\n")));
+    }
+    Ok(())
+}
+
+fn cmd_suite(a: SuiteArgs) -> Result<()> {
+    use rayon::prelude::*;
+    if a.strategies.is_empty() {
+        return Err(Error::Usage("--strategies needs at least one strategy".into()));
+    }
+    let car = load_vehicle(&a.vehicle, false)?;
+    let scenarios: Vec<Scenario> = match &a.scenarios {
+        Some(names) => names.iter().map(|n| scenario::find(n)).collect::<Result<_>>()?,
+        None => scenario::all(),
+    };
+    check_out_dir(&a.out, "suite.csv", a.force)?;
+    report::create_dir(&a.out)?;
+    let base = SimSettings::default();
+    let nmpc = NmpcArgs {
+        horizon: None,
+        dt_control: None,
+        weights: None,
+        no_error_feedback: false,
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
+    let total = (scenarios.len() * a.strategies.len()) as u64;
+    let bar = report::progress_bar(total, "suite");
+    // One task per scenario: its strategies run in order so its comparison figures can be made
+    // and its time series dropped before the next; scenarios run in parallel.
+    let results: Vec<report::SuiteScenario> = pool.install(|| {
+        scenarios
+            .par_iter()
+            .map(|sc| {
+                let job = Job::Scenario(sc.clone());
+                let (eff_car, eff_s) = job.effective(&car, &base);
+                let dir = a.out.join(sc.name);
+                let mut rows = Vec::new();
+                let mut outs = Vec::new();
+                for &k in &a.strategies {
+                    let r = spec(k, &nmpc, base.control_dt_s)
+                        .and_then(|sp| job.run(&car, &base, &sp))
+                        .and_then(|o| {
+                            write_one(&dir.join(k.name()), &o, job.kind(), !a.no_figures)?;
+                            o.check_energy_balance(ENERGY_BALANCE_TOLERANCE)?;
+                            Ok(o)
+                        });
+                    bar.inc(1);
+                    match r {
+                        Ok(o) => {
+                            rows.push((k.name().to_string(), Ok(o.summary.clone())));
+                            outs.push(o);
+                        }
+                        Err(e) => rows.push((k.name().to_string(), Err(e.to_string()))),
+                    }
+                }
+                let mut figs = Vec::new();
+                if !a.no_figures && !outs.is_empty() {
+                    let runs: Vec<(&str, &[brakeblend::sim::Sample])> = outs
+                        .iter()
+                        .map(|o| (o.summary.strategy.as_str(), o.series.as_slice()))
+                        .collect();
+                    match figures::compare_figures(&dir, &runs, eff_car.roads.get(eff_s.road).slip_limit, job.kind()) {
+                        Ok(f) => figs = f,
+                        Err(e) => rows.push(("figures".into(), Err(e.to_string()))),
+                    }
+                }
+                report::SuiteScenario {
+                    name: sc.name.to_string(),
+                    description: job.describe(&eff_s),
+                    vehicle: eff_car,
+                    rows,
+                    figures: figs,
+                }
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    report::write_suite(&a.out, &results)?;
+    println!("{}", report::suite_markdown(&results));
+    println!(
+        "wrote {}/suite.csv, suite.md, report.html and a folder per scenario",
+        a.out.display()
+    );
+    let failed: Vec<String> = results
+        .iter()
+        .flat_map(|s| {
+            s.rows
+                .iter()
+                .filter_map(move |(k, r)| r.as_ref().err().map(|e| format!("{}/{}: {}", s.name, k, e)))
+        })
+        .collect();
+    if !failed.is_empty() {
+        return Err(Error::Physics(format!(
+            "{} run(s) failed:\n{}",
+            failed.len(),
+            failed.join("\n")
+        )));
+    }
+    Ok(())
+}
+
+fn cmd_scenarios() -> Result<()> {
+    for s in scenario::all() {
+        println!("{:<14} {}", s.name, s.description);
     }
     Ok(())
 }
@@ -281,7 +571,7 @@ fn cmd_bench(a: BenchArgs) -> Result<()> {
     let s = SimSettings::default();
     let mut times = Vec::with_capacity(a.runs);
     for i in 0..a.runs {
-        let mut strategy = build(a.strategy, &car, s.road)?;
+        let mut strategy = StrategySpec::new(a.strategy).build(&Plant::new(&car, s.road)?)?;
         let t = std::time::Instant::now();
         let out = run_cycle(&car, &cycle, strategy.as_mut(), &s)?;
         let el = t.elapsed().as_secs_f64();
@@ -307,6 +597,8 @@ fn main() -> ExitCode {
         Command::Run(a) => cmd_run(a),
         Command::Compare(a) => cmd_compare(a),
         Command::Stop(a) => cmd_stop(a),
+        Command::Suite(a) => cmd_suite(a),
+        Command::Scenarios => cmd_scenarios(),
         Command::Cycles => cmd_cycles(),
         Command::Vehicle(a) => cmd_vehicle(a),
         Command::Bench(a) => cmd_bench(a),

@@ -63,6 +63,9 @@ pub struct RecoveryRates {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct Summary {
     pub strategy: String,
+    /// Named scenario, if the run came from one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<String>,
     pub cycle: String,
     pub road: String,
     pub duration_s: f64,
@@ -91,14 +94,34 @@ pub struct Summary {
     pub energy_balance_rel_error: f64,
     /// Road slip limit s_max used.
     pub slip_limit: f64,
+    /// Adhesion use against ECE R13-H and the ideal distribution (SPEC §8).
+    pub adhesion: AdhesionUse,
     /// Stop scenarios only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop: Option<StopMetrics>,
+    /// Injected faults and what they did (empty without faults).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub faults: Vec<crate::sim::FaultReport>,
     /// Controller statistics (NMPC).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub controller: Option<serde_json::Value>,
     /// Wall-clock time of the run, s (the only field that varies between identical runs).
     pub wall_time_s: f64,
+}
+
+/// Adhesion use f_i = |F_xi|/F_zi while braking at rates z = −v̇/g in [0.15, 0.8], the range
+/// where ECE R13-H asks that the front axle's adhesion use stay above the rear's. On the ideal
+/// distribution (I-curve) both equal z.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct AdhesionUse {
+    /// Time braking at z in [0.15, 0.8] while moving (> 1 m/s), s.
+    pub time_in_range_s: f64,
+    /// Share of that time with f₁ ≥ f₂ (ECE R13-H satisfied); 1 if no time in range.
+    pub front_above_rear_share: f64,
+    /// Time-mean f₁, f₂ and z over that time (0 if none).
+    pub front_mean: f64,
+    pub rear_mean: f64,
+    pub braking_rate_mean: f64,
 }
 
 /// Hard-stop figures (SPEC §6).
@@ -114,6 +137,12 @@ pub struct StopMetrics {
     pub mfdd_mps2: f64,
     /// Whether the car reached standstill before the time limit.
     pub stopped: bool,
+    /// Time from the front slip first passing −s_max to the motor torque falling below 5 % of
+    /// its value then (or 1 N·m), s: 0 if regen was already out; `None` if the slip never
+    /// passed the limit.
+    pub regen_withdrawal_s: Option<f64>,
+    /// Time ABS modulated any axle, s.
+    pub abs_active_s: f64,
 }
 
 /// Accumulates the metrics step by step.
@@ -133,6 +162,7 @@ pub struct Metrics {
     slip_violation_s: f64,
     wheel_lock_s: f64,
     slip_limit: f64,
+    adhesion: [f64; 5],
     radius: f64,
     start_position: f64,
     start_time: f64,
@@ -173,6 +203,7 @@ impl Metrics {
             slip_violation_s: 0.0,
             wheel_lock_s: 0.0,
             slip_limit: plant.slip_limit(),
+            adhesion: [0.0; 5],
             radius: plant.tire_radius_m,
             start_position: s.position_m,
             start_time: s.time_s,
@@ -188,7 +219,9 @@ impl Metrics {
         self.last_motor_cmd = motor_brake_cmd_nm;
     }
 
-    /// Adds one plant step of length `dt` that ended in state `s`; `braking` when T_total > 0.
+    /// Adds one plant step of length `dt` that ended in state `s`; `braking` when T_total > 0;
+    /// `slip_limit` is the current road's s_max (a μ-jump changes it).
+    #[allow(clippy::too_many_arguments)]
     pub fn plant_step(
         &mut self,
         o: &StepOutputs,
@@ -196,8 +229,10 @@ impl Metrics {
         kin_before: f64,
         kin_after: f64,
         braking: bool,
+        slip_limit: f64,
         dt: f64,
     ) {
+        self.slip_limit = slip_limit;
         let e = &mut self.e;
         if braking {
             e.regen_battery += (-o.electrical_power_w).max(0.0) * dt;
@@ -214,6 +249,22 @@ impl Metrics {
         e.slip += o.power_slip_w * dt;
         e.kinetic_drop += (kin_before - kin_after).max(0.0);
         self.motor_brake_max = self.motor_brake_max.max(-o.motor_torque_nm);
+        let z = -o.accel_mps2 / crate::units::G;
+        if braking
+            && s.v_mps > 1.0
+            && (0.15..=0.8).contains(&z)
+            && o.normal_force_n[0] > 0.0
+            && o.normal_force_n[1] > 0.0
+        {
+            let f1 = -o.tire_force_n[0] / o.normal_force_n[0];
+            let f2 = -o.tire_force_n[1] / o.normal_force_n[1];
+            let a = &mut self.adhesion;
+            a[0] += dt;
+            a[1] += if f1 >= f2 { dt } else { 0.0 };
+            a[2] += f1 * dt;
+            a[3] += f2 * dt;
+            a[4] += z * dt;
+        }
         if s.v_mps > SLIP_SPEED_FLOOR_MPS {
             self.slip_min[0] = self.slip_min[0].min(o.slip[0]);
             self.slip_min[1] = self.slip_min[1].min(o.slip[1]);
@@ -295,6 +346,17 @@ impl Metrics {
             wheel_lock_s: self.wheel_lock_s,
             energy_balance_rel_error: rel,
             slip_limit: self.slip_limit,
+            adhesion: {
+                let a = &self.adhesion;
+                let mean = |x: f64| if a[0] > 0.0 { x / a[0] } else { 0.0 };
+                AdhesionUse {
+                    time_in_range_s: a[0],
+                    front_above_rear_share: if a[0] > 0.0 { a[1] / a[0] } else { 1.0 },
+                    front_mean: mean(a[2]),
+                    rear_mean: mean(a[3]),
+                    braking_rate_mean: mean(a[4]),
+                }
+            },
             ..Summary::default()
         }
     }

@@ -34,11 +34,21 @@ pub fn create_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
 }
 
-/// The time series as CSV text (header = `Sample` field names, which carry the units).
+/// `x` rounded to `digits` significant digits (so the shortest round-trip text is short).
+pub fn round_significant(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let scale = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+    (x * scale).round() / scale + 0.0
+}
+
+/// The time series as CSV text (header = `Sample` field names, which carry the units), every
+/// value to 7 significant digits: far beyond the model's accuracy, a third of the full size.
 pub fn timeseries_csv(series: &[Sample]) -> Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::with_capacity(series.len() * 300));
+    let mut w = csv::Writer::from_writer(Vec::with_capacity(series.len() * 200));
     for s in series {
-        w.serialize(s)
+        w.serialize(s.map(|x| round_significant(x, 7)))
             .map_err(|e| Error::Usage(format!("cannot format time series: {e}")))?;
     }
     w.into_inner()
@@ -140,6 +150,14 @@ mod tests {
     use super::*;
 
     #[test]
+    fn rounding_keeps_seven_significant_digits() {
+        assert_eq!(round_significant(12.345678912, 7), 12.34568);
+        assert_eq!(round_significant(-0.000123456789, 7), -0.0001234568);
+        assert_eq!(round_significant(0.0, 7), 0.0);
+        assert_eq!(format!("{}", round_significant(0.1 + 0.2, 7)), "0.3");
+    }
+
+    #[test]
     fn atomic_write_leaves_no_temporary_file() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.json");
@@ -172,4 +190,155 @@ mod tests {
             "{md}"
         );
     }
+}
+
+/// A progress bar on stderr when it is a terminal; hidden otherwise (CI, pipes).
+pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(label.to_string());
+    bar
+}
+
+/// One scenario of a suite: each strategy's summary or its error, and the comparison figures.
+#[derive(Debug, Clone)]
+pub struct SuiteScenario {
+    pub name: String,
+    pub description: String,
+    pub vehicle: crate::config::VehicleConfig,
+    /// (strategy, summary or error message), in the order run.
+    pub rows: Vec<(String, std::result::Result<Summary, String>)>,
+    pub figures: Vec<std::path::PathBuf>,
+}
+
+/// Suite columns: (header, value of a summary) — one place for CSV and Markdown.
+fn suite_columns() -> Vec<(&'static str, fn(&Summary) -> String)> {
+    fn opt(x: Option<f64>) -> String {
+        x.map_or(String::new(), |v| format!("{v:.3}"))
+    }
+    vec![
+        ("E_reg_kj", |s| format!("{:.1}", s.energy_kj.regen_battery)),
+        ("E_brk_kj", |s| format!("{:.1}", s.energy_kj.braking_total)),
+        ("eta_reg_pct", |s| format!("{:.2}", 100.0 * s.recovery_rate)),
+        ("motor_share_pct", |s| {
+            format!("{:.2}", 100.0 * s.recovery_rates.motor_share_of_wheel_braking)
+        }),
+        ("soc_end", |s| format!("{:.4}", s.soc_end)),
+        ("motor_brake_torque_max_nm", |s| {
+            format!("{:.1}", s.motor_brake_torque_max_nm)
+        }),
+        ("torque_variation_nm", |s| format!("{:.0}", s.torque_variation_nm)),
+        ("speed_rmse_kmh", |s| format!("{:.3}", s.speed_rmse_kmh)),
+        ("slip_front_min", |s| format!("{:.4}", s.slip_front_min)),
+        ("slip_violation_s", |s| format!("{:.3}", s.slip_violation_s)),
+        ("wheel_lock_s", |s| format!("{:.3}", s.wheel_lock_s)),
+        ("stopping_distance_m", |s| {
+            opt(s.stop.as_ref().map(|m| m.stopping_distance_m))
+        }),
+        ("mfdd_mps2", |s| opt(s.stop.as_ref().map(|m| m.mfdd_mps2))),
+        ("energy_balance_rel_error", |s| {
+            format!("{:.2e}", s.energy_balance_rel_error)
+        }),
+    ]
+}
+
+/// The suite table in Markdown (a failed run shows its error).
+pub fn suite_markdown(scenarios: &[SuiteScenario]) -> String {
+    let cols = suite_columns();
+    let mut t = String::from("| scenario | strategy | status |");
+    for (h, _) in &cols {
+        t.push_str(&format!(" {h} |"));
+    }
+    t.push_str("\n|---|---|---|");
+    t.push_str(&"---:|".repeat(cols.len()));
+    t.push('\n');
+    for sc in scenarios {
+        for (k, r) in &sc.rows {
+            match r {
+                Ok(s) => {
+                    t.push_str(&format!("| {} | {} | ok |", sc.name, k));
+                    for (_, f) in &cols {
+                        t.push_str(&format!(" {} |", f(s)));
+                    }
+                }
+                Err(e) => {
+                    t.push_str(&format!(
+                        "| {} | {} | failed: {} |",
+                        sc.name,
+                        k,
+                        e.replace('|', "/").replace('\n', " ")
+                    ));
+                    t.push_str(&" |".repeat(cols.len()));
+                }
+            }
+            t.push('\n');
+        }
+    }
+    t
+}
+
+/// Writes `suite.csv`, `suite.md` and `report.html` of a suite into `dir`.
+pub fn write_suite(dir: &Path, scenarios: &[SuiteScenario]) -> Result<()> {
+    let cols = suite_columns();
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let fmt_err = |e: csv::Error| Error::Usage(format!("cannot format suite table: {e}"));
+    let mut header = vec!["scenario", "strategy", "status"];
+    header.extend(cols.iter().map(|c| c.0));
+    w.write_record(&header).map_err(fmt_err)?;
+    for sc in scenarios {
+        for (k, r) in &sc.rows {
+            let mut rec = vec![sc.name.clone(), k.clone()];
+            match r {
+                Ok(s) => {
+                    rec.push("ok".into());
+                    rec.extend(cols.iter().map(|(_, f)| f(s)));
+                }
+                Err(e) => {
+                    rec.push(format!("failed: {e}"));
+                    rec.extend(cols.iter().map(|_| String::new()));
+                }
+            }
+            w.write_record(&rec).map_err(fmt_err)?;
+        }
+    }
+    let bytes = w
+        .into_inner()
+        .map_err(|e| Error::Usage(format!("cannot format suite table: {e}")))?;
+    write_atomic(&dir.join("suite.csv"), &bytes)?;
+    write_atomic(&dir.join("suite.md"), suite_markdown(scenarios).as_bytes())?;
+    let mut body = String::from("<h1>brakeblend suite</h1>\n");
+    for sc in scenarios {
+        let ok: Vec<Summary> = sc.rows.iter().filter_map(|(_, r)| r.as_ref().ok().cloned()).collect();
+        body.push_str(&format!("<section>\n<h2>{}</h2>\n", crate::html::escape(&sc.name)));
+        for (k, r) in &sc.rows {
+            if let Err(e) = r {
+                body.push_str(&format!(
+                    "<p class=\"error\">{}: failed: {}</p>\n",
+                    crate::html::escape(k),
+                    crate::html::escape(e)
+                ));
+            }
+        }
+        if !ok.is_empty() {
+            body.push_str(&crate::html::report_body(
+                &sc.description,
+                &sc.vehicle,
+                &ok,
+                &sc.figures,
+            )?);
+        }
+        body.push_str("</section>\n");
+    }
+    write_atomic(
+        &dir.join("report.html"),
+        crate::html::page("brakeblend suite", &body).as_bytes(),
+    )
 }

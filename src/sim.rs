@@ -6,9 +6,11 @@ use crate::config::{Road, VehicleConfig};
 use crate::cycle::Cycle;
 use crate::driver::{Driver, DriverGains};
 use crate::error::{Error, Result};
+use crate::fault::{Fault, FaultKind, Sensors};
 use crate::metrics::{Metrics, StopMetrics, Summary};
 use crate::plant::{ActuatorCommand, Plant, PlantState, MAX_PLANT_STEP_S, MIN_PLANT_STEP_S};
 use crate::strategy::{Strategy, StrategyInput};
+use crate::supervisor::Supervisor;
 use crate::units::{mps_to_kmh, G};
 use serde::Serialize;
 
@@ -30,7 +32,33 @@ pub struct SimSettings {
     pub driver: DriverGains,
     /// Keep the time series (off for benchmarks and sweeps that need only the summary).
     pub record: bool,
+    /// Optional change of road during the run (a μ-jump).
+    pub road_switch: Option<RoadSwitch>,
+    /// Injected faults (issue 5), by onset time since the start of the run.
+    pub faults: Vec<Fault>,
 }
+
+/// A road change once the car slows below a speed (e.g. dry → ice halfway through a stop).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadSwitch {
+    /// Switch when v falls to or below this, m/s.
+    pub below_speed_mps: f64,
+    /// The new road.
+    pub road: Road,
+}
+
+/// Rate at which the brake ECU withdraws regeneration while ABS is active, 1/s: the motor's
+/// share ramps to zero in 0.1 s (about the hydraulic response) and friction takes it over.
+const ABS_HANDOVER_OUT_PER_S: f64 = 10.0;
+/// Rate at which regeneration comes back after ABS ends, 1/s.
+const ABS_HANDOVER_IN_PER_S: f64 = 1.0;
+/// Traction control: drive torque is cut linearly from this front slip ...
+const TCS_SLIP_ON: f64 = 0.05;
+/// ... to zero at this one (a production-like threshold; the driver model alone would spin the
+/// driven wheels on snow and ice).
+const TCS_SLIP_FULL: f64 = 0.15;
+/// Rate at which the traction-control factor recovers, 1/s.
+const TCS_RECOVERY_PER_S: f64 = 2.0;
 
 impl Default for SimSettings {
     fn default() -> Self {
@@ -42,6 +70,8 @@ impl Default for SimSettings {
             road: Road::Dry,
             driver: DriverGains::default(),
             record: true,
+            road_switch: None,
+            faults: Vec::new(),
         }
     }
 }
@@ -81,36 +111,65 @@ impl SimSettings {
     }
 }
 
-/// One recorded sample; every column's unit is in its name.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Sample {
-    pub time_s: f64,
-    pub target_speed_kmh: f64,
-    pub speed_kmh: f64,
-    pub accel_mps2: f64,
-    pub position_m: f64,
-    pub omega_front_radps: f64,
-    pub omega_rear_radps: f64,
-    pub slip_front: f64,
-    pub slip_rear: f64,
-    pub demand_nm: f64,
-    pub motor_cmd_nm: f64,
-    pub motor_torque_nm: f64,
-    pub motor_wheel_torque_nm: f64,
-    pub motor_torque_min_nm: f64,
-    pub friction_front_cmd_nm: f64,
-    pub friction_front_nm: f64,
-    pub friction_rear_nm: f64,
-    pub tire_force_front_n: f64,
-    pub tire_force_rear_n: f64,
-    pub normal_force_front_n: f64,
-    pub normal_force_rear_n: f64,
-    pub motor_speed_radps: f64,
-    pub electrical_power_kw: f64,
-    pub battery_current_a: f64,
-    pub battery_voltage_v: f64,
-    pub charge_limit_a: f64,
-    pub soc: f64,
+/// Defines [`Sample`] and the field-wise map used to round it for CSV output.
+macro_rules! sample {
+    ($($(#[doc = $doc:expr])* $name:ident),* $(,)?) => {
+        /// One recorded sample; every column's unit is in its name.
+        #[derive(Debug, Clone, Copy, Serialize)]
+        pub struct Sample {
+            $($(#[doc = $doc])* pub $name: f64,)*
+        }
+
+        impl Sample {
+            /// The sample with `f` applied to every field.
+            pub fn map(&self, f: impl Fn(f64) -> f64) -> Sample {
+                Sample { $($name: f(self.$name),)* }
+            }
+        }
+    };
+}
+
+sample! {
+    time_s,
+    target_speed_kmh,
+    speed_kmh,
+    accel_mps2,
+    position_m,
+    omega_front_radps,
+    omega_rear_radps,
+    #[doc = "Front slip s₁ (SPEC §2), dimensionless."]
+    slip_front,
+    #[doc = "Rear slip s₂, dimensionless."]
+    slip_rear,
+    #[doc = "Total braking demand T_total at the wheels."]
+    demand_nm,
+    #[doc = "Motor torque command (after the ABS handover)."]
+    motor_cmd_nm,
+    motor_torque_nm,
+    motor_wheel_torque_nm,
+    #[doc = "Lower motor torque bound (envelope and battery) this step."]
+    motor_torque_min_nm,
+    #[doc = "Front friction command."]
+    friction_front_cmd_nm,
+    #[doc = "Front friction torque applied (after lag and ABS)."]
+    friction_front_nm,
+    friction_rear_nm,
+    tire_force_front_n,
+    tire_force_rear_n,
+    normal_force_front_n,
+    normal_force_rear_n,
+    motor_speed_radps,
+    #[doc = "Electrical power at the battery terminals (< 0 charging)."]
+    electrical_power_kw,
+    battery_current_a,
+    battery_voltage_v,
+    charge_limit_a,
+    #[doc = "State of charge, fraction."]
+    soc,
+    #[doc = "1 while ABS modulates the front axle, else 0."]
+    abs_front,
+    #[doc = "1 while ABS modulates the rear axle, else 0."]
+    abs_rear,
 }
 
 /// What a run produces.
@@ -146,12 +205,22 @@ enum Demand<'a> {
     },
     Stop {
         v0: f64,
-        torque_nm: f64,
+        /// Target deceleration z·g, m/s².
+        decel: f64,
         ramp_s: f64,
         onset_s: f64,
         hold_force_n: f64,
+        /// The test driver's integral of the deceleration error, m/s².
+        integral: f64,
+        /// Speed at the previous control period, m/s.
+        last_v: f64,
     },
 }
+
+/// Hard-stop driver: proportional gain on the deceleration error, –.
+const STOP_DRIVER_KP: f64 = 0.3;
+/// Hard-stop driver: integral gain on the deceleration error, 1/s.
+const STOP_DRIVER_KI: f64 = 3.0;
 
 /// Runs `strategy` on `cycle` (SPEC §4 driver) with the car `cfg`.
 pub fn run_cycle(
@@ -160,14 +229,14 @@ pub fn run_cycle(
     strategy: &mut dyn Strategy,
     settings: &SimSettings,
 ) -> Result<RunOutput> {
-    let plant = Plant::new(cfg, settings.road)?;
+    let mut plant = Plant::new(cfg, settings.road)?;
     let t0 = cycle.time_s()[0];
     let mut state = plant.rolling_state(cycle.speed_at(t0), settings.soc0);
     state.time_s = t0;
     let t_end = *cycle.time_s().last().unwrap_or(&t0);
     let driver = Driver::new(&plant, settings.driver);
     let mut out = simulate(
-        &plant,
+        &mut plant,
         state,
         t_end,
         Demand::Cycle { cycle, driver },
@@ -179,7 +248,10 @@ pub fn run_cycle(
 }
 
 /// Hard stop (paper §3.3): steady at `from_kmh` for `onset_s`, then T_total ramps to
-/// z·m·g·R_t in `ramp_s` and holds until standstill (or 60 s).
+/// z·m·g·R_t in `ramp_s` and holds until standstill (or 60 s). After the ramp a test driver
+/// trims the demand to hold the deceleration z·g (PI on the deceleration error, at most
+/// +50 % / −30 % of z·g): it makes up what the rotating inertia, the drag and a strategy's
+/// uncoordinated motor shortfall (`parallel`) take away, as a driver's pedal does.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StopSpec {
     pub from_kmh: f64,
@@ -220,25 +292,46 @@ pub fn run_stop(
     if !(ramp_ok && stop.onset_s.is_finite() && stop.onset_s >= 0.0) {
         return Err(Error::Usage("ramp time must be in [0, 5] s and onset time >= 0".into()));
     }
-    let plant = Plant::new(cfg, settings.road)?;
+    let mut plant = Plant::new(cfg, settings.road)?;
     let v0 = crate::units::kmh_to_mps(stop.from_kmh);
     let state = plant.rolling_state(v0, settings.soc0);
     let b = &plant.body;
     let hold = b.aero_force(v0) + b.rolling_force(v0) + b.grade_force();
     let demand = Demand::Stop {
         v0,
-        torque_nm: stop.intensity * b.mass_kg * G * plant.tire_radius_m,
+        decel: stop.intensity * G,
         ramp_s: stop.ramp_s,
         onset_s: stop.onset_s,
         hold_force_n: hold,
+        integral: 0.0,
+        last_v: v0,
     };
-    let mut out = simulate(&plant, state, stop.onset_s + 60.0, demand, strategy, settings)?;
+    let mut out = simulate(&mut plant, state, stop.onset_s + 60.0, demand, strategy, settings)?;
     out.summary.cycle = format!("stop {} km/h z={}", stop.from_kmh, stop.intensity);
     if let Some(m) = out.summary.stop.as_mut() {
         m.from_kmh = stop.from_kmh;
         m.intensity = stop.intensity;
     }
     Ok(out)
+}
+
+/// What one injected fault did (`summary.json` `faults` section).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    #[serde(flatten)]
+    pub fault: Fault,
+    /// When the brake ECU detected a fault at or after the onset, s (`None`: not detected).
+    pub detected_at_s: Option<f64>,
+    /// What it detected.
+    pub detection: Option<String>,
+    /// Largest braking shortfall after the onset: demand − (friction + motor braking torque at
+    /// the wheels), N·m.
+    pub max_shortfall_nm: f64,
+    /// Time after the onset with the delivered braking torque below 95 % of the demand, s.
+    pub shortfall_s: f64,
+    /// Time from the onset to the last moment (within 5 s) the delivered torque was below 95 %
+    /// of the demand, s: how long until braking was back within 5 % for good.
+    pub recovered_after_s: f64,
 }
 
 /// Tracks the hard-stop figures.
@@ -248,10 +341,14 @@ struct StopTracker {
     at_08: Option<(f64, f64)>,
     at_01: Option<(f64, f64)>,
     stopped: Option<(f64, f64)>,
+    /// (time, |T_m|) when the front slip first passed −s_max with regen on.
+    slip_passed: Option<(f64, f64)>,
+    withdrawn_at: Option<f64>,
+    abs_active_s: f64,
 }
 
 fn simulate(
-    plant: &Plant,
+    plant: &mut Plant,
     mut state: PlantState,
     t_end: f64,
     mut demand: Demand,
@@ -272,6 +369,24 @@ fn simulate(
     let beta = plant.brake.front_share;
     let t_start = state.time_s;
     let mut step_count: usize = 0;
+    let mut handover = 1.0_f64;
+    let mut sensors = Sensors::new(&settings.faults);
+    let mut supervisor = Supervisor::new(plant);
+    let mut fault_reports: Vec<FaultReport> = settings
+        .faults
+        .iter()
+        .map(|f| FaultReport {
+            fault: *f,
+            detected_at_s: None,
+            detection: None,
+            max_shortfall_nm: 0.0,
+            shortfall_s: 0.0,
+            recovered_after_s: 0.0,
+        })
+        .collect();
+    let mut fallbacks_seen = 0;
+    let mut tcs = 1.0_f64;
+    let mut road_switch = settings.road_switch;
 
     for k in 0..n_control {
         let t = t_start + k as f64 * control_dt;
@@ -283,43 +398,100 @@ fn simulate(
             }
             Demand::Stop {
                 v0,
-                torque_nm,
+                decel,
                 ramp_s,
                 onset_s,
                 hold_force_n,
+                integral,
+                last_v,
             } => {
                 let since = t - t_start - *onset_s;
+                let measured = (*last_v - state.v_mps) / control_dt;
+                *last_v = state.v_mps;
                 if since < 0.0 {
                     (*v0, *hold_force_n, 0.0)
                 } else {
+                    // Feed-forward z·m·g·R_t on the ramp; once it is complete the test driver
+                    // adds what the car lacks (PI on the deceleration error), as a driver
+                    // holding a target deceleration does.
                     let ramp = if *ramp_s > 0.0 { (since / *ramp_s).min(1.0) } else { 1.0 };
-                    (0.0, -ramp * *torque_nm / plant.tire_radius_m, ramp * *torque_nm)
+                    let reference = ramp * *decel;
+                    let error = reference - measured;
+                    if ramp >= 1.0 && state.v_mps > 1.0 {
+                        *integral =
+                            (*integral + STOP_DRIVER_KI * error * control_dt).clamp(-0.3 * *decel, 0.5 * *decel);
+                    }
+                    let p = if ramp >= 1.0 { STOP_DRIVER_KP * error } else { 0.0 };
+                    let t_total = (plant.body.mass_kg * plant.tire_radius_m * (reference + p + *integral)).max(0.0);
+                    (0.0, -t_total / plant.tire_radius_m, t_total)
                 }
             }
         };
+        // Actuator and controller faults in force from their onset.
+        let run_t = t - t_start;
+        for f in &settings.faults {
+            if run_t >= f.at_s {
+                match f.kind {
+                    FaultKind::MotorUnavailable => plant.faults.motor_available = false,
+                    FaultKind::MotorCapped { cap_nm } => plant.faults.motor_cap_nm = cap_nm,
+                    FaultKind::ChargeRefused => plant.faults.charge_refused = true,
+                    FaultKind::NmpcBudgetExhausted => strategy.set_budget_exhausted(true),
+                    _ => {}
+                }
+            }
+        }
+        let measured = sensors.measure(run_t, state.v_mps, state.omega_front, state.omega_rear);
         let input = StrategyInput {
             time_s: t,
             dt_s: control_dt,
-            v_mps: state.v_mps,
-            omega_front: state.omega_front,
-            omega_rear: state.omega_rear,
+            v_mps: measured.v_mps,
+            omega_front: measured.omega_front,
+            omega_rear: measured.omega_rear,
             soc: state.soc,
-            charge_current_limit_a: plant.battery.max_charge_current(state.soc),
-            charge_power_limit_w: plant.battery.max_charge_power(state.soc),
+            charge_current_limit_a: plant.charge_current_limit(state.soc),
+            charge_power_limit_w: plant.charge_power_limit(state.soc),
             battery_ocv_v: plant.battery.ocv(state.soc),
             motor_torque_nm: state.motor_torque_nm,
             slip_limit: plant.slip_limit(),
             demand_nm: t_total,
         };
-        let mut brake = strategy.command(&input);
+        // The brake ECU checks the measurements; once a fault is latched the strategy is no
+        // longer consulted and friction takes over (supervisor docs).
+        supervisor.check(&input, state.abs[0].active || state.abs[1].active);
+        let asked = if supervisor.degraded() {
+            None
+        } else {
+            Some(strategy.command(&input))
+        };
+        if strategy.fallbacks() > fallbacks_seen {
+            fallbacks_seen = strategy.fallbacks();
+            supervisor.note(t, "controller fell back (solve failed or out of budget)");
+        }
+        let mut brake = supervisor.arbitrate(&input, asked);
         // The simulator never lets a broken command through: friction takes the demand.
         if !(brake.motor_torque_nm.is_finite() && brake.friction_front_nm.is_finite()) {
             brake.motor_torque_nm = 0.0;
             brake.friction_front_nm = beta * t_total;
         }
-        let motor_brake = brake.motor_torque_nm.min(0.0);
+        // Brake-ECU arbitration: while ABS modulates an axle, regeneration hands over to
+        // friction (ramp of ABS_HANDOVER_OUT_PER_S); the withdrawn wheel torque goes to the
+        // friction brakes by β, as eq. 11 would place it.
+        let abs_now = state.abs[0].active || state.abs[1].active;
+        handover = if abs_now {
+            (handover - ABS_HANDOVER_OUT_PER_S * control_dt).max(0.0)
+        } else {
+            (handover + ABS_HANDOVER_IN_PER_S * control_dt).min(1.0)
+        };
+        let asked = brake.motor_torque_nm.min(0.0);
+        let motor_brake = asked * handover;
+        let withdrawn = plant.motor_wheel_torque(motor_brake) - plant.motor_wheel_torque(asked);
+        brake.friction_front_nm += beta * withdrawn.max(0.0);
+        // Traction control on the driven (front) axle: cut at once, recover slowly.
+        let s1 = crate::plant::tire::slip(state.omega_front, plant.tire_radius_m, state.v_mps);
+        let tcs_target = ((TCS_SLIP_FULL - s1) / (TCS_SLIP_FULL - TCS_SLIP_ON)).clamp(0.0, 1.0);
+        tcs = tcs_target.min(tcs + TCS_RECOVERY_PER_S * control_dt);
         let traction = if force > 0.0 {
-            plant.motor_torque_for_wheel(force * plant.tire_radius_m)
+            tcs * plant.motor_torque_for_wheel(force * plant.tire_radius_m)
         } else {
             0.0
         };
@@ -331,6 +503,7 @@ fn simulate(
                 0.0
             },
         };
+        supervisor.expect(cmd.motor_torque_nm, &input);
         metrics.control_period(target - state.v_mps, if t_total > 0.0 { motor_brake } else { 0.0 });
         let braking = t_total > 0.0;
         if braking && tracker.onset_pos.is_none() {
@@ -345,7 +518,41 @@ fn simulate(
             // Time from the step counter: no drift from summing dt.
             state.time_s = t_start + step_count as f64 * dt;
             let kin_after = plant.kinetic_energy(&state);
-            metrics.plant_step(&o, &state, kin_before, kin_after, braking, dt);
+            metrics.plant_step(&o, &state, kin_before, kin_after, braking, plant.slip_limit(), dt);
+            if o.abs_active[0] || o.abs_active[1] {
+                tracker.abs_active_s += dt;
+            }
+            // Shortfall while the car moves and the road is not the limit (ABS idle).
+            if braking && t_total > 50.0 && state.v_mps > 1.0 && !(o.abs_active[0] || o.abs_active[1]) {
+                let delivered = o.friction_front_nm + o.friction_rear_nm + (-o.motor_wheel_torque_nm).max(0.0);
+                let since_start = state.time_s - t_start;
+                for r in fault_reports.iter_mut().filter(|r| since_start >= r.fault.at_s) {
+                    r.max_shortfall_nm = r.max_shortfall_nm.max(t_total - delivered);
+                    if delivered < 0.95 * t_total {
+                        r.shortfall_s += dt;
+                        let after = since_start - r.fault.at_s;
+                        if after <= 5.0 {
+                            r.recovered_after_s = r.recovered_after_s.max(after);
+                        }
+                    }
+                }
+            }
+            if state.v_mps > crate::plant::tire::SLIP_SPEED_FLOOR_MPS {
+                if tracker.slip_passed.is_none() && o.slip[0] < -plant.slip_limit() {
+                    tracker.slip_passed = Some((state.time_s, -o.motor_torque_nm));
+                }
+                if let (Some((t_a, m_a)), None) = (tracker.slip_passed, tracker.withdrawn_at) {
+                    if -o.motor_torque_nm <= (0.05 * m_a).max(1.0) {
+                        tracker.withdrawn_at = Some(state.time_s - t_a);
+                    }
+                }
+            }
+            if let Some(sw) = road_switch {
+                if state.v_mps <= sw.below_speed_mps {
+                    plant.set_road(sw.road);
+                    road_switch = None;
+                }
+            }
             if let Demand::Stop { v0, .. } = demand {
                 if tracker.onset_pos.is_some() {
                     if tracker.at_08.is_none() && state.v_mps <= 0.8 * v0 {
@@ -388,6 +595,8 @@ fn simulate(
                     battery_voltage_v: o.battery_voltage_v,
                     charge_limit_a: o.charge_limit_a,
                     soc: state.soc,
+                    abs_front: if o.abs_active[0] { 1.0 } else { 0.0 },
+                    abs_rear: if o.abs_active[1] { 1.0 } else { 0.0 },
                 });
             }
         }
@@ -398,8 +607,22 @@ fn simulate(
 
     let mut summary = metrics.finish(plant, &state);
     summary.strategy = strategy.name().to_string();
-    summary.road = settings.road.name().to_string();
+    summary.road = match settings.road_switch {
+        Some(sw) => format!("{}->{}", settings.road.name(), sw.road.name()),
+        None => settings.road.name().to_string(),
+    };
     summary.controller = strategy.stats();
+    for r in &mut fault_reports {
+        if let Some(d) = supervisor
+            .detections
+            .iter()
+            .find(|d| d.at_s - t_start >= r.fault.at_s - 1e-9)
+        {
+            r.detected_at_s = Some(d.at_s - t_start);
+            r.detection = Some(d.reason.clone());
+        }
+    }
+    summary.faults = fault_reports;
     if let Demand::Stop { v0, .. } = demand {
         let (t_on, x_on) = tracker.onset_pos.unwrap_or((state.time_s, state.position_m));
         let (t_stop, x_stop) = tracker.stopped.unwrap_or((state.time_s, state.position_m));
@@ -414,6 +637,11 @@ fn simulate(
             time_to_stop_s: t_stop - t_on,
             mfdd_mps2: mfdd,
             stopped: tracker.stopped.is_some(),
+            // Never withdrawn: it lasted at least until the end of the run.
+            regen_withdrawal_s: tracker
+                .slip_passed
+                .map(|(t_a, _)| tracker.withdrawn_at.unwrap_or(state.time_s - t_a)),
+            abs_active_s: tracker.abs_active_s,
         });
     }
     summary.wall_time_s = wall.elapsed().as_secs_f64();

@@ -152,8 +152,10 @@ fn plant_is_stable_at_5ms_and_0_1ms_down_to_standstill() {
 
 #[test]
 fn locked_wheels_on_ice_are_held_at_zero_and_the_car_still_stops() {
-    // 0.8 g demand on ice (μ = 0.1): the wheels lock; ω must stay exactly 0, never negative.
-    let p = Plant::new(&VehicleConfig::default(), Road::Ice).unwrap();
+    // 0.8 g demand on ice (μ = 0.1) without ABS: the wheels lock; ω must stay exactly 0, never
+    // negative.
+    let mut p = Plant::new(&VehicleConfig::default(), Road::Ice).unwrap();
+    p.set_abs(false);
     let mut s = p.rolling_state(20.0, 0.5);
     let cmd = ActuatorCommand {
         motor_torque_nm: 0.0,

@@ -117,6 +117,20 @@ pub struct Brakes {
     pub rate_limit_nmps: f64,
     /// Largest front-axle friction torque, N·m (8000).
     pub max_front_torque_nm: f64,
+    /// Anti-lock braking on (true); see `plant::abs`.
+    pub abs_enabled: bool,
+    /// ABS does not act on wheel deceleration below this slip magnitude (0.05).
+    pub abs_min_slip: f64,
+    /// ABS always releases above this slip magnitude (0.3).
+    pub abs_release_slip: f64,
+    /// ABS releases when the slip velocity R·ω − v falls faster than this, m/s² (15).
+    pub abs_wheel_decel_mps2: f64,
+    /// ABS pressure-release rate at the front axle, N·m/s (40 000).
+    pub abs_release_rate_nmps: f64,
+    /// ABS re-apply rate at the front axle, N·m/s (6000).
+    pub abs_reapply_rate_nmps: f64,
+    /// ABS works above this vehicle speed, m/s (0.5).
+    pub abs_min_speed_mps: f64,
 }
 
 impl Default for Brakes {
@@ -126,6 +140,13 @@ impl Default for Brakes {
             time_constant_s: 0.08,
             rate_limit_nmps: 30000.0,
             max_front_torque_nm: 8000.0,
+            abs_enabled: true,
+            abs_min_slip: 0.05,
+            abs_release_slip: 0.3,
+            abs_wheel_decel_mps2: 15.0,
+            abs_release_rate_nmps: 40000.0,
+            abs_reapply_rate_nmps: 6000.0,
+            abs_min_speed_mps: 0.5,
         }
     }
 }
@@ -516,6 +537,24 @@ impl VehicleConfig {
         positive(file, "brakes.time_constant_s", br.time_constant_s)?;
         positive(file, "brakes.rate_limit_nmps", br.rate_limit_nmps)?;
         positive(file, "brakes.max_front_torque_nm", br.max_front_torque_nm)?;
+        check(
+            file,
+            "brakes.abs_min_slip",
+            br.abs_min_slip,
+            br.abs_min_slip > 0.0 && br.abs_min_slip < 1.0,
+            "in (0, 1)",
+        )?;
+        check(
+            file,
+            "brakes.abs_release_slip",
+            br.abs_release_slip,
+            br.abs_release_slip > br.abs_min_slip && br.abs_release_slip < 1.0,
+            "above brakes.abs_min_slip and below 1",
+        )?;
+        positive(file, "brakes.abs_wheel_decel_mps2", br.abs_wheel_decel_mps2)?;
+        positive(file, "brakes.abs_release_rate_nmps", br.abs_release_rate_nmps)?;
+        positive(file, "brakes.abs_reapply_rate_nmps", br.abs_reapply_rate_nmps)?;
+        non_negative(file, "brakes.abs_min_speed_mps", br.abs_min_speed_mps)?;
 
         let m = &self.motor;
         positive(file, "motor.peak_torque_nm", m.peak_torque_nm)?;

@@ -21,6 +21,7 @@
 //! (x²ⁿ⁺¹ − x²ⁿ)/2 = x̄·Δx exactly, the SPEC §6 balance holds for the discrete scheme to
 //! round-off; any residual means a bookkeeping (physics) error.
 
+pub mod abs;
 pub mod battery;
 pub mod brake;
 pub mod motor;
@@ -29,6 +30,7 @@ pub mod vehicle;
 
 use crate::config::{Road, VehicleConfig};
 use crate::error::Result;
+use abs::{Abs, AbsAxle};
 use battery::Battery;
 use brake::FrictionBrake;
 use motor::Motor;
@@ -54,10 +56,12 @@ pub struct PlantState {
     pub omega_rear: f64,
     /// Actual motor torque T_m (after lag and limits), N·m, < 0 generating.
     pub motor_torque_nm: f64,
-    /// Actual front friction torque T_f1 (after lag), N·m, ≥ 0.
+    /// Front friction torque T_f1 the hydraulics deliver (after lag, before ABS), N·m, ≥ 0.
     pub friction_front_nm: f64,
     /// State of charge, fraction.
     pub soc: f64,
+    /// ABS state per axle (front, rear).
+    pub abs: [AbsAxle; 2],
 }
 
 /// What the controller asks of the actuators.
@@ -84,6 +88,8 @@ pub struct StepOutputs {
     pub normal_force_n: [f64; 2],
     /// Slips at the end of the step.
     pub slip: [f64; 2],
+    /// Whether ABS modulated each axle in this step.
+    pub abs_active: [bool; 2],
     pub accel_mps2: f64,
     pub motor_speed_radps: f64,
     /// Electrical power at the battery terminals, W (< 0 charging).
@@ -103,6 +109,27 @@ pub struct StepOutputs {
     pub power_slip_w: f64,
 }
 
+/// Actuator and battery faults in force (set by the fault schedule; none by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActuatorFaults {
+    /// False: the motor gives no torque at all.
+    pub motor_available: bool,
+    /// Largest torque magnitude the motor still gives, N·m (∞ when healthy).
+    pub motor_cap_nm: f64,
+    /// True: the battery accepts no charge (I_max = 0).
+    pub charge_refused: bool,
+}
+
+impl Default for ActuatorFaults {
+    fn default() -> Self {
+        Self {
+            motor_available: true,
+            motor_cap_nm: f64::INFINITY,
+            charge_refused: false,
+        }
+    }
+}
+
 /// The car: body, tyre of the current road, motor, battery and brakes.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -112,6 +139,7 @@ pub struct Plant {
     pub motor: Motor,
     pub battery: Battery,
     pub brake: FrictionBrake,
+    pub abs: Abs,
     pub tire_radius_m: f64,
     pub gear_ratio: f64,
     pub gear_efficiency: f64,
@@ -119,6 +147,8 @@ pub struct Plant {
     pub inertia_front: f64,
     /// Rear axle inertia 2·J_w, kg·m².
     pub inertia_rear: f64,
+    /// Injected faults in force.
+    pub faults: ActuatorFaults,
     config: VehicleConfig,
 }
 
@@ -134,11 +164,13 @@ impl Plant {
             motor: Motor::new(&cfg.motor)?,
             battery: Battery::new(&cfg.battery),
             brake: FrictionBrake::new(&cfg.brakes),
+            abs: Abs::new(&cfg.brakes),
             tire_radius_m: cfg.wheels.tire_radius_m,
             gear_ratio: i,
             gear_efficiency: cfg.driveline.efficiency,
             inertia_front: 2.0 * jw + cfg.driveline.rotor_inertia_kgm2 * i * i,
             inertia_rear: 2.0 * jw,
+            faults: ActuatorFaults::default(),
             config: cfg.clone(),
         })
     }
@@ -146,6 +178,11 @@ impl Plant {
     /// The config it was built from.
     pub fn config(&self) -> &VehicleConfig {
         &self.config
+    }
+
+    /// Switches ABS on or off (`--no-abs`).
+    pub fn set_abs(&mut self, enabled: bool) {
+        self.abs.enabled = enabled;
     }
 
     /// Changes the road surface (e.g. a μ-jump).
@@ -170,6 +207,7 @@ impl Plant {
             motor_torque_nm: 0.0,
             friction_front_nm: 0.0,
             soc,
+            abs: [AbsAxle::default(); 2],
         }
     }
 
@@ -191,6 +229,28 @@ impl Plant {
         }
     }
 
+    /// The BMS charge-current limit I_max at `soc`, A (0 while the battery refuses charge).
+    pub fn charge_current_limit(&self, soc: f64) -> f64 {
+        if self.faults.charge_refused {
+            0.0
+        } else {
+            self.battery.max_charge_current(soc)
+        }
+    }
+
+    /// The BMS charge-power limit at the terminals at `soc`, W (0 while it refuses charge).
+    pub fn charge_power_limit(&self, soc: f64) -> f64 {
+        self.charge_power_limit_at(soc, self.battery.ocv(soc))
+    }
+
+    fn charge_power_limit_at(&self, soc: f64, ocv: f64) -> f64 {
+        if self.faults.charge_refused {
+            0.0
+        } else {
+            self.battery.max_charge_power_at(soc, ocv)
+        }
+    }
+
     /// Motor torque bounds (lo ≤ 0 ≤ hi), N·m, at motor speed `w_m` and `soc` from the envelope
     /// and the battery's charge/discharge power, evaluated only where a torque `probe_lo`
     /// (`probe_hi`) would need them.
@@ -198,7 +258,7 @@ impl Plant {
         let env_lo = self.motor.max_regen_torque(w_m);
         let mut lo = -env_lo;
         if probe_lo < 0.0 {
-            let p_min = -self.battery.max_charge_power_at(soc, ocv);
+            let p_min = -self.charge_power_limit_at(soc, ocv);
             let t = probe_lo.max(lo);
             if self.motor.electrical_power(t, w_m) < p_min {
                 lo = self.motor.regen_torque_for_power(-t, w_m, p_min);
@@ -222,7 +282,11 @@ impl Plant {
                 hi = a;
             }
         }
-        (lo.min(0.0), hi.max(0.0))
+        if !self.faults.motor_available {
+            return (0.0, 0.0);
+        }
+        let cap = self.faults.motor_cap_nm;
+        (lo.max(-cap).min(0.0), hi.min(cap).max(0.0))
     }
 
     /// Advances `s` by `dt` seconds under command `cmd`; returns what happened in the step.
@@ -253,13 +317,16 @@ impl Plant {
         let t_target = t_cmd.clamp(lo, hi);
         let alpha = 1.0 - (-dt / self.motor.time_constant_s).exp();
         let t_m = (s.motor_torque_nm + alpha * (t_target - s.motor_torque_nm)).clamp(lo, hi);
-        let t_f1 = self.brake.step(s.friction_front_nm, cmd.friction_front_nm, dt);
-        let t_f2 = self.brake.rear_torque(t_f1);
         let t_mw = self.motor_wheel_torque(t_m);
+        // Slips at the step's start (eq. 6) drive the ABS and the tyre forces.
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let t_hyd1 = self.brake.step(s.friction_front_nm, cmd.friction_front_nm, dt);
+        let t_hyd2 = self.brake.rear_torque(t_hyd1);
+        let t_f1 = self.abs.step(&mut s.abs[0], 0, s0[0], w0[0] * r - v0, v0, t_hyd1, dt);
+        let t_f2 = self.abs.step(&mut s.abs[1], 1, s0[1], w0[1] * r - v0, v0, t_hyd2, dt);
 
         // Tyre forces and their slip-velocity stiffness at the step's start (eq. 5–6).
         let v_floor = v0.max(SLIP_SPEED_FLOOR_MPS);
-        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
         let (mu1, d1) = self.tire.mu_and_slope(s0[0]);
         let (mu2, d2) = self.tire.mu_and_slope(s0[1]);
         let aero = self.body.aero_force(v0);
@@ -338,7 +405,11 @@ impl Plant {
         let p_e = self.motor.electrical_power(t_m, w_m);
         let current = self.battery.current_at(p_e, ocv);
         let voltage = ocv - current * self.battery.resistance_ohm();
-        let charge_limit = self.battery.max_charge_current_at(s.soc, ocv);
+        let charge_limit = if self.faults.charge_refused {
+            0.0
+        } else {
+            self.battery.max_charge_current_at(s.soc, ocv)
+        };
 
         s.time_s += dt;
         s.position_m += v_mean * dt;
@@ -346,7 +417,7 @@ impl Plant {
         s.omega_front = w1[0];
         s.omega_rear = w1[1];
         s.motor_torque_nm = t_m;
-        s.friction_front_nm = t_f1;
+        s.friction_front_nm = t_hyd1;
         s.soc -= current * dt / self.battery.capacity_c();
 
         StepOutputs {
@@ -358,6 +429,7 @@ impl Plant {
             tire_force_n: f_eff,
             normal_force_n: [fz1, fz2],
             slip: [tire::slip(w1[0], r, v1), tire::slip(w1[1], r, v1)],
+            abs_active: [s.abs[0].active, s.abs[1].active],
             accel_mps2: dv_real / dt,
             motor_speed_radps: w_m,
             electrical_power_w: p_e,

@@ -6,6 +6,7 @@
 //! (eq. 10–11): T_f1 = β·(T_total − |T_m,wheel|).
 
 pub mod friction;
+pub mod nmpc;
 pub mod parallel;
 pub mod series;
 
@@ -62,6 +63,13 @@ pub trait Strategy: Send {
     fn stats(&self) -> Option<serde_json::Value> {
         None
     }
+    /// How many times the strategy fell back to a safe command (an optimiser that failed or
+    /// ran out of budget); 0 for rule-based strategies.
+    fn fallbacks(&self) -> u64 {
+        0
+    }
+    /// Fault injection: from now on every solve runs out of its budget (optimisers only).
+    fn set_budget_exhausted(&mut self, _exhausted: bool) {}
 }
 
 /// The strategies the CLI knows.
@@ -74,16 +82,26 @@ pub enum StrategyKind {
     Parallel,
     /// Motor first up to every limit, friction makes up the rest (SPEC §5).
     Series,
+    /// The paper's nonlinear MPC (SPEC §5.1), default settings unless given a spec.
+    Nmpc,
 }
 
 impl StrategyKind {
-    pub const ALL: [StrategyKind; 3] = [StrategyKind::Friction, StrategyKind::Parallel, StrategyKind::Series];
+    pub const ALL: [StrategyKind; 4] = [
+        StrategyKind::Friction,
+        StrategyKind::Parallel,
+        StrategyKind::Series,
+        StrategyKind::Nmpc,
+    ];
+    /// The rule-based baselines.
+    pub const BASELINES: [StrategyKind; 3] = [StrategyKind::Friction, StrategyKind::Parallel, StrategyKind::Series];
 
     pub fn name(self) -> &'static str {
         match self {
             StrategyKind::Friction => "friction",
             StrategyKind::Parallel => "parallel",
             StrategyKind::Series => "series",
+            StrategyKind::Nmpc => "nmpc",
         }
     }
 
@@ -100,13 +118,42 @@ impl StrategyKind {
             })
     }
 
-    /// Builds the strategy for the car `plant` models.
+    /// Builds the strategy for the car `plant` models (the NMPC with default settings).
+    ///
+    /// # Panics
+    /// Never: the default NMPC settings are valid (a unit test checks it).
     pub fn build(self, plant: &Plant) -> Box<dyn Strategy> {
-        match self {
+        StrategySpec::new(self)
+            .build(plant)
+            .expect("default strategy settings are valid")
+    }
+}
+
+/// A strategy and its settings (the NMPC's horizon, weights, ...).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StrategySpec {
+    pub kind: StrategyKind,
+    /// Used by `nmpc` only.
+    pub nmpc: crate::optimizer::NmpcSettings,
+}
+
+impl StrategySpec {
+    /// `kind` with default settings.
+    pub fn new(kind: StrategyKind) -> Self {
+        Self {
+            kind,
+            nmpc: crate::optimizer::NmpcSettings::default(),
+        }
+    }
+
+    /// Builds the strategy for the car `plant` models; invalid settings are an error.
+    pub fn build(&self, plant: &Plant) -> Result<Box<dyn Strategy>> {
+        Ok(match self.kind {
             StrategyKind::Friction => Box::new(friction::Friction::new(plant)),
             StrategyKind::Parallel => Box::new(parallel::Parallel::new(plant)),
             StrategyKind::Series => Box::new(series::Series::new(plant)),
-        }
+            StrategyKind::Nmpc => Box::new(nmpc::Nmpc::new(plant, self.nmpc.clone())?),
+        })
     }
 }
 
@@ -226,6 +273,17 @@ mod tests {
     fn kinds_parse_and_unknown_is_an_error() {
         assert_eq!(StrategyKind::parse("Series").unwrap(), StrategyKind::Series);
         let e = StrategyKind::parse("abs").unwrap_err().to_string();
-        assert!(e.contains("abs") && e.contains("friction, parallel, series"), "{e}");
+        assert!(
+            e.contains("abs") && e.contains("friction, parallel, series, nmpc"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn every_kind_builds_with_default_settings() {
+        let p = test_support::plant();
+        for k in StrategyKind::ALL {
+            assert_eq!(StrategySpec::new(k).build(&p).unwrap().name(), k.name());
+        }
     }
 }

@@ -1,0 +1,203 @@
+//! NMPC benchmarks (docs/nmpc.md, "Solver choice" and "Results").
+//!
+//! - `nmpc/solve/*`: one warm-started solve at N = 10 from fixed hard-braking instances,
+//!   captured from a closed-loop hard stop (100 km/h, z = 0.8, dry, SOC 0.8) on the plant:
+//!   `battery` at 1.0 s after onset (≈ 21 m/s, the charge-current limit binds) and `slip`
+//!   at 2.5 s (≈ 9 m/s, slip cost against regen, optimum inside the box);
+//!   for both solvers (projected Newton, PANOC);
+//! - `nmpc/parts/*`: rollout, adjoint gradient, exact and Gauss-Newton Hessian at N = 10;
+//! - `nmpc/wltc3b`: the whole WLTC 3b run with nmpc at 100 Hz (SOC 0.80, dry).
+//!
+//! After criterion it prints p50/p99/max of 20 000 repeated solves of each instance (criterion
+//! reports means and medians only).
+
+use brakeblend::config::{Road, VehicleConfig};
+use brakeblend::cycle::Cycle;
+use brakeblend::optimizer::{HessianKind, NmpcSettings, Ocp, OcpParams, Solver, SolverKind, SolverOptions, Workspace};
+use brakeblend::plant::{ActuatorCommand, Plant};
+use brakeblend::sim::{run_cycle, SimSettings};
+use brakeblend::strategy::nmpc::Nmpc;
+use brakeblend::strategy::{Strategy, StrategyInput};
+use criterion::{black_box, criterion_group, Criterion};
+use std::time::{Duration, Instant};
+
+/// Runs the closed-loop hard stop on the plant with an unlimited time budget (deterministic)
+/// and returns the controller's OCP and the instance (params, warm start) solved at `t_after_s`.
+fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
+    let cfg = VehicleConfig::default();
+    let plant = Plant::new(&cfg, Road::Dry).unwrap();
+    let settings = NmpcSettings {
+        time_budget_us: 1e9,
+        max_iterations: 1000,
+        ..NmpcSettings::default()
+    };
+    let mut c = Nmpc::new(&plant, settings).unwrap();
+    let mut s = plant.rolling_state(100.0 / 3.6, 0.8);
+    let full = 0.8 * plant.body.mass_kg * 9.81 * plant.tire_radius_m;
+    let steps = (t_after_s / 0.01).round() as usize;
+    for k in 0..=steps {
+        let demand = full * (k as f64 * 0.01 / 0.3).min(1.0);
+        let inp = StrategyInput {
+            time_s: s.time_s,
+            dt_s: 0.01,
+            v_mps: s.v_mps,
+            omega_front: s.omega_front,
+            omega_rear: s.omega_rear,
+            soc: s.soc,
+            charge_current_limit_a: plant.battery.max_charge_current(s.soc),
+            charge_power_limit_w: plant.battery.max_charge_power(s.soc),
+            battery_ocv_v: plant.battery.ocv(s.soc),
+            motor_torque_nm: s.motor_torque_nm,
+            slip_limit: plant.slip_limit(),
+            demand_nm: demand,
+        };
+        let cmd = c.command(&inp);
+        if k == steps {
+            break;
+        }
+        let a = ActuatorCommand {
+            motor_torque_nm: cmd.motor_torque_nm,
+            friction_front_nm: cmd.friction_front_nm,
+        };
+        for _ in 0..10 {
+            plant.step(&mut s, &a, 0.001);
+        }
+    }
+    let (p, guess) = c.last_instance().expect("a solve happened");
+    (c.ocp().clone(), *p, guess.to_vec())
+}
+
+fn options(kind: SolverKind) -> SolverOptions {
+    let d = NmpcSettings::default();
+    SolverOptions {
+        kind,
+        hessian: d.hessian,
+        max_iterations: d.max_iterations,
+        time_budget_us: d.time_budget_us,
+        tolerance: d.tolerance,
+    }
+}
+
+fn bench_solves(c: &mut Criterion) {
+    let mut g = c.benchmark_group("nmpc/solve");
+    g.measurement_time(Duration::from_secs(3))
+        .warm_up_time(Duration::from_millis(500));
+    for (name, t) in [("battery", 1.0), ("slip", 2.5)] {
+        let (ocp, p, warm) = instance(t);
+        for kind in [SolverKind::ProjectedNewton, SolverKind::Panoc] {
+            let mut solver = Solver::new(ocp.horizon);
+            let mut u = warm.clone();
+            let opts = options(kind);
+            g.bench_function(format!("{name}/{}", kind.name()), |b| {
+                b.iter(|| {
+                    u.copy_from_slice(&warm);
+                    black_box(solver.solve(&ocp, &p, &mut u, &opts))
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+fn bench_parts(c: &mut Criterion) {
+    let (ocp, p, warm) = instance(2.5);
+    let n = ocp.horizon;
+    let mut ws = Workspace::new(n);
+    let mut grad = vec![0.0; n];
+    let mut hess = vec![0.0; n * n];
+    let mut g = c.benchmark_group("nmpc/parts");
+    g.measurement_time(Duration::from_secs(2))
+        .warm_up_time(Duration::from_millis(300));
+    g.bench_function("cost_rollout", |b| b.iter(|| black_box(ocp.cost(&p, &warm, &mut ws))));
+    g.bench_function("adjoint_gradient", |b| {
+        b.iter(|| black_box(ocp.gradient(&p, &warm, &mut ws, &mut grad)))
+    });
+    ocp.gradient(&p, &warm, &mut ws, &mut grad);
+    g.bench_function("exact_hessian", |b| {
+        b.iter(|| ocp.exact_hessian(&p, &warm, &mut ws, black_box(&mut hess)))
+    });
+    g.bench_function("gauss_newton_hessian", |b| {
+        b.iter(|| ocp.gauss_newton(&p, &warm, &mut ws, black_box(&mut hess)))
+    });
+    g.finish();
+}
+
+fn bench_wltc(c: &mut Criterion) {
+    let cfg = VehicleConfig::default();
+    let plant = Plant::new(&cfg, Road::Dry).unwrap();
+    let cycle = Cycle::embedded("wltc3b").unwrap();
+    let sim = SimSettings {
+        record: false,
+        ..SimSettings::default()
+    };
+    let mut g = c.benchmark_group("nmpc");
+    g.sample_size(10).measurement_time(Duration::from_secs(15));
+    g.bench_function("wltc3b", |b| {
+        b.iter(|| {
+            let mut s = Nmpc::new(&plant, NmpcSettings::default()).unwrap();
+            black_box(run_cycle(&cfg, &cycle, &mut s, &sim).unwrap().summary.recovery_rate)
+        })
+    });
+    g.finish();
+}
+
+/// p50/p99/max of repeated solves (criterion gives no tail quantiles).
+fn tails() {
+    println!("\nRepeated warm-started solves, N = 10 (20 000 each):");
+    println!(
+        "{:<28} {:>9} {:>9} {:>9} {:>6} {:>10}",
+        "instance/solver", "p50 µs", "p99 µs", "max µs", "iters", "status"
+    );
+    for (name, t) in [("battery", 1.0), ("slip", 2.5)] {
+        let (ocp, p, warm) = instance(t);
+        for kind in [SolverKind::ProjectedNewton, SolverKind::Panoc] {
+            for hessian in [HessianKind::Exact, HessianKind::GaussNewton] {
+                if kind == SolverKind::Panoc && hessian == HessianKind::GaussNewton {
+                    continue;
+                }
+                let mut solver = Solver::new(ocp.horizon);
+                let mut u = warm.clone();
+                let opts = SolverOptions {
+                    hessian,
+                    ..options(kind)
+                };
+                let mut times = Vec::with_capacity(20_000);
+                let mut last = None;
+                for _ in 0..20_000 {
+                    u.copy_from_slice(&warm);
+                    let t0 = Instant::now();
+                    let r = solver.solve(&ocp, &p, &mut u, &opts);
+                    times.push(t0.elapsed().as_secs_f64() * 1e6);
+                    last = Some(r);
+                }
+                times.sort_by(|a, b| a.total_cmp(b));
+                let q = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
+                let r = last.unwrap();
+                let label = if kind == SolverKind::Panoc {
+                    format!("{name}/panoc")
+                } else {
+                    format!("{name}/newton_{}", hessian.name())
+                };
+                println!(
+                    "{label:<28} {:>9.1} {:>9.1} {:>9.1} {:>6} {:>10}  J = {:.9}",
+                    q(0.5),
+                    q(0.99),
+                    times[times.len() - 1],
+                    r.iterations,
+                    r.status.name(),
+                    r.cost
+                );
+            }
+        }
+    }
+}
+
+criterion_group!(benches, bench_solves, bench_parts, bench_wltc);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    if std::env::args().all(|a| a != "--list") {
+        tails();
+    }
+}

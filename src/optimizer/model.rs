@@ -1,0 +1,533 @@
+//! The NMPC prediction model (paper eq. 14–22 with the corrected signs of SPEC §3).
+//!
+//! State x = (v, ω₁, ω₂) in (m/s, rad/s, rad/s), input T_m ≤ 0 (N·m, motor shaft),
+//! parameter T_total ≥ 0 (wheel N·m, held over the horizon). One step of length Δt:
+//!
+//! 1. slips s_i = (R·ω_i − v)/v_f with v_f = max(v, v_ε), v_ε = 0.5 m/s (SPEC §2);
+//! 2. μ_i = μ(s_i) and μ'_i = dμ/ds (Pacejka, eq. 5);
+//! 3. closed-form load transfer (SPEC §3) at those μ: v̇* from
+//!    [`crate::plant::vehicle::Body::load_transfer_accel`] with F_res = ½ρC_dA_F·v² + f_r·m·g·cosθ,
+//!    then F_zi from [`crate::plant::vehicle::Body::axle_loads`]`(v̇*)`; F⁰_i = μ_i·F_zi;
+//! 4. torques: T_m,wheel = i_t·T_m/η_g (generating), T_f1 = β·(T_total − |T_m,wheel|) (eq. 11),
+//!    T_f2 = T_f1·(1 − β)/β (eq. 9); τ₁ = T_m,wheel − T_f1, τ₂ = −T_f2;
+//! 5. **linearly implicit Euler** in (v, ω₁, ω₂), exactly the unlocked branch of the plant
+//!    ([`crate::plant::Plant::step`]): the tyre force is linearised in the slip velocity
+//!    u_i = R·ω_i − v, F_i ≈ F⁰_i + c_i·(R·Δω_i − Δv), with c_i = F_zi·pos(μ'_i)/v_f, and
+//!    J₁·Δω₁ = Δt·(τ₁ − R·F₁), J₂·Δω₂ = Δt·(τ₂ − R·F₂), m·Δv = Δt·(F₁ + F₂ − F_res − m·g·sinθ)
+//!    solved in closed form:
+//!    d_i = J_i + Δt·R²·c_i, α_i = F⁰_i + c_i·Δt·R·(τ_i − R·F⁰_i)/d_i, β_i = −c_i·J_i/d_i,
+//!    Δv = Δt·(α₁ + α₂ − F_res − m·g·sinθ)/(m − Δt·(β₁ + β₂)), F_i = α_i + β_i·Δv,
+//!    Δω_i = Δt·(τ_i − R·F_i)/J_i.
+//!
+//! J₁ = 2·J_w + J_rotor·i_t², J₂ = 2·J_w (SPEC §3). pos(y) = ½·(y + √(y² + δ²)) with
+//! δ = [`STIFFNESS_SMOOTHING`] is a smooth max(y, 0) (the plant uses the sharp max): on the
+//! stable side of the μ peak the step is implicit in the tyre stiffness and therefore stable at
+//! Δt = 10 ms down to standstill; past the peak it becomes explicit, as the physics is unstable
+//! there (the wheel locks). Unlike the plant the model has no wheel locking, no v ≥ 0 clamp and
+//! no actuator lags: the friction and motor torques act at once. Everything is smooth except
+//! at v = v_ε (the slip floor), at μ'(s)'s sign of the load-transfer denominator clamp (never
+//! reached) and at the loss map's cell edges (bilinear table).
+
+use super::dual::Real;
+use crate::config::Calibration;
+use crate::plant::motor::Motor;
+use crate::plant::tire::{Pacejka, SLIP_SPEED_FLOOR_MPS};
+use crate::plant::vehicle::Body;
+use crate::plant::Plant;
+use crate::units::G;
+
+/// δ of the smooth max pos(μ') = ½(μ' + √(μ'² + δ²)) in the implicit tyre stiffness, 1/slip.
+/// Small against the small-slip stiffness B·C·D (19 on the dry set).
+pub const STIFFNESS_SMOOTHING: f64 = 1.0;
+
+/// The motor's bench loss map as the OCP sees it: the same node values as the plant's
+/// [`crate::plant::motor::LossMap`], interpolated by a **cubic Hermite in torque** (node slopes
+/// from the three-point parabola through each node and its neighbours, one-sided at the ends)
+/// and linearly in speed, clamped outside the table like the plant's map. It is C¹ in T_m,
+/// so the optimiser does not stall on the bilinear table's kinks, and reproduces a loss that
+/// is quadratic in T_m exactly (the default parametric map's k_c·T² term); it differs from
+/// the plant's bilinear value by at most the bilinear error (1.25 W on the default map).
+#[derive(Debug, Clone)]
+pub struct SmoothLoss {
+    torque: Vec<f64>,
+    speed: Vec<f64>,
+    /// Values `[torque][speed]`, W.
+    value: Vec<f64>,
+    /// ∂L/∂T at the nodes, W/(N·m).
+    slope: Vec<f64>,
+    /// Spacing of uniform axes (0 if not uniform).
+    torque_step: f64,
+    speed_step: f64,
+}
+
+/// Index of the cell holding x (clamped) and whether x lies outside the axis. `step` > 0 is
+/// the spacing of a uniform axis (direct index), 0 for a general one (binary search).
+#[inline(always)]
+fn cell_of(axis: &[f64], step: f64, x: f64) -> (usize, bool) {
+    let n = axis.len();
+    if x <= axis[0] {
+        return (0, x < axis[0]);
+    }
+    if x >= axis[n - 1] {
+        return (n - 2, x > axis[n - 1]);
+    }
+    if step > 0.0 {
+        let mut i = (((x - axis[0]) / step) as usize).min(n - 2);
+        // Round-off at a node: keep axis[i] ≤ x < axis[i + 1] as the binary search does.
+        if x < axis[i] {
+            i -= 1;
+        } else if x >= axis[i + 1] && i + 2 < n {
+            i += 1;
+        }
+        return (i, false);
+    }
+    (axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2), false)
+}
+
+/// The spacing of `axis` if it is uniform to 1e-12 relative, else 0.
+fn uniform_step(axis: &[f64]) -> f64 {
+    let n = axis.len();
+    let h = (axis[n - 1] - axis[0]) / (n - 1) as f64;
+    let uniform = axis
+        .iter()
+        .enumerate()
+        .all(|(i, x)| (x - (axis[0] + h * i as f64)).abs() <= 1e-12 * (axis[n - 1] - axis[0]).abs());
+    if uniform {
+        h
+    } else {
+        0.0
+    }
+}
+
+impl SmoothLoss {
+    /// From the plant's map (its values at its nodes).
+    pub fn new(map: &crate::plant::motor::LossMap) -> Self {
+        let torque = map.torque_axis().to_vec();
+        let speed = map.speed_axis().to_vec();
+        let (nt, nw) = (torque.len(), speed.len());
+        let mut value = vec![0.0; nt * nw];
+        for i in 0..nt {
+            for j in 0..nw {
+                value[i * nw + j] = map.loss(torque[i], speed[j]);
+            }
+        }
+        let mut slope = vec![0.0; nt * nw];
+        for j in 0..nw {
+            let y = |i: usize| value[i * nw + j];
+            for i in 0..nt {
+                slope[i * nw + j] = if nt == 2 {
+                    (y(1) - y(0)) / (torque[1] - torque[0])
+                } else {
+                    // Derivative at x_i of the parabola through three neighbouring nodes.
+                    let k = i.clamp(1, nt - 2);
+                    let (x0, x1, x2) = (torque[k - 1], torque[k], torque[k + 1]);
+                    let (y0, y1, y2) = (y(k - 1), y(k), y(k + 1));
+                    let x = torque[i];
+                    y0 * (2.0 * x - x1 - x2) / ((x0 - x1) * (x0 - x2))
+                        + y1 * (2.0 * x - x0 - x2) / ((x1 - x0) * (x1 - x2))
+                        + y2 * (2.0 * x - x0 - x1) / ((x2 - x0) * (x2 - x1))
+                };
+            }
+        }
+        let torque_step = uniform_step(&torque);
+        let speed_step = uniform_step(&speed);
+        Self {
+            torque,
+            speed,
+            value,
+            slope,
+            torque_step,
+            speed_step,
+        }
+    }
+
+    /// Hermite value, ∂/∂T and ∂²/∂T² along speed column `j` at torque cell `i`, offset `t`.
+    #[inline(always)]
+    fn column(&self, i: usize, j: usize, x: f64) -> (f64, f64, f64) {
+        let nw = self.speed.len();
+        let h = self.torque[i + 1] - self.torque[i];
+        let t = (x - self.torque[i]) / h;
+        let (y0, y1) = (self.value[i * nw + j], self.value[(i + 1) * nw + j]);
+        let (m0, m1) = (self.slope[i * nw + j] * h, self.slope[(i + 1) * nw + j] * h);
+        let (t2, t3) = (t * t, t * t * t);
+        let v =
+            (2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + t) * m0 + (-2.0 * t3 + 3.0 * t2) * y1 + (t3 - t2) * m1;
+        let d = ((6.0 * t2 - 6.0 * t) * y0
+            + (3.0 * t2 - 4.0 * t + 1.0) * m0
+            + (-6.0 * t2 + 6.0 * t) * y1
+            + (3.0 * t2 - 2.0 * t) * m1)
+            / h;
+        let dd =
+            ((12.0 * t - 6.0) * y0 + (6.0 * t - 4.0) * m0 + (-12.0 * t + 6.0) * y1 + (6.0 * t - 2.0) * m1) / (h * h);
+        (v, d, dd)
+    }
+
+    /// (Loss, ∂L/∂T, ∂L/∂|ω|, ∂²L/∂T²) at (T, |ω|); W and its derivatives.
+    #[inline(always)]
+    pub fn eval(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64, f64) {
+        let w = speed_radps.abs();
+        let (i, t_out) = cell_of(&self.torque, self.torque_step, torque_nm);
+        let (j, w_out) = cell_of(&self.speed, self.speed_step, w);
+        let tq = torque_nm.clamp(self.torque[0], self.torque[self.torque.len() - 1]);
+        let wc = w.clamp(self.speed[0], self.speed[self.speed.len() - 1]);
+        let fw = (wc - self.speed[j]) / (self.speed[j + 1] - self.speed[j]);
+        let (a, da, dda) = self.column(i, j, tq);
+        let (b, db, ddb) = self.column(i, j + 1, tq);
+        let v = a + (b - a) * fw;
+        let (dt, ddt) = if t_out {
+            (0.0, 0.0)
+        } else {
+            (da + (db - da) * fw, dda + (ddb - dda) * fw)
+        };
+        let dw = if w_out {
+            0.0
+        } else {
+            (b - a) / (self.speed[j + 1] - self.speed[j])
+        };
+        (v, dt, dw, ddt)
+    }
+}
+
+/// Constants of the prediction model, copied from the plant once.
+#[derive(Debug, Clone)]
+pub struct PredictionModel {
+    pub body: Body,
+    pub tire: Pacejka,
+    pub motor: Motor,
+    pub calibration: Calibration,
+    pub tire_radius_m: f64,
+    pub gear_ratio: f64,
+    pub gear_efficiency: f64,
+    /// β, front share of friction.
+    pub front_share: f64,
+    /// 2·J_w + J_rotor·i_t², kg·m².
+    pub inertia_front: f64,
+    /// 2·J_w, kg·m².
+    pub inertia_rear: f64,
+    /// δ of pos(μ') (default [`STIFFNESS_SMOOTHING`]; 0 gives the plant's sharp max).
+    pub stiffness_smoothing: f64,
+    /// The loss map as the OCP interpolates it.
+    pub loss: SmoothLoss,
+    /// cos θ, sin θ of the grade, and the derived constants (computed once).
+    cos_grade: f64,
+    sin_grade: f64,
+    /// f_r·m·g·cosθ, N.
+    rolling_n: f64,
+    /// m·g·sinθ, N.
+    grade_n: f64,
+}
+
+impl PredictionModel {
+    /// The model of the car `plant` simulates, with the tyre of the plant's current road.
+    pub fn new(plant: &Plant) -> Self {
+        Self {
+            body: plant.body.clone(),
+            tire: plant.tire,
+            motor: plant.motor.clone(),
+            calibration: plant.config().calibration.clone(),
+            tire_radius_m: plant.tire_radius_m,
+            gear_ratio: plant.gear_ratio,
+            gear_efficiency: plant.gear_efficiency,
+            front_share: plant.brake.front_share,
+            inertia_front: plant.inertia_front,
+            inertia_rear: plant.inertia_rear,
+            stiffness_smoothing: STIFFNESS_SMOOTHING,
+            loss: SmoothLoss::new(&plant.motor.map),
+            cos_grade: plant.body.grade_rad.cos(),
+            sin_grade: plant.body.grade_rad.sin(),
+            rolling_n: plant.body.rolling_force(1.0),
+            grade_n: plant.body.grade_force(),
+        }
+    }
+
+    /// μ(s) and dμ/ds (eq. 5), generic (the dual version carries d²μ/ds² in its tangents).
+    #[inline(always)]
+    pub fn mu_and_slope<S: Real>(&self, s: S) -> (S, S) {
+        let p = &self.tire;
+        let x = s * p.b;
+        let xa = x.atan();
+        let phi = x - (x - xa) * p.e;
+        let dphi_ds = ((x * x + 1.0).recip_s() * p.e + (1.0 - p.e)) * p.b;
+        let (sn, cs) = (phi.atan() * p.c).sin_cos();
+        let mu = sn * p.d;
+        let slope = cs * (p.d * p.c) / (phi * phi + 1.0) * dphi_ds;
+        (mu, slope)
+    }
+
+    /// Slip (R·ω − v)/max(v, v_ε), generic version of [`crate::plant::tire::slip`].
+    #[inline(always)]
+    pub fn slip<S: Real>(&self, omega: S, v: S) -> S {
+        let vf = if v.val() > SLIP_SPEED_FLOOR_MPS {
+            v
+        } else {
+            S::cst(SLIP_SPEED_FLOOR_MPS)
+        };
+        (omega * self.tire_radius_m - v) / vf
+    }
+
+    /// Closed-form acceleration under load transfer, generic version of
+    /// [`Body::load_transfer_accel`] (same formula, same denominator clamp).
+    #[inline(always)]
+    pub fn load_transfer_accel<S: Real>(&self, mu1: S, mu2: S, resist_n: S) -> S {
+        let b = &self.body;
+        let c = self.cos_grade;
+        let num = (mu1 * b.b_m + mu2 * b.a_m) * (G * c / b.wheelbase_m) - resist_n / b.mass_kg - G * self.sin_grade;
+        let den = -(mu2 - mu1) * (b.cg_height_m / b.wheelbase_m * c) + 1.0;
+        let den = if den.val() > 0.1 { den } else { S::cst(0.1) };
+        num / den
+    }
+
+    /// Axle loads at acceleration `accel`, generic version of [`Body::axle_loads`].
+    #[inline(always)]
+    pub fn axle_loads<S: Real>(&self, accel: S) -> (S, S) {
+        let b = &self.body;
+        let w = b.mass_kg * G * self.cos_grade / b.wheelbase_m;
+        let shift = accel * (b.cg_height_m / G);
+        let f = (-shift + b.b_m) * w;
+        let r = (shift + b.a_m) * w;
+        (
+            if f.val() > 0.0 { f } else { S::cst(0.0) },
+            if r.val() > 0.0 { r } else { S::cst(0.0) },
+        )
+    }
+
+    /// Motor torque at the wheels while generating, i_t·T_m/η_g, N·m (T_m ≤ 0).
+    #[inline(always)]
+    pub fn wheel_torque<S: Real>(&self, motor_torque_nm: S) -> S {
+        motor_torque_nm * (self.gear_ratio / self.gear_efficiency)
+    }
+
+    /// Front friction of eq. 11, β·(T_total − |T_m,wheel|), N·m (T_m ≤ 0; not clamped).
+    pub fn friction_front(&self, demand_nm: f64, motor_torque_nm: f64) -> f64 {
+        self.front_share * (demand_nm + self.wheel_torque(motor_torque_nm.min(0.0)))
+    }
+
+    /// One model step of length `dt` from `x` = (v, ω₁, ω₂) under motor torque `t` with demand
+    /// `demand_nm` (module docs, items 1–5).
+    #[inline(always)]
+    pub fn step<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64) -> [S; 3] {
+        let r = self.tire_radius_m;
+        let (v, w1, w2) = (x[0], x[1], x[2]);
+        let vf = if v.val() > SLIP_SPEED_FLOOR_MPS {
+            v
+        } else {
+            S::cst(SLIP_SPEED_FLOOR_MPS)
+        };
+        let s1 = (w1 * r - v) / vf;
+        let s2 = (w2 * r - v) / vf;
+        let (mu1, d1) = self.mu_and_slope(s1);
+        let (mu2, d2) = self.mu_and_slope(s2);
+        let roll = if v.val() > 0.0 { self.rolling_n } else { 0.0 };
+        let resist = v * v * self.body.aero_coeff + roll;
+        let accel = self.load_transfer_accel(mu1, mu2, resist);
+        let (fz1, fz2) = self.axle_loads(accel);
+        let f01 = mu1 * fz1;
+        let f02 = mu2 * fz2;
+        let c1 = fz1 * pos(d1, self.stiffness_smoothing) / vf;
+        let c2 = fz2 * pos(d2, self.stiffness_smoothing) / vf;
+        let beta = self.front_share;
+        let tw = self.wheel_torque(t);
+        let tau1 = tw * (1.0 - beta) - beta * demand_nm;
+        let tau2 = -(tw + demand_nm) * (1.0 - beta);
+        let (j1, j2) = (self.inertia_front, self.inertia_rear);
+        let dd1 = c1 * (dt * r * r) + j1;
+        let dd2 = c2 * (dt * r * r) + j2;
+        let a1 = f01 + c1 * (dt * r) * (tau1 - f01 * r) / dd1;
+        let a2 = f02 + c2 * (dt * r) * (tau2 - f02 * r) / dd2;
+        let b1 = -(c1 * j1) / dd1;
+        let b2 = -(c2 * j2) / dd2;
+        let m = self.body.mass_kg;
+        let dv = (a1 + a2 - resist - self.grade_n) * dt / (-(b1 + b2) * dt + m);
+        let f1 = a1 + b1 * dv;
+        let f2 = a2 + b2 * dv;
+        let dw1 = (tau1 - f1 * r) * (dt / j1);
+        let dw2 = (tau2 - f2 * r) * (dt / j2);
+        [v + dv, w1 + dw1, w2 + dw2]
+    }
+
+    /// Regenerated electrical power P_reg = −T_m·ω_m − Loss(T_m, ω_m) (eq. 25), W, with
+    /// ω_m = i_t·ω₁; Loss is the [`SmoothLoss`] interpolant of the plant's loss map.
+    #[inline(always)]
+    pub fn regen_power<S: Real>(&self, t: S, omega_front: S) -> S {
+        self.regen_power_and_curvature(t, omega_front).0
+    }
+
+    /// P_reg and ∂²P_reg/∂T_m² (= −∂²Loss/∂T², W/(N·m)²).
+    #[inline(always)]
+    pub fn regen_power_and_curvature<S: Real>(&self, t: S, omega_front: S) -> (S, f64) {
+        let wm = omega_front * self.gear_ratio;
+        let (l, dl_dt, dl_dw, ddl) = self.loss.eval(t.val(), wm.val());
+        let dl_dw = if wm.val() < 0.0 { -dl_dw } else { dl_dw };
+        (-(t * wm) - S::chain2(l, dl_dt, dl_dw, t, wm), -ddl)
+    }
+
+    /// Lower bound of the motor torque box (≤ 0), N·m, from the measured state: the envelope
+    /// −T_min(ω_m) at ω_m = i_t·ω₁ ([`Motor::max_regen_torque`], eq. 26), the demand
+    /// (|T_m,wheel| ≤ T_total) and the low-speed fade ([`crate::strategy::regen_fade`]).
+    pub fn torque_lower_bound(&self, v_mps: f64, omega_front: f64, demand_nm: f64) -> f64 {
+        let env = self.motor.max_regen_torque(self.gear_ratio * omega_front);
+        let demand = demand_nm.max(0.0) * self.gear_efficiency / self.gear_ratio;
+        -(env.min(demand) * crate::strategy::regen_fade(&self.calibration, v_mps))
+    }
+}
+
+/// Smooth max(y, 0): ½·(y + √(y² + δ²)).
+#[inline(always)]
+fn pos<S: Real>(y: S, delta: f64) -> S {
+    ((y * y + delta * delta).sqrt() + y) * 0.5
+}
+
+/// 1/x as a method (keeps the generic formulas readable).
+trait Recip {
+    fn recip_s(self) -> Self;
+}
+impl<S: Real> Recip for S {
+    #[inline(always)]
+    fn recip_s(self) -> Self {
+        S::cst(1.0) / self
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Road, VehicleConfig};
+    use crate::optimizer::dual::D4;
+    use crate::plant::{ActuatorCommand, PlantState};
+
+    fn plant() -> Plant {
+        Plant::new(&VehicleConfig::default(), Road::Dry).unwrap()
+    }
+
+    #[test]
+    fn generic_helpers_equal_the_plant_functions() {
+        let p = plant();
+        let m = PredictionModel::new(&p);
+        for s in [-0.9, -0.2, -0.05, 0.0, 0.03] {
+            let (mu, d) = m.mu_and_slope(s);
+            let (mu_p, d_p) = p.tire.mu_and_slope(s);
+            assert!((mu - mu_p).abs() < 1e-14 && (d - d_p).abs() < 1e-12);
+        }
+        let a = m.load_transfer_accel(-0.7, -0.5, 120.0);
+        assert!((a - p.body.load_transfer_accel(-0.7, -0.5, 120.0)).abs() < 1e-14);
+        let (f, r) = m.axle_loads(-5.0);
+        let (fp, rp) = p.body.axle_loads(-5.0);
+        assert!((f - fp).abs() < 1e-9 && (r - rp).abs() < 1e-9);
+        assert!((m.slip(30.0, 10.0) - crate::plant::tire::slip(30.0, p.tire_radius_m, 10.0)).abs() < 1e-15);
+        // At a loss-map node the smooth loss equals the plant's table.
+        let w = p.motor.map.speed_axis()[3];
+        let rp = m.regen_power(-80.0, w / p.gear_ratio);
+        assert!((rp + p.motor.electrical_power(-80.0, w)).abs() < 1e-9);
+        // Between nodes it is the quadratic parametric loss itself (the Hermite reproduces
+        // k_c·T²); the bilinear table is 1.25 W above it mid-cell (motor.rs test).
+        let cfg = VehicleConfig::default();
+        let (l, dl, _, ddl) = m.loss.eval(-95.0, w);
+        let exact = crate::plant::motor::parametric_loss(&cfg.motor, -95.0, w);
+        assert!((l - exact).abs() < 1e-9, "{l} vs {exact}");
+        assert!((dl - 2.0 * 0.05 * -95.0).abs() < 1e-9 && (ddl - 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn uniform_axis_lookup_equals_binary_search() {
+        let axis: Vec<f64> = (0..49).map(|j| 1256.6370614359173 * j as f64 / 48.0).collect();
+        let h = uniform_step(&axis);
+        assert!(h > 0.0);
+        for k in 0..5000 {
+            let x = -5.0 + 1270.0 * k as f64 / 4999.0;
+            assert_eq!(cell_of(&axis, h, x), cell_of(&axis, 0.0, x), "x = {x}");
+        }
+        for (j, x) in axis.iter().enumerate() {
+            assert_eq!(cell_of(&axis, h, *x), cell_of(&axis, 0.0, *x), "node {j}");
+        }
+        assert_eq!(uniform_step(&[0.0, 1.0, 3.0]), 0.0);
+    }
+
+    #[test]
+    fn one_step_equals_the_plant_step_with_instant_actuators() {
+        // With the plant's actuators already at the commanded torques (no lag left), one plant
+        // step of 10 ms from a rolling state equals one model step (same linearly implicit scheme).
+        let p = plant();
+        let mut m = PredictionModel::new(&p);
+        m.stiffness_smoothing = 0.0; // the plant's sharp max(μ', 0)
+        let (v, t_m, demand) = (15.0, -60.0, 1500.0);
+        let t_f1 = m.friction_front(demand, t_m);
+        let mut s = PlantState {
+            motor_torque_nm: t_m,
+            friction_front_nm: t_f1,
+            omega_front: 0.99 * v / p.tire_radius_m,
+            omega_rear: 0.995 * v / p.tire_radius_m,
+            ..p.rolling_state(v, 0.5)
+        };
+        let x0 = [s.v_mps, s.omega_front, s.omega_rear];
+        let cmd = ActuatorCommand {
+            motor_torque_nm: t_m,
+            friction_front_nm: t_f1,
+        };
+        p.step(&mut s, &cmd, 0.01);
+        let x1 = m.step(x0, t_m, demand, 0.01);
+        for (a, b) in x1.iter().zip([s.v_mps, s.omega_front, s.omega_rear]) {
+            assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "{a} vs {b}");
+        }
+        // With the default δ the difference is O(δ²/μ'²) (μ' ≈ 17 here).
+        let x1d = PredictionModel::new(&p).step(x0, t_m, demand, 0.01);
+        assert!((x1d[0] - s.v_mps).abs() < 1e-5 && (x1d[1] - s.omega_front).abs() < 1e-3);
+    }
+
+    #[test]
+    fn step_is_stable_at_10_ms_down_to_standstill() {
+        // Explicit Euler diverges below a few m/s at 10 ms; the linearly implicit step settles
+        // the slip at its quasi-static value without oscillating sign.
+        let p = plant();
+        let m = PredictionModel::new(&p);
+        let mut x = [3.0, 3.0 / p.tire_radius_m, 3.0 / p.tire_radius_m];
+        let demand = 1200.0;
+        let mut prev_s1 = 0.0;
+        for k in 0..400 {
+            x = m.step(x, -20.0, demand, 0.01);
+            assert!(x.iter().all(|z| z.is_finite()));
+            if x[0] < 0.05 {
+                break;
+            }
+            let s1 = m.slip(x[1], x[0]);
+            assert!(s1 <= 1e-9, "step {k}: slip {s1} > 0 while braking");
+            if k > 5 && x[0] > 0.6 {
+                assert!((s1 - prev_s1).abs() < 0.01, "step {k}: slip jumps {prev_s1} → {s1}");
+            }
+            prev_s1 = s1;
+        }
+        assert!(x[0] < 0.6, "the car brakes: v = {}", x[0]);
+    }
+
+    #[test]
+    fn dual_step_gives_the_jacobian() {
+        let p = plant();
+        let m = PredictionModel::new(&p);
+        let x = [12.0, 11.5 / p.tire_radius_m, 11.9 / p.tire_radius_m];
+        let t = -70.0;
+        let xd = [D4::var(x[0], 0), D4::var(x[1], 1), D4::var(x[2], 2)];
+        let out = m.step(xd, D4::var(t, 3), 2000.0, 0.01);
+        for k in 0..4 {
+            let h = if k == 3 { 1e-4 } else { 1e-6 };
+            let mut xp = x;
+            let mut xm = x;
+            let (mut tp, mut tm) = (t, t);
+            if k < 3 {
+                xp[k] += h;
+                xm[k] -= h;
+            } else {
+                tp += h;
+                tm -= h;
+            }
+            let fp = m.step(xp, tp, 2000.0, 0.01);
+            let fm = m.step(xm, tm, 2000.0, 0.01);
+            for r in 0..3 {
+                let fd = (fp[r] - fm[r]) / (2.0 * h);
+                assert!(
+                    (out[r].d[k] - fd).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "d x{r}/d{k}: {} vs {fd}",
+                    out[r].d[k]
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,588 @@
+//! The discrete optimal-control problem of SPEC §5.1: cost, exact gradient by a backward
+//! (adjoint) sweep, and a Gauss-Newton Hessian. Units here are N·m for the decision; the
+//! solver works in the scaled variable z = T_m / [`TORQUE_SCALE_NM`].
+//!
+//! With u_i = T_m(k+i), i = 0..N−1, u_{−1} = T_m(k−1) (the last command), x_0 the measured
+//! state, x_{i+1} = Φ(x_i, u_i) ([`PredictionModel::step`]) and the corrected outputs
+//! y_i = x_i + e for i ≥ 1 (y_0 = x_0; e is the one-step prediction error, zero when error
+//! feedback is off):
+//!
+//! ```text
+//! J(u) = w_u Σ_{i=0}^{N−1} (√((u_i − u_{i−1})² + ε²) − ε)          torque variation
+//!      + w_s Σ_{i=1}^{N}   s₁(y_i)²                                  front slip
+//!      − w_P Σ_{i=0}^{N−1} P_reg(u_i, y_i)                           regenerated power
+//!      + ρ_s Σ_{i=1}^{N}   sp((−s_max − s₁(y_i))/s_max)²             soft slip limit
+//!      + ρ_I Σ_{i=0}^{N−1} sp((I_chg,i − I_max)/I_ref)²              soft current limit
+//! ```
+//!
+//! with I_chg,i = P_reg(u_i, y_i)/V_acc (charging current, A, V_acc = OCV held over the
+//! horizon), I_ref = max(I_max, [`CURRENT_REF_FLOOR_A`]) and the smooth positive part
+//! sp(g) = ½·(g + √(g² + τ²)), τ = [`PENALTY_SMOOTHING`] (a C² stand-in for max(0, g): a
+//! Newton method stalls on the curvature jump of max(0, g)² when several stages sit on their
+//! limit). The box T_min ≤ u_i ≤ 0 is left to the solver.
+
+use super::dual::{Real, D4};
+use super::model::PredictionModel;
+use serde::{Deserialize, Serialize};
+
+/// Decision scaling: z = T_m / 100 N·m, so a full regen torque is O(1).
+pub const TORQUE_SCALE_NM: f64 = 100.0;
+/// Floor of the current normalisation I_ref = max(I_max, this), A (keeps I_max = 0 finite).
+pub const CURRENT_REF_FLOOR_A: f64 = 10.0;
+/// τ of the penalties' smooth positive part, in units of the normalised violation (1e-3, i.e.
+/// 0.1 % of the limit). At g = 0 the penalty is ρ·τ²/4 = 2.5e-3 at ρ = 1e4.
+pub const PENALTY_SMOOTHING: f64 = 1e-3;
+
+/// Smooth positive part sp(g) = ½(g + √(g² + τ²)) and its derivative.
+#[inline(always)]
+fn smooth_pos(g: f64) -> (f64, f64) {
+    let r = (g * g + PENALTY_SMOOTHING * PENALTY_SMOOTHING).sqrt();
+    (0.5 * (g + r), 0.5 * (1.0 + g / r))
+}
+
+/// d²/dg² of sp(g)², = 2·(sp'² + sp·sp''), sp'' = τ²/(2·r³); ≥ 0 (sp² is convex).
+#[inline(always)]
+fn smooth_pos_sq_curvature(g: f64) -> f64 {
+    let t2 = PENALTY_SMOOTHING * PENALTY_SMOOTHING;
+    let r = (g * g + t2).sqrt();
+    let (sp, dsp) = (0.5 * (g + r), 0.5 * (1.0 + g / r));
+    2.0 * (dsp * dsp + sp * t2 / (2.0 * r * r * r))
+}
+
+/// Cost weights of SPEC §5.1 (eq. 24), in the units that make the formula dimensionless.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Weights {
+    /// w_u, 1/(N·m): a 100 N·m step of the motor torque costs 1 (default 0.01).
+    pub w_u: f64,
+    /// w_s, –: a front slip of 0.1 costs 1 per step (default 100).
+    pub w_s: f64,
+    /// w_P, 1/W: 10 kW regenerated for one step earns 1 (default 1e-4).
+    pub w_p: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Self {
+            w_u: 0.01,
+            w_s: 100.0,
+            w_p: 1e-4,
+        }
+    }
+}
+
+/// Everything in J besides the model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CostConfig {
+    pub weights: Weights,
+    /// ε of the smoothed |ΔT_m|, N·m.
+    pub smoothing_nm: f64,
+    /// ρ_s of the soft slip limit, –.
+    pub slip_penalty: f64,
+    /// ρ_I of the soft current limit, –.
+    pub current_penalty: f64,
+}
+
+/// Parameters of one instance, held constant over the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OcpParams {
+    /// Measured state (v, ω₁, ω₂), SI.
+    pub x0: [f64; 3],
+    /// Motor torque of the previous period u_{−1}, N·m.
+    pub prev_torque_nm: f64,
+    /// T_total ≥ 0 at the wheels, N·m.
+    pub demand_nm: f64,
+    /// V_acc, V.
+    pub ocv_v: f64,
+    /// I_max ≥ 0, A.
+    pub charge_limit_a: f64,
+    /// s_max > 0 (magnitude).
+    pub slip_limit: f64,
+    /// Output correction e = (e_v, e_ω₁, e_ω₂) added to y_i, i ≥ 1.
+    pub correction: [f64; 3],
+    /// Box lower bound T_min ≤ 0, N·m (the upper bound is 0).
+    pub torque_min_nm: f64,
+}
+
+/// The value of each term of J (all dimensionless) and the constraint violations.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct CostTerms {
+    pub total: f64,
+    pub torque_variation: f64,
+    pub slip: f64,
+    /// −w_P·ΣP_reg (negative when regenerating).
+    pub regen_power: f64,
+    pub slip_penalty: f64,
+    pub current_penalty: f64,
+    /// max_i max(0, −s_max − s₁(y_i)), slip units.
+    pub max_slip_violation: f64,
+    /// max_i max(0, I_chg,i − I_max), A.
+    pub max_current_violation_a: f64,
+}
+
+/// Buffers for a horizon of up to `capacity` steps, allocated once.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    capacity: usize,
+    /// States x_0..x_N.
+    pub x: Vec<[f64; 3]>,
+    /// Front slip s₁(y_i), i = 0..N.
+    pub slip: Vec<f64>,
+    /// P_reg,i, W, i = 0..N−1.
+    pub preg: Vec<f64>,
+    jac_x: Vec<[[f64; 3]; 3]>,
+    jac_u: Vec<[f64; 3]>,
+    ds_dx: Vec<[f64; 3]>,
+    dp_dx: Vec<[f64; 3]>,
+    dp_du: Vec<f64>,
+    dp_duu: Vec<f64>,
+    sens: Vec<[f64; 3]>,
+    row: Vec<f64>,
+    /// Adjoints λ_i, i = 0..N.
+    lam: Vec<[f64; 3]>,
+    /// Stage Lagrangian Hessians ∇²L_i (4 × 4, (v, ω₁, ω₂, u)), i = 0..N.
+    stage_hess: Vec<[[f64; 4]; 4]>,
+}
+
+impl Workspace {
+    pub fn new(capacity: usize) -> Self {
+        let n = capacity.max(1);
+        Self {
+            capacity: n,
+            x: vec![[0.0; 3]; n + 1],
+            slip: vec![0.0; n + 1],
+            preg: vec![0.0; n],
+            jac_x: vec![[[0.0; 3]; 3]; n],
+            jac_u: vec![[0.0; 3]; n],
+            ds_dx: vec![[0.0; 3]; n + 1],
+            dp_dx: vec![[0.0; 3]; n],
+            dp_du: vec![0.0; n],
+            dp_duu: vec![0.0; n],
+            sens: vec![[0.0; 3]; (n + 1) * n],
+            row: vec![0.0; n],
+            lam: vec![[0.0; 3]; n + 1],
+            stage_hess: vec![[[0.0; 4]; 4]; n + 1],
+        }
+    }
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+}
+
+/// One OCP: model, cost and discretisation. Immutable while solving.
+#[derive(Debug, Clone)]
+pub struct Ocp {
+    pub model: PredictionModel,
+    pub cost: CostConfig,
+    /// N ≥ 1.
+    pub horizon: usize,
+    /// Δt, s.
+    pub dt_s: f64,
+}
+
+impl Ocp {
+    /// Corrected output y_i = x_i + e (i ≥ 1), generic.
+    #[inline(always)]
+    fn output<S: Real>(p: &OcpParams, i: usize, x: [S; 3]) -> [S; 3] {
+        if i == 0 {
+            x
+        } else {
+            [x[0] + p.correction[0], x[1] + p.correction[1], x[2] + p.correction[2]]
+        }
+    }
+
+    #[inline(always)]
+    fn i_ref(p: &OcpParams) -> f64 {
+        p.charge_limit_a.max(CURRENT_REF_FLOOR_A)
+    }
+
+    /// Slip-dependent stage cost ℓ_s(s), dℓ_s/ds, and the penalty's sp(g) and sp'(g).
+    #[inline(always)]
+    fn slip_cost(&self, p: &OcpParams, s: f64) -> (f64, f64, f64, f64) {
+        let c = &self.cost;
+        let (g, dg) = smooth_pos((-p.slip_limit - s) / p.slip_limit);
+        let val = c.weights.w_s * s * s + c.slip_penalty * g * g;
+        let der = 2.0 * c.weights.w_s * s - 2.0 * c.slip_penalty * g * dg / p.slip_limit;
+        (val, der, g, dg)
+    }
+
+    /// Power-dependent stage cost ℓ_P(P), dℓ_P/dP, and the penalty's sp(h) and sp'(h).
+    #[inline(always)]
+    fn power_cost(&self, p: &OcpParams, preg: f64) -> (f64, f64, f64, f64) {
+        let c = &self.cost;
+        let iref = Self::i_ref(p);
+        let (h, dh) = smooth_pos((preg / p.ocv_v - p.charge_limit_a) / iref);
+        let val = -c.weights.w_p * preg + c.current_penalty * h * h;
+        let der = -c.weights.w_p + 2.0 * c.current_penalty * h * dh / (iref * p.ocv_v);
+        (val, der, h, dh)
+    }
+
+    /// d²ℓ_s/ds² (≥ 0): 2·w_s + ρ_s·(sp²)''(g)/s_max².
+    #[inline(always)]
+    fn slip_curvature(&self, p: &OcpParams, s: f64) -> f64 {
+        let g = (-p.slip_limit - s) / p.slip_limit;
+        2.0 * self.cost.weights.w_s
+            + self.cost.slip_penalty * smooth_pos_sq_curvature(g) / (p.slip_limit * p.slip_limit)
+    }
+
+    /// Smoothed |Δ|: (√(Δ² + ε²) − ε, d/dΔ, d²/dΔ²).
+    #[inline(always)]
+    fn smooth_abs(&self, d: f64) -> (f64, f64, f64) {
+        let e = self.cost.smoothing_nm;
+        let r = (d * d + e * e).sqrt();
+        (r - e, d / r, e * e / (r * r * r))
+    }
+
+    /// Simulates the horizon with inputs `u` (N·m) into `ws.x`, `ws.slip`, `ws.preg`.
+    pub fn rollout(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace) {
+        let n = self.horizon;
+        debug_assert!(u.len() >= n && ws.capacity >= n);
+        let m = &self.model;
+        ws.x[0] = p.x0;
+        for i in 0..n {
+            let y = Self::output(p, i, ws.x[i]);
+            ws.slip[i] = m.slip(y[1], y[0]);
+            ws.preg[i] = m.regen_power(u[i], y[1]);
+            ws.x[i + 1] = m.step(ws.x[i], u[i], p.demand_nm, self.dt_s);
+        }
+        let y = Self::output(p, n, ws.x[n]);
+        ws.slip[n] = m.slip(y[1], y[0]);
+    }
+
+    /// J(u) and its terms, from a fresh rollout.
+    pub fn terms(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace) -> CostTerms {
+        self.rollout(p, u, ws);
+        let n = self.horizon;
+        let c = &self.cost;
+        let mut t = CostTerms::default();
+        let mut prev = p.prev_torque_nm;
+        for i in 0..n {
+            t.torque_variation += c.weights.w_u * self.smooth_abs(u[i] - prev).0;
+            prev = u[i];
+            let (_, _, h, _) = self.power_cost(p, ws.preg[i]);
+            t.regen_power -= c.weights.w_p * ws.preg[i];
+            t.current_penalty += c.current_penalty * h * h;
+            t.max_current_violation_a = t.max_current_violation_a.max(ws.preg[i] / p.ocv_v - p.charge_limit_a);
+        }
+        for i in 1..=n {
+            let s = ws.slip[i];
+            let (_, _, g, _) = self.slip_cost(p, s);
+            t.slip += c.weights.w_s * s * s;
+            t.slip_penalty += c.slip_penalty * g * g;
+            t.max_slip_violation = t.max_slip_violation.max(-p.slip_limit - s);
+        }
+        t.max_current_violation_a = t.max_current_violation_a.max(0.0);
+        t.max_slip_violation = t.max_slip_violation.max(0.0);
+        t.total = t.torque_variation + t.slip + t.regen_power + t.slip_penalty + t.current_penalty;
+        t
+    }
+
+    /// J(u), from a fresh rollout (the line-search evaluation: no derivatives, and it leaves
+    /// `ws` untouched, so the derivative buffers of the last [`Ocp::gradient`] stay valid).
+    pub fn cost(&self, p: &OcpParams, u: &[f64], _ws: &mut Workspace) -> f64 {
+        let n = self.horizon;
+        let m = &self.model;
+        let mut x = p.x0;
+        let mut prev = p.prev_torque_nm;
+        let mut j = 0.0;
+        for (i, &ui) in u.iter().enumerate().take(n) {
+            let y = Self::output(p, i, x);
+            if i > 0 {
+                j += self.slip_cost(p, m.slip(y[1], y[0])).0;
+            }
+            j += self.power_cost(p, m.regen_power(ui, y[1])).0;
+            j += self.cost.weights.w_u * self.smooth_abs(ui - prev).0;
+            prev = ui;
+            x = m.step(x, ui, p.demand_nm, self.dt_s);
+        }
+        let y = Self::output(p, n, x);
+        j += self.slip_cost(p, m.slip(y[1], y[0])).0;
+        j
+    }
+
+    /// J(u) and its exact gradient dJ/du (1/(N·m)) into `grad`: one forward pass that keeps
+    /// the stage Jacobians A_i = ∂Φ/∂x, B_i = ∂Φ/∂u (dual numbers, exact), then the backward
+    /// sweep λ_N = ∂ℓ_N/∂x, g_i = ∂ℓ_i/∂u_i + B_iᵀλ_{i+1} + (ΔT terms),
+    /// λ_i = ∂ℓ_i/∂x + A_iᵀλ_{i+1}. O(N).
+    pub fn gradient(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, grad: &mut [f64]) -> f64 {
+        let n = self.horizon;
+        let m = &self.model;
+        ws.x[0] = p.x0;
+        for i in 0..=n {
+            let x = ws.x[i];
+            let xd = [D4::var(x[0], 0), D4::var(x[1], 1), D4::var(x[2], 2)];
+            let y = Self::output(p, i, xd);
+            let s = m.slip(y[1], y[0]);
+            ws.slip[i] = s.v;
+            ws.ds_dx[i] = [s.d[0], s.d[1], s.d[2]];
+            if i == n {
+                break;
+            }
+            let ud = D4::var(u[i], 3);
+            let (pr, pr_uu) = m.regen_power_and_curvature(ud, y[1]);
+            ws.preg[i] = pr.v;
+            ws.dp_duu[i] = pr_uu;
+            ws.dp_dx[i] = [pr.d[0], pr.d[1], pr.d[2]];
+            ws.dp_du[i] = pr.d[3];
+            let nx = m.step(xd, ud, p.demand_nm, self.dt_s);
+            for r in 0..3 {
+                ws.x[i + 1][r] = nx[r].v;
+                ws.jac_x[i][r] = [nx[r].d[0], nx[r].d[1], nx[r].d[2]];
+                ws.jac_u[i][r] = nx[r].d[3];
+            }
+        }
+        // Backward sweep.
+        let (ls, dls, _, _) = self.slip_cost(p, ws.slip[n]);
+        let mut j = ls;
+        let mut lam = [dls * ws.ds_dx[n][0], dls * ws.ds_dx[n][1], dls * ws.ds_dx[n][2]];
+        ws.lam[n] = lam;
+        let mut next_abs_der = 0.0; // d/du_i of the ΔT term of stage i+1 is −(its derivative)
+        for i in (0..n).rev() {
+            let prev = if i == 0 { p.prev_torque_nm } else { u[i - 1] };
+            let (av, ad, _) = self.smooth_abs(u[i] - prev);
+            let (lp, dlp, _, _) = self.power_cost(p, ws.preg[i]);
+            j += self.cost.weights.w_u * av + lp;
+            let b = ws.jac_u[i];
+            grad[i] = dlp * ws.dp_du[i] + b[0] * lam[0] + b[1] * lam[1] + b[2] * lam[2] + self.cost.weights.w_u * ad
+                - next_abs_der;
+            next_abs_der = self.cost.weights.w_u * ad;
+            let a = &ws.jac_x[i];
+            let mut nl = [0.0; 3];
+            for (c, nlc) in nl.iter_mut().enumerate() {
+                *nlc = dlp * ws.dp_dx[i][c] + a[0][c] * lam[0] + a[1][c] * lam[1] + a[2][c] * lam[2];
+            }
+            if i > 0 {
+                let (lsi, dlsi, _, _) = self.slip_cost(p, ws.slip[i]);
+                j += lsi;
+                for (c, nlc) in nl.iter_mut().enumerate() {
+                    *nlc += dlsi * ws.ds_dx[i][c];
+                }
+            }
+            lam = nl;
+            ws.lam[i] = lam;
+        }
+        j
+    }
+
+    /// ∇ of the stage Lagrangian L_i = ℓ_i(x, u) + λ_{i+1}ᵀ·Φ(x, u) in (v, ω₁, ω₂, u), without
+    /// the ΔT term (handled apart); for i = N, L_N = ℓ_N(x).
+    fn stage_lagrangian_gradient(&self, p: &OcpParams, i: usize, x: [f64; 3], u: f64, lam_next: [f64; 3]) -> [f64; 4] {
+        let m = &self.model;
+        let xd = [D4::var(x[0], 0), D4::var(x[1], 1), D4::var(x[2], 2)];
+        let ud = D4::var(u, 3);
+        let y = Self::output(p, i, xd);
+        let mut g = [0.0; 4];
+        if i > 0 {
+            let s = m.slip(y[1], y[0]);
+            let (_, dls, _, _) = self.slip_cost(p, s.v);
+            for (gk, dk) in g.iter_mut().zip(s.d) {
+                *gk += dls * dk;
+            }
+        }
+        if i < self.horizon {
+            let pr = m.regen_power(ud, y[1]);
+            let (_, dlp, _, _) = self.power_cost(p, pr.v);
+            let nx = m.step(xd, ud, p.demand_nm, self.dt_s);
+            for k in 0..4 {
+                g[k] += dlp * pr.d[k] + lam_next[0] * nx[0].d[k] + lam_next[1] * nx[1].d[k] + lam_next[2] * nx[2].d[k];
+            }
+        }
+        g
+    }
+
+    /// Forward sensitivities S_i = ∂x_i/∂u (into `ws.sens`, zero for j ≥ i), from the stage
+    /// Jacobians of the last [`Ocp::gradient`] call.
+    fn sensitivities(&self, ws: &mut Workspace) {
+        let n = self.horizon;
+        for j in 0..n {
+            ws.sens[j] = [0.0; 3];
+        }
+        for i in 0..n {
+            let a = ws.jac_x[i];
+            for j in 0..i {
+                let sj = ws.sens[i * n + j];
+                let mut out = [0.0; 3];
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = a[r][0] * sj[0] + a[r][1] * sj[1] + a[r][2] * sj[2];
+                }
+                ws.sens[(i + 1) * n + j] = out;
+            }
+            ws.sens[(i + 1) * n + i] = ws.jac_u[i];
+            for j in i + 1..n {
+                ws.sens[(i + 1) * n + j] = [0.0; 3];
+            }
+        }
+    }
+
+    /// Exact Hessian d²J/du² (1/(N·m)²) at the point of the last [`Ocp::gradient`] call,
+    /// row-major into `hess`: the second-order adjoint identity
+    /// d²J/du² = Σ_i Z_iᵀ·∇²L_i·Z_i + (exact ΔT terms), with Z_i = ∂(x_i, u_i)/∂u built from the
+    /// forward sensitivities and L_i the stage Lagrangian with the adjoints λ_{i+1} of the
+    /// gradient pass. Each 4 × 4 ∇²L_i is a forward difference of its exact (dual-number)
+    /// gradient, symmetrised. O(N) stage evaluations, O(N³) assembly.
+    pub fn exact_hessian(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
+        let n = self.horizon;
+        hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
+        self.sensitivities(ws);
+        for i in 0..=n {
+            let x = ws.x[i];
+            let ui = if i < n { u[i] } else { 0.0 };
+            let lam_next = if i < n { ws.lam[i + 1] } else { [0.0; 3] };
+            let g0 = self.stage_lagrangian_gradient(p, i, x, ui, lam_next);
+            let mut hs = [[0.0; 4]; 4];
+            let kmax = if i < n { 4 } else { 3 };
+            for k in 0..kmax {
+                let mut xp = x;
+                let mut up = ui;
+                let h = if k < 3 {
+                    let h = 1e-6 * (1.0 + x[k].abs());
+                    xp[k] += h;
+                    h
+                } else {
+                    let h = 1e-6 * (TORQUE_SCALE_NM + ui.abs());
+                    up += h;
+                    h
+                };
+                let gk = self.stage_lagrangian_gradient(p, i, xp, up, lam_next);
+                for r in 0..4 {
+                    hs[r][k] = (gk[r] - g0[r]) / h;
+                }
+            }
+            for r in 0..4 {
+                for c in 0..r {
+                    let v = 0.5 * (hs[r][c] + hs[c][r]);
+                    hs[r][c] = v;
+                    hs[c][r] = v;
+                }
+            }
+            ws.stage_hess[i] = hs;
+        }
+        // Assembly: Z_i has rows (S_i, e_iᵀ); nonzero columns j ≤ i (j < i for the states).
+        for i in 0..=n {
+            let hs = ws.stage_hess[i];
+            let cols = if i < n { i + 1 } else { n };
+            for a in 0..cols {
+                // z_a = column a of Z_i (4-vector).
+                let za = zcol(ws, n, i, a);
+                let mut hza = [0.0; 4];
+                for (r, h) in hza.iter_mut().enumerate() {
+                    *h = hs[r][0] * za[0] + hs[r][1] * za[1] + hs[r][2] * za[2] + hs[r][3] * za[3];
+                }
+                for b in 0..=a {
+                    let zb = zcol(ws, n, i, b);
+                    let v = zb[0] * hza[0] + zb[1] * hza[1] + zb[2] * hza[2] + zb[3] * hza[3];
+                    hess[a * n + b] += v;
+                    if b != a {
+                        hess[b * n + a] += v;
+                    }
+                }
+            }
+        }
+        self.add_abs_hessian(p, u, hess);
+    }
+
+    /// Exact Hessian of the smoothed |ΔT| terms, added to `hess`.
+    fn add_abs_hessian(&self, p: &OcpParams, u: &[f64], hess: &mut [f64]) {
+        let n = self.horizon;
+        let mut prev = p.prev_torque_nm;
+        for i in 0..n {
+            let (_, _, dd) = self.smooth_abs(u[i] - prev);
+            let w = self.cost.weights.w_u * dd;
+            hess[i * n + i] += w;
+            if i > 0 {
+                hess[(i - 1) * n + i - 1] += w;
+                hess[i * n + i - 1] -= w;
+                hess[(i - 1) * n + i] -= w;
+            }
+            prev = u[i];
+        }
+    }
+
+    /// Generalised Gauss-Newton Hessian (1/(N·m)²) at the point of the last [`Ocp::gradient`]
+    /// call, row-major `n × n` into `hess`: exact for the smoothed |ΔT| terms; for each convex
+    /// outer function of an inner quantity q (w_s·s² and ρ_s·sp(g)² of the slip, ρ_I·sp(h)² of
+    /// the current) φ''(q)·∇q∇qᵀ, which drops only ∇²q; and for −w_P·P_reg only its direct
+    /// curvature in u_i, dℓ_P/dP·∂²P_reg/∂u_i² (the loss's ∂²L/∂T²), where that is ≥ 0.
+    /// Forward sensitivities S_{i+1} = A_i·S_i + B_i·e_iᵀ: O(N²).
+    pub fn gauss_newton(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
+        let n = self.horizon;
+        hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
+        let c = &self.cost;
+        let iref = Self::i_ref(p);
+        // sens[i*n + j] = ∂x_i/∂u_j (zero for j ≥ i).
+        for j in 0..n {
+            ws.sens[j] = [0.0; 3];
+        }
+        for i in 0..n {
+            // Stage i: slip (i ≥ 1) and current, using S_i.
+            if i > 0 {
+                let w = self.slip_curvature(p, ws.slip[i]);
+                let ds = ws.ds_dx[i];
+                for j in 0..i {
+                    let sj = ws.sens[i * n + j];
+                    ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1] + ds[2] * sj[2];
+                }
+                add_outer(hess, n, &ws.row[..i], w);
+            }
+            let (_, dlp, _, _) = self.power_cost(p, ws.preg[i]);
+            // Direct curvature of P_reg in u_i (−∂²Loss/∂T²), times dℓ_P/dP, if convex.
+            hess[i * n + i] += (dlp * ws.dp_duu[i]).max(0.0);
+            let hnorm = (ws.preg[i] / p.ocv_v - p.charge_limit_a) / iref;
+            let w = c.current_penalty * smooth_pos_sq_curvature(hnorm) / (iref * iref * p.ocv_v * p.ocv_v);
+            if w > 1e-300 {
+                let dp = ws.dp_dx[i];
+                for j in 0..i {
+                    let sj = ws.sens[i * n + j];
+                    ws.row[j] = dp[0] * sj[0] + dp[1] * sj[1] + dp[2] * sj[2];
+                }
+                ws.row[i] = ws.dp_du[i];
+                add_outer(hess, n, &ws.row[..=i], w);
+            }
+            // S_{i+1}.
+            let a = ws.jac_x[i];
+            for j in 0..i {
+                let sj = ws.sens[i * n + j];
+                let mut out = [0.0; 3];
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = a[r][0] * sj[0] + a[r][1] * sj[1] + a[r][2] * sj[2];
+                }
+                ws.sens[(i + 1) * n + j] = out;
+            }
+            ws.sens[(i + 1) * n + i] = ws.jac_u[i];
+            for j in i + 1..n {
+                ws.sens[(i + 1) * n + j] = [0.0; 3];
+            }
+        }
+        // Terminal slip.
+        let w = self.slip_curvature(p, ws.slip[n]);
+        let ds = ws.ds_dx[n];
+        for j in 0..n {
+            let sj = ws.sens[n * n + j];
+            ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1] + ds[2] * sj[2];
+        }
+        add_outer(hess, n, &ws.row[..n], w);
+        self.add_abs_hessian(p, u, hess);
+    }
+}
+
+/// Column `a` of Z_i = ∂(x_i, u_i)/∂u: (S_i[:, a], [a == i]).
+#[inline(always)]
+fn zcol(ws: &Workspace, n: usize, i: usize, a: usize) -> [f64; 4] {
+    let s = if a < i { ws.sens[i * n + a] } else { [0.0; 3] };
+    [s[0], s[1], s[2], if a == i { 1.0 } else { 0.0 }]
+}
+
+/// hess[:k, :k] += w·r·rᵀ (row-major n × n).
+#[inline(always)]
+fn add_outer(hess: &mut [f64], n: usize, r: &[f64], w: f64) {
+    for (a, ra) in r.iter().enumerate() {
+        let wa = w * ra;
+        if wa == 0.0 {
+            continue;
+        }
+        let row = &mut hess[a * n..a * n + r.len()];
+        for (h, rb) in row.iter_mut().zip(r) {
+            *h += wa * rb;
+        }
+    }
+}

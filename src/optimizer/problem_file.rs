@@ -1,0 +1,400 @@
+//! One OCP instance from a JSON file, solved once (`brakeblend solve --problem FILE.json`).
+//!
+//! The schema of the input and of the output is in docs/nmpc.md ("Problem files");
+//! [`example_json`] prints a complete example. Unknown keys, wrong types and values out of
+//! range are errors that name the file and the field (JSON syntax errors also give the line
+//! and column).
+
+use super::ocp::{CostTerms, Ocp, OcpParams, Weights, Workspace};
+use super::settings::{HessianKind, NmpcSettings, SolverKind};
+use super::solver::{Solver, SolverOptions};
+use super::PredictionModel;
+use crate::config::{Road, VehicleConfig};
+use crate::error::{Error, Result};
+use crate::plant::Plant;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// Measured state at the start of the horizon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemState {
+    /// v ≥ 0, m/s.
+    pub v_mps: f64,
+    /// ω₁ ≥ 0, rad/s.
+    pub omega_front_radps: f64,
+    /// ω₂ ≥ 0, rad/s.
+    pub omega_rear_radps: f64,
+    /// v one period earlier, m/s (optional, default v): not used by the closed-form load
+    /// transfer; reported back as the measured acceleration.
+    #[serde(default)]
+    pub v_prev_mps: Option<f64>,
+    /// T_m(k−1), the last motor command, N·m (optional, default 0).
+    #[serde(default)]
+    pub motor_torque_prev_nm: f64,
+}
+
+/// Solver options a problem file may override (defaults: [`NmpcSettings::default`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProblemSolver {
+    pub solver: SolverKind,
+    pub hessian: HessianKind,
+    pub max_iterations: usize,
+    pub time_budget_us: f64,
+    pub tolerance: f64,
+    pub smoothing_nm: f64,
+    pub slip_penalty: f64,
+    pub current_penalty: f64,
+    pub slip_backoff: f64,
+}
+
+impl Default for ProblemSolver {
+    fn default() -> Self {
+        let s = NmpcSettings::default();
+        Self {
+            solver: s.solver,
+            hessian: s.hessian,
+            max_iterations: s.max_iterations,
+            time_budget_us: s.time_budget_us,
+            tolerance: s.tolerance,
+            smoothing_nm: s.smoothing_nm,
+            slip_penalty: s.slip_penalty,
+            current_penalty: s.current_penalty,
+            slip_backoff: s.slip_backoff,
+        }
+    }
+}
+
+fn default_vehicle() -> String {
+    "default".into()
+}
+fn default_horizon() -> usize {
+    NmpcSettings::default().horizon
+}
+fn default_dt() -> f64 {
+    NmpcSettings::default().dt_s
+}
+
+/// The input file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProblemFile {
+    /// `"default"` or a vehicle TOML path (relative to the problem file).
+    #[serde(default = "default_vehicle")]
+    pub vehicle: String,
+    /// Road preset for the tyre model and s_max (default dry).
+    #[serde(default = "default_road")]
+    pub road: Road,
+    pub state: ProblemState,
+    /// T_total ≥ 0 at the wheels, N·m.
+    pub demand_nm: f64,
+    /// SOC in [0, 1]: gives V_acc = OCV(SOC) and the default I_max.
+    pub soc: f64,
+    /// I_max ≥ 0, A (default: the battery's limit at `soc`, table and V_max).
+    #[serde(default)]
+    pub charge_current_limit_a: Option<f64>,
+    /// s_max override (default: the road's `slip_limit`).
+    #[serde(default)]
+    pub slip_limit: Option<f64>,
+    /// N, 1..=200 (10).
+    #[serde(default = "default_horizon")]
+    pub horizon: usize,
+    /// Δt in (0, 0.1] s (0.01).
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+    #[serde(default)]
+    pub weights: Weights,
+    /// Output correction e = [e_v, e_ω₁, e_ω₂] (default zeros).
+    #[serde(default)]
+    pub output_correction: [f64; 3],
+    /// Initial guess T_m(k..k+N−1), N·m (default: full regen, the box's lower bound).
+    #[serde(default)]
+    pub initial_guess_nm: Option<Vec<f64>>,
+    #[serde(default)]
+    pub solver: ProblemSolver,
+}
+
+fn default_road() -> Road {
+    Road::Dry
+}
+
+fn finite(file: &str, key: &str, v: f64, ok: bool, what: &str) -> Result<()> {
+    if !v.is_finite() {
+        return Err(Error::invalid(file, key, format!("{v} is not a finite number")));
+    }
+    if !ok {
+        return Err(Error::invalid(file, key, format!("{v}: must be {what}")));
+    }
+    Ok(())
+}
+
+impl ProblemFile {
+    /// Parses JSON text (named `file` in messages) and checks every value.
+    pub fn parse(text: &str, file: &str) -> Result<Self> {
+        let p: Self = serde_json::from_str(text).map_err(|e| Error::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        p.validate(file)?;
+        Ok(p)
+    }
+
+    /// Range checks; errors name `file` and the field.
+    pub fn validate(&self, file: &str) -> Result<()> {
+        let s = &self.state;
+        finite(
+            file,
+            "state.v_mps",
+            s.v_mps,
+            (0.0..=100.0).contains(&s.v_mps),
+            "in [0, 100] m/s",
+        )?;
+        finite(
+            file,
+            "state.omega_front_radps",
+            s.omega_front_radps,
+            (0.0..=400.0).contains(&s.omega_front_radps),
+            "in [0, 400] rad/s",
+        )?;
+        finite(
+            file,
+            "state.omega_rear_radps",
+            s.omega_rear_radps,
+            (0.0..=400.0).contains(&s.omega_rear_radps),
+            "in [0, 400] rad/s",
+        )?;
+        if let Some(vp) = s.v_prev_mps {
+            finite(
+                file,
+                "state.v_prev_mps",
+                vp,
+                (0.0..=100.0).contains(&vp),
+                "in [0, 100] m/s",
+            )?;
+        }
+        finite(
+            file,
+            "state.motor_torque_prev_nm",
+            s.motor_torque_prev_nm,
+            s.motor_torque_prev_nm.abs() <= 1e4,
+            "within ±10 000 N·m",
+        )?;
+        finite(
+            file,
+            "demand_nm",
+            self.demand_nm,
+            (0.0..=1e5).contains(&self.demand_nm),
+            "in [0, 100 000] N·m",
+        )?;
+        finite(file, "soc", self.soc, (0.0..=1.0).contains(&self.soc), "in [0, 1]")?;
+        if let Some(i) = self.charge_current_limit_a {
+            finite(
+                file,
+                "charge_current_limit_a",
+                i,
+                (0.0..=1e4).contains(&i),
+                "in [0, 10 000] A",
+            )?;
+        }
+        if let Some(sm) = self.slip_limit {
+            finite(file, "slip_limit", sm, sm > 0.0 && sm < 1.0, "in (0, 1)")?;
+        }
+        for (k, e) in self.output_correction.iter().enumerate() {
+            finite(
+                file,
+                &format!("output_correction[{k}]"),
+                *e,
+                e.abs() <= 100.0,
+                "within ±100",
+            )?;
+        }
+        let settings = self.settings();
+        settings.validate_in(file, "")?;
+        if let Some(g) = &self.initial_guess_nm {
+            if g.len() != self.horizon {
+                return Err(Error::invalid(
+                    file,
+                    "initial_guess_nm",
+                    format!("has {} values but horizon is {}", g.len(), self.horizon),
+                ));
+            }
+            for (k, t) in g.iter().enumerate() {
+                finite(
+                    file,
+                    &format!("initial_guess_nm[{k}]"),
+                    *t,
+                    t.abs() <= 1e4,
+                    "within ±10 000 N·m",
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The NMPC settings this file describes (validated by [`ProblemFile::validate`]).
+    pub fn settings(&self) -> NmpcSettings {
+        let o = &self.solver;
+        NmpcSettings {
+            horizon: self.horizon,
+            dt_s: self.dt_s,
+            weights: self.weights,
+            smoothing_nm: o.smoothing_nm,
+            slip_penalty: o.slip_penalty,
+            current_penalty: o.current_penalty,
+            slip_backoff: o.slip_backoff,
+            error_feedback: true,
+            solver: o.solver,
+            hessian: o.hessian,
+            max_iterations: o.max_iterations,
+            time_budget_us: o.time_budget_us,
+            tolerance: o.tolerance,
+        }
+    }
+}
+
+/// A complete example problem (hard braking at 60 km/h on dry road, SOC 0.8).
+pub fn example_json() -> String {
+    let v: f64 = 60.0 / 3.6;
+    let r = 0.308;
+    let ex = json!({
+        "vehicle": "default",
+        "road": "dry",
+        "state": {
+            "v_mps": v,
+            "omega_front_radps": v * 0.97 / r,
+            "omega_rear_radps": v * 0.985 / r,
+            "v_prev_mps": v + 0.05,
+            "motor_torque_prev_nm": -120.0
+        },
+        "demand_nm": 3000.0,
+        "soc": 0.8,
+        "charge_current_limit_a": 150.0,
+        "horizon": 10,
+        "dt_s": 0.01,
+        "weights": Weights::default(),
+        "output_correction": [0.0, 0.0, 0.0],
+        "solver": ProblemSolver::default(),
+    });
+    serde_json::to_string_pretty(&ex).expect("serialisable")
+}
+
+/// Reads and solves `path`; relative vehicle paths are relative to its folder.
+pub fn solve_file(path: &Path) -> Result<Value> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    solve_str(&text, &path.display().to_string())
+}
+
+/// Solves the problem in `text`; `file_name` names it in errors, and a relative vehicle path
+/// is taken relative to `file_name`'s folder.
+pub fn solve_str(text: &str, file_name: &str) -> Result<Value> {
+    let pf = ProblemFile::parse(text, file_name)?;
+    let cfg = if pf.vehicle.trim().eq_ignore_ascii_case("default") {
+        VehicleConfig::default()
+    } else {
+        let p = PathBuf::from(&pf.vehicle);
+        let p = if p.is_relative() {
+            Path::new(file_name).parent().map(|d| d.join(&p)).unwrap_or(p)
+        } else {
+            p
+        };
+        VehicleConfig::from_file(&p)?
+    };
+    let plant = Plant::new(&cfg, pf.road)?;
+    let settings = pf.settings();
+    let model = PredictionModel::new(&plant);
+    let st = &pf.state;
+    let charge_limit = pf
+        .charge_current_limit_a
+        .unwrap_or_else(|| plant.battery.max_charge_current(pf.soc));
+    let slip_limit = pf.slip_limit.unwrap_or_else(|| plant.slip_limit());
+    let lo = model.torque_lower_bound(st.v_mps, st.omega_front_radps, pf.demand_nm);
+    let params = OcpParams {
+        x0: [st.v_mps, st.omega_front_radps, st.omega_rear_radps],
+        prev_torque_nm: st.motor_torque_prev_nm,
+        demand_nm: pf.demand_nm,
+        ocv_v: plant.battery.ocv(pf.soc),
+        charge_limit_a: charge_limit,
+        slip_limit: slip_limit * (1.0 - settings.slip_backoff),
+        correction: pf.output_correction,
+        torque_min_nm: lo,
+    };
+    let ocp = Ocp {
+        model,
+        cost: settings.cost_config(),
+        horizon: settings.horizon,
+        dt_s: settings.dt_s,
+    };
+    let n = settings.horizon;
+    let mut u = pf.initial_guess_nm.clone().unwrap_or_else(|| vec![lo; n]);
+    let mut solver = Solver::new(n);
+    let rep = solver.solve(
+        &ocp,
+        &params,
+        &mut u,
+        &SolverOptions {
+            kind: settings.solver,
+            hessian: settings.hessian,
+            max_iterations: settings.max_iterations,
+            time_budget_us: settings.time_budget_us,
+            tolerance: settings.tolerance,
+        },
+    );
+    let mut ws = Workspace::new(n);
+    let terms: CostTerms = ocp.terms(&params, &u, &mut ws);
+    let m = &ocp.model;
+    let current: Vec<f64> = ws.preg[..n].iter().map(|p| -p / params.ocv_v).collect();
+    let wheel: Vec<f64> = u.iter().map(|t| m.wheel_torque(*t)).collect();
+    let friction: Vec<f64> = u.iter().map(|t| m.friction_front(params.demand_nm, *t)).collect();
+    let time: Vec<f64> = (0..=n).map(|i| i as f64 * settings.dt_s).collect();
+    let y = |i: usize, k: usize| ws.x[i][k] + if i > 0 { params.correction[k] } else { 0.0 };
+    Ok(json!({
+        "file": file_name,
+        "status": rep.status.name(),
+        "iterations": rep.iterations,
+        "evaluations": rep.evaluations,
+        "solve_time_us": rep.solve_time_us,
+        "projected_gradient": rep.projected_gradient,
+        "solver": settings.solver.name(),
+        "hessian": settings.hessian.name(),
+        "horizon": n,
+        "dt_s": settings.dt_s,
+        "motor_torque_nm": u,
+        "motor_wheel_torque_nm": wheel,
+        "friction_front_nm": friction,
+        "bounds": {
+            "motor_torque_min_nm": lo,
+            "motor_torque_max_nm": 0.0,
+        },
+        "parameters": {
+            "battery_ocv_v": params.ocv_v,
+            "charge_current_limit_a": charge_limit,
+            "slip_limit": slip_limit,
+            "slip_limit_enforced": params.slip_limit,
+            "measured_accel_mps2": st.v_prev_mps.map(|vp| (st.v_mps - vp) / settings.dt_s),
+        },
+        "predicted": {
+            "time_s": time,
+            "v_mps": (0..=n).map(|i| y(i, 0)).collect::<Vec<_>>(),
+            "omega_front_radps": (0..=n).map(|i| y(i, 1)).collect::<Vec<_>>(),
+            "omega_rear_radps": (0..=n).map(|i| y(i, 2)).collect::<Vec<_>>(),
+            "slip_front": ws.slip[..=n].to_vec(),
+            "battery_current_a": current,
+            "regen_power_w": ws.preg[..n].to_vec(),
+        },
+        "cost": {
+            "total": terms.total,
+            "torque_variation": terms.torque_variation,
+            "slip": terms.slip,
+            "regen_power": terms.regen_power,
+            "slip_penalty": terms.slip_penalty,
+            "current_penalty": terms.current_penalty,
+        },
+        "violations": {
+            "max_slip_violation": ws.slip[1..=n].iter().fold(0.0_f64, |m, s| m.max(-slip_limit - s)),
+            "max_slip_violation_enforced": terms.max_slip_violation,
+            "max_current_violation_a": terms.max_current_violation_a,
+        },
+    }))
+}

@@ -1,0 +1,310 @@
+//! [`NmpcSettings`]: every tunable of the NMPC in one validated, serde-able struct.
+
+use super::ocp::{CostConfig, Weights};
+use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
+
+/// Largest horizon accepted (the Gauss-Newton step is O(N³); N = 200 still solves in ms).
+pub const MAX_HORIZON: usize = 200;
+/// Largest model step accepted, s.
+pub const MAX_DT_S: f64 = 0.1;
+
+/// Which algorithm solves the OCP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolverKind {
+    /// Projected Gauss-Newton with an ε-active set on the box (Bertsekas 1982) and an Armijo
+    /// search along the projection arc; dense N × N Cholesky. The default (docs/nmpc.md).
+    ProjectedNewton,
+    /// `optimization_engine` 0.12 PANOC (L-BFGS memory 10) on the same penalised cost and
+    /// the same adjoint gradient; kept for comparison.
+    Panoc,
+}
+
+impl SolverKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::ProjectedNewton => "projected_newton",
+            SolverKind::Panoc => "panoc",
+        }
+    }
+}
+
+/// Iterations that [`HessianKind::Auto`] runs with Gauss-Newton before switching to exact.
+pub const AUTO_GAUSS_NEWTON_ITERATIONS: usize = 2;
+
+/// Which Hessian the projected Newton method uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HessianKind {
+    /// Generalised Gauss-Newton for the first [`AUTO_GAUSS_NEWTON_ITERATIONS`] iterations (the
+    /// easy steps: active-set changes), exact from then on (default).
+    Auto,
+    /// Exact reduced Hessian by the second-order adjoint identity; the Gauss-Newton one
+    /// stands in where it is not positive definite on the free set.
+    Exact,
+    /// Gauss-Newton (positive semi-definite, cheaper, linear convergence near the μ peak).
+    GaussNewton,
+}
+
+impl HessianKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            HessianKind::Auto => "auto",
+            HessianKind::Exact => "exact",
+            HessianKind::GaussNewton => "gauss_newton",
+        }
+    }
+}
+
+/// NMPC settings (SPEC §5.1). `Default` is the documented tuning of docs/nmpc.md.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NmpcSettings {
+    /// N = h_c = h_p, steps (10), in 1..=200. Longer sees further, costs O(N²)–O(N³).
+    pub horizon: usize,
+    /// Δt of the prediction model and control period, s (0.01), in (0, 0.1].
+    pub dt_s: f64,
+    /// w_u (1/(N·m)), w_s (–), w_P (1/W) of the cost (0.01, 100, 1e-4). Raise w_u for a
+    /// smoother torque, w_s for less slip, w_P for more recovery.
+    pub weights: Weights,
+    /// ε of the smoothed |ΔT_m| = √(ΔT² + ε²) − ε, N·m (1.0), > 0.
+    pub smoothing_nm: f64,
+    /// ρ_s of the soft slip limit on (−s_max − s₁)/s_max (1e4), ≥ 0; larger = harder.
+    pub slip_penalty: f64,
+    /// ρ_I of the soft current limit on (I_chg − I_max)/I_ref (1e4), ≥ 0; larger = harder.
+    pub current_penalty: f64,
+    /// Back-off b of the slip limit, fraction of s_max (0.05), in [0, 0.5): the OCP enforces
+    /// s₁ ≥ −(1 − b)·s_max so that the plant, which lags the model (actuator lags), stays inside
+    /// s_max. Violations are reported against s_max itself.
+    pub slip_backoff: f64,
+    /// Add the one-step prediction error of (v, ω₁, ω₂) to the predicted outputs (true).
+    pub error_feedback: bool,
+    /// Algorithm (projected_newton).
+    pub solver: SolverKind,
+    /// Hessian of the projected Newton method (auto).
+    pub hessian: HessianKind,
+    /// Iteration budget per solve (30), ≥ 1. Reaching it is a fallback.
+    pub max_iterations: usize,
+    /// Wall-clock budget per solve, µs (10 000 = one control period: running out means the
+    /// command would miss its deadline), > 0. Running out is a fallback. It is checked before
+    /// each iteration; as wall-clock time it makes a run depend on machine load only when it
+    /// binds, which the iteration budget (deterministic) normally prevents.
+    pub time_budget_us: f64,
+    /// Convergence: ‖z − P(z − ∇_z J)‖_∞ ≤ this, with z = T_m/100 N·m (1e-6), > 0.
+    pub tolerance: f64,
+}
+
+impl Default for NmpcSettings {
+    fn default() -> Self {
+        Self {
+            horizon: 10,
+            dt_s: 0.01,
+            weights: Weights::default(),
+            smoothing_nm: 1.0,
+            slip_penalty: 1e4,
+            current_penalty: 1e4,
+            slip_backoff: 0.05,
+            error_feedback: true,
+            solver: SolverKind::ProjectedNewton,
+            hessian: HessianKind::Auto,
+            max_iterations: 30,
+            time_budget_us: 10_000.0,
+            tolerance: 1e-6,
+        }
+    }
+}
+
+fn finite(file: &str, key: &str, v: f64, ok: bool, what: &str) -> Result<()> {
+    if !v.is_finite() {
+        return Err(Error::invalid(file, key, format!("{v} is not a finite number")));
+    }
+    if !ok {
+        return Err(Error::invalid(file, key, format!("{v}: must be {what}")));
+    }
+    Ok(())
+}
+
+impl NmpcSettings {
+    /// Checks every field; the error names it (source "nmpc settings").
+    pub fn validate(&self) -> Result<()> {
+        self.validate_in("nmpc settings", "")
+    }
+
+    /// Checks every field; errors name `file` and the key as `prefix` + field.
+    pub fn validate_in(&self, file: &str, prefix: &str) -> Result<()> {
+        let k = |f: &str| format!("{prefix}{f}");
+        if self.horizon == 0 || self.horizon > MAX_HORIZON {
+            return Err(Error::invalid(
+                file,
+                &k("horizon"),
+                format!("{}: must be in 1..={MAX_HORIZON}", self.horizon),
+            ));
+        }
+        finite(
+            file,
+            &k("dt_s"),
+            self.dt_s,
+            self.dt_s > 0.0 && self.dt_s <= MAX_DT_S,
+            "in (0, 0.1] s",
+        )?;
+        let w = &self.weights;
+        finite(file, &k("weights.w_u"), w.w_u, w.w_u >= 0.0, ">= 0")?;
+        finite(file, &k("weights.w_s"), w.w_s, w.w_s >= 0.0, ">= 0")?;
+        finite(file, &k("weights.w_p"), w.w_p, w.w_p >= 0.0, ">= 0")?;
+        finite(
+            file,
+            &k("smoothing_nm"),
+            self.smoothing_nm,
+            self.smoothing_nm > 0.0,
+            "> 0",
+        )?;
+        finite(
+            file,
+            &k("slip_penalty"),
+            self.slip_penalty,
+            self.slip_penalty >= 0.0,
+            ">= 0",
+        )?;
+        finite(
+            file,
+            &k("current_penalty"),
+            self.current_penalty,
+            self.current_penalty >= 0.0,
+            ">= 0",
+        )?;
+        finite(
+            file,
+            &k("slip_backoff"),
+            self.slip_backoff,
+            (0.0..0.5).contains(&self.slip_backoff),
+            "in [0, 0.5)",
+        )?;
+        if self.max_iterations == 0 || self.max_iterations > 100_000 {
+            return Err(Error::invalid(
+                file,
+                &k("max_iterations"),
+                format!("{}: must be in 1..=100000", self.max_iterations),
+            ));
+        }
+        finite(
+            file,
+            &k("time_budget_us"),
+            self.time_budget_us,
+            self.time_budget_us > 0.0,
+            "> 0",
+        )?;
+        finite(file, &k("tolerance"), self.tolerance, self.tolerance > 0.0, "> 0")?;
+        Ok(())
+    }
+
+    /// The cost part of the settings.
+    pub fn cost_config(&self) -> CostConfig {
+        CostConfig {
+            weights: self.weights,
+            smoothing_nm: self.smoothing_nm,
+            slip_penalty: self.slip_penalty,
+            current_penalty: self.current_penalty,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_bad_fields_are_named() {
+        NmpcSettings::default().validate().unwrap();
+        let bad = |s: NmpcSettings, key: &str| {
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains(&format!("`{key}`")), "{e}");
+        };
+        bad(
+            NmpcSettings {
+                horizon: 0,
+                ..Default::default()
+            },
+            "horizon",
+        );
+        bad(
+            NmpcSettings {
+                horizon: 10000,
+                ..Default::default()
+            },
+            "horizon",
+        );
+        bad(
+            NmpcSettings {
+                dt_s: 0.0,
+                ..Default::default()
+            },
+            "dt_s",
+        );
+        bad(
+            NmpcSettings {
+                dt_s: 0.5,
+                ..Default::default()
+            },
+            "dt_s",
+        );
+        bad(
+            NmpcSettings {
+                dt_s: f64::NAN,
+                ..Default::default()
+            },
+            "dt_s",
+        );
+        bad(
+            NmpcSettings {
+                weights: Weights {
+                    w_u: -1.0,
+                    ..Default::default()
+                },
+                ..Default::default()
+            },
+            "weights.w_u",
+        );
+        bad(
+            NmpcSettings {
+                smoothing_nm: 0.0,
+                ..Default::default()
+            },
+            "smoothing_nm",
+        );
+        bad(
+            NmpcSettings {
+                slip_backoff: 0.5,
+                ..Default::default()
+            },
+            "slip_backoff",
+        );
+        bad(
+            NmpcSettings {
+                max_iterations: 0,
+                ..Default::default()
+            },
+            "max_iterations",
+        );
+        bad(
+            NmpcSettings {
+                time_budget_us: f64::INFINITY,
+                ..Default::default()
+            },
+            "time_budget_us",
+        );
+    }
+
+    #[test]
+    fn serde_round_trip_and_unknown_keys() {
+        let s = NmpcSettings::default();
+        let j = serde_json::to_string(&s).unwrap();
+        let back: NmpcSettings = serde_json::from_str(&j).unwrap();
+        assert_eq!(s, back);
+        let partial: NmpcSettings = serde_json::from_str(r#"{"horizon": 5, "solver": "panoc"}"#).unwrap();
+        assert_eq!(partial.horizon, 5);
+        assert_eq!(partial.solver, SolverKind::Panoc);
+        assert_eq!(partial.dt_s, 0.01);
+        assert!(serde_json::from_str::<NmpcSettings>(r#"{"horizn": 5}"#).is_err());
+    }
+}

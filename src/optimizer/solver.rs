@@ -1,0 +1,525 @@
+//! Solvers for the box-constrained, penalised OCP of [`super::ocp`].
+//!
+//! The decision is scaled, z = T_m/[`TORQUE_SCALE_NM`], with the box lo ≤ z ≤ 0.
+//!
+//! **Projected Gauss-Newton** ([`SolverKind::ProjectedNewton`], the default), after
+//! Bertsekas (1982), "Projected Newton methods for optimization problems with simple
+//! constraints": at z with gradient g and Gauss-Newton Hessian H,
+//! 1. stop if the projected gradient ‖z − P(z − g)‖_∞ ≤ tol (status `Converged`);
+//! 2. ε-active set A = {i : z_i ≤ lo + ε, g_i > 0} ∪ {i : z_i ≥ −ε, g_i < 0} with
+//!    ε = min(0.01, ‖z − P(z − g)‖_∞); free set F = the rest;
+//! 3. direction d_F = −(H_FF + μI)⁻¹ g_F (dense Cholesky, μ = 1e-9·(1 + max diag H)),
+//!    d_A = −g_A/max(H_ii, 1); d_F scaled so that ‖d_F‖_∞ is at most the box width;
+//! 4. Armijo search along the projection arc z(α) = P(z + α·d), α = 1, ½, ¼, …:
+//!    J(z(α)) ≤ J(z) + 10⁻⁴·gᵀ(z(α) − z); if it fails the same search is run on the
+//!    projected steepest descent d = −g; if that fails too the iterate cannot be improved in
+//!    floating point and the status is `Stalled` (the best point found is returned).
+//!
+//! With the optimum on the box's lower bound (full regen, the common case) step 1 holds at
+//! the warm start and a solve costs one gradient. With the current or slip limit active it
+//! converges in a few steps (the penalties are squares, which Gauss-Newton models exactly).
+//!
+//! **PANOC** ([`SolverKind::Panoc`]): `optimization_engine` 0.12 on the same cost, gradient
+//! and box, L-BFGS memory 10, its cache allocated once. Kept for the comparison in
+//! docs/nmpc.md.
+
+use super::ocp::{Ocp, OcpParams, Workspace, TORQUE_SCALE_NM};
+use super::settings::{HessianKind, SolverKind, AUTO_GAUSS_NEWTON_ITERATIONS};
+use optimization_engine::constraints::Rectangle;
+use optimization_engine::core::panoc::{PANOCCache, PANOCOptimizer};
+use optimization_engine::core::{ExitStatus, Problem};
+use optimization_engine::SolverError;
+use serde::Serialize;
+use std::cell::RefCell;
+use std::time::Instant;
+
+/// How a solve ended. Not converging is a status, not an error (STYLE.md).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SolveStatus {
+    /// Projected gradient within tolerance.
+    Converged,
+    /// No descent possible in floating point along the Newton or gradient arc; the returned
+    /// point is the best found and its projected gradient is reported.
+    Stalled,
+    /// The line search found no descent far from stationarity (a failed solve).
+    LineSearchFailed,
+    /// Iteration budget used up before convergence.
+    MaxIterations,
+    /// Time budget used up before convergence.
+    OutOfTime,
+    /// The cost or gradient became NaN or infinite.
+    NotFinite,
+}
+
+impl SolveStatus {
+    pub fn name(self) -> &'static str {
+        match self {
+            SolveStatus::Converged => "converged",
+            SolveStatus::Stalled => "stalled",
+            SolveStatus::LineSearchFailed => "line_search_failed",
+            SolveStatus::MaxIterations => "max_iterations",
+            SolveStatus::OutOfTime => "out_of_time",
+            SolveStatus::NotFinite => "not_finite",
+        }
+    }
+    /// Whether the strategy may apply the result (`Converged`, or `Stalled` within 1000×
+    /// the tolerance: a minimum at a kink of the loss table, see docs/nmpc.md).
+    pub fn is_success(self) -> bool {
+        matches!(self, SolveStatus::Converged | SolveStatus::Stalled)
+    }
+}
+
+/// Solver limits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverOptions {
+    pub kind: SolverKind,
+    pub hessian: HessianKind,
+    pub max_iterations: usize,
+    pub time_budget_us: f64,
+    /// On ‖z − P(z − ∇_z J)‖_∞.
+    pub tolerance: f64,
+}
+
+/// What a solve did.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SolveReport {
+    pub status: SolveStatus,
+    pub iterations: usize,
+    pub solve_time_us: f64,
+    /// J at the returned point.
+    pub cost: f64,
+    /// ‖z − P(z − ∇_z J)‖_∞ at the returned point.
+    pub projected_gradient: f64,
+    /// Cost and gradient evaluations (one gradient counts once).
+    pub evaluations: usize,
+}
+
+/// Solver state and every buffer, allocated once for a horizon of `n` steps.
+pub struct Solver {
+    n: usize,
+    /// Model rollout buffers.
+    pub ws: Workspace,
+    z: Vec<f64>,
+    u: Vec<f64>,
+    g: Vec<f64>,
+    hess: Vec<f64>,
+    chol: Vec<f64>,
+    dir: Vec<f64>,
+    trial: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    free: Vec<usize>,
+    rhs: Vec<f64>,
+    panoc: Option<PANOCCache>,
+}
+
+impl std::fmt::Debug for Solver {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Solver").field("n", &self.n).finish_non_exhaustive()
+    }
+}
+
+const SCALE: f64 = TORQUE_SCALE_NM;
+const ARMIJO: f64 = 1e-4;
+const MAX_BACKTRACKS: usize = 40;
+/// ε̄ of the ε-active set, in z units (1e-4 N·m).
+const ACTIVE_EPS: f64 = 1e-6;
+
+impl Solver {
+    /// Buffers for horizon `n` (≥ 1).
+    pub fn new(n: usize) -> Self {
+        let n = n.max(1);
+        Self {
+            n,
+            ws: Workspace::new(n),
+            z: vec![0.0; n],
+            u: vec![0.0; n],
+            g: vec![0.0; n],
+            hess: vec![0.0; n * n],
+            chol: vec![0.0; n * n],
+            dir: vec![0.0; n],
+            trial: vec![0.0; n],
+            lo: vec![0.0; n],
+            hi: vec![0.0; n],
+            free: Vec::with_capacity(n),
+            rhs: vec![0.0; n],
+            panoc: None,
+        }
+    }
+
+    /// Horizon the buffers are sized for.
+    pub fn horizon(&self) -> usize {
+        self.n
+    }
+
+    /// Solves `ocp` for `p`. `u` (N·m, length N) holds the initial guess on entry (projected
+    /// onto the box) and the solution on exit, which always lies in the box.
+    ///
+    /// # Panics
+    /// If `ocp.horizon` differs from the solver's horizon or `u.len()` from either.
+    pub fn solve(&mut self, ocp: &Ocp, p: &OcpParams, u: &mut [f64], opts: &SolverOptions) -> SolveReport {
+        assert_eq!(ocp.horizon, self.n, "solver built for another horizon");
+        assert_eq!(u.len(), self.n, "initial guess of the wrong length");
+        let start = Instant::now();
+        let lo = (p.torque_min_nm / SCALE).min(0.0);
+        for i in 0..self.n {
+            self.lo[i] = lo;
+            self.hi[i] = 0.0;
+            let zi = if u[i].is_finite() { u[i] / SCALE } else { 0.0 };
+            self.z[i] = zi.clamp(lo, 0.0);
+        }
+        let mut rep = match opts.kind {
+            SolverKind::ProjectedNewton => self.projected_newton(ocp, p, opts, start),
+            SolverKind::Panoc => self.panoc(ocp, p, opts, start),
+        };
+        for i in 0..self.n {
+            u[i] = (self.z[i] * SCALE).clamp(p.torque_min_nm.min(0.0), 0.0);
+        }
+        rep.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+        rep
+    }
+
+    /// J at z (scaled), into `self.u`.
+    fn cost_at(&mut self, ocp: &Ocp, p: &OcpParams, z_is_trial: bool) -> f64 {
+        let src = if z_is_trial { &self.trial } else { &self.z };
+        for (ui, zi) in self.u.iter_mut().zip(src) {
+            *ui = zi * SCALE;
+        }
+        ocp.cost(p, &self.u, &mut self.ws)
+    }
+
+    /// J and ∇_z J at `self.z` into `self.g`.
+    fn gradient_at(&mut self, ocp: &Ocp, p: &OcpParams) -> f64 {
+        for (ui, zi) in self.u.iter_mut().zip(&self.z) {
+            *ui = zi * SCALE;
+        }
+        let j = ocp.gradient(p, &self.u, &mut self.ws, &mut self.g);
+        self.g.iter_mut().for_each(|gi| *gi *= SCALE);
+        j
+    }
+
+    fn projected_gradient(&self) -> f64 {
+        let mut pg: f64 = 0.0;
+        for i in 0..self.n {
+            let step = (self.z[i] - self.g[i]).clamp(self.lo[i], self.hi[i]);
+            pg = pg.max((self.z[i] - step).abs());
+        }
+        pg
+    }
+
+    fn projected_newton(&mut self, ocp: &Ocp, p: &OcpParams, opts: &SolverOptions, start: Instant) -> SolveReport {
+        let n = self.n;
+        let width = -self.lo[0];
+        let mut evals = 1;
+        let mut f = self.gradient_at(ocp, p);
+        let mut iterations = 0;
+        let report = |status, iterations, f, pg, evals| SolveReport {
+            status,
+            iterations,
+            solve_time_us: 0.0,
+            cost: f,
+            projected_gradient: pg,
+            evaluations: evals,
+        };
+        loop {
+            if !f.is_finite() || self.g.iter().any(|g| !g.is_finite()) {
+                return report(SolveStatus::NotFinite, iterations, f, f64::NAN, evals);
+            }
+            let pg = self.projected_gradient();
+            if pg <= opts.tolerance || width <= 0.0 {
+                return report(SolveStatus::Converged, iterations, f, pg, evals);
+            }
+            if iterations >= opts.max_iterations {
+                return report(SolveStatus::MaxIterations, iterations, f, pg, evals);
+            }
+            if start.elapsed().as_secs_f64() * 1e6 > opts.time_budget_us {
+                return report(SolveStatus::OutOfTime, iterations, f, pg, evals);
+            }
+            iterations += 1;
+
+            // Newton direction on the ε-free set.
+            self.u.iter_mut().zip(&self.z).for_each(|(ui, zi)| *ui = zi * SCALE);
+            let mut exact = match opts.hessian {
+                HessianKind::Exact => true,
+                HessianKind::GaussNewton => false,
+                HessianKind::Auto => iterations > AUTO_GAUSS_NEWTON_ITERATIONS,
+            };
+            if exact {
+                ocp.exact_hessian(p, &self.u, &mut self.ws, &mut self.hess);
+            } else {
+                ocp.gauss_newton(p, &self.u, &mut self.ws, &mut self.hess);
+            }
+            let s2 = SCALE * SCALE;
+            self.hess.iter_mut().for_each(|h| *h *= s2);
+            let eps = pg.min(ACTIVE_EPS);
+            self.free.clear();
+            for i in 0..n {
+                let at_lo = self.z[i] <= self.lo[i] + eps && self.g[i] > 0.0;
+                let at_hi = self.z[i] >= self.hi[i] - eps && self.g[i] < 0.0;
+                if at_lo || at_hi {
+                    self.dir[i] = -self.g[i] / self.hess[i * n + i].max(1.0);
+                } else {
+                    self.free.push(i);
+                }
+            }
+            if !self.newton_on_free_set(exact) && exact {
+                // Exact Hessian indefinite on the free set: Gauss-Newton instead.
+                exact = false;
+                ocp.gauss_newton(p, &self.u, &mut self.ws, &mut self.hess);
+                self.hess.iter_mut().for_each(|h| *h *= s2);
+                for i in 0..n {
+                    if !self.free.contains(&i) {
+                        self.dir[i] = -self.g[i] / self.hess[i * n + i].max(1.0);
+                    }
+                }
+                self.newton_on_free_set(exact);
+            }
+            // Cap the free part at the box width (a longer step only gets projected); the
+            // active part is projected onto its bound whatever its length.
+            let dmax = self.free.iter().fold(0.0_f64, |m, &i| m.max(self.dir[i].abs()));
+            if dmax > width {
+                let k = width / dmax;
+                for &i in &self.free {
+                    self.dir[i] *= k;
+                }
+            }
+            let mut accepted = self.arc_search(ocp, p, f, &mut evals);
+            if accepted.is_none() {
+                // Projected steepest descent, first step to the box's width.
+                let gmax = self.g.iter().fold(0.0_f64, |m, g| m.max(g.abs()));
+                let k = if gmax > 0.0 { width / gmax } else { 0.0 };
+                for i in 0..n {
+                    self.dir[i] = -self.g[i] * k;
+                }
+                accepted = self.arc_search(ocp, p, f, &mut evals);
+            }
+            if std::env::var("NMPC_TRACE").is_ok() {
+                eprintln!(
+                    "it {iterations} f {f:.12} pg {pg:.3e} exact {exact} free {:?} dir {:?} acc {:?}",
+                    self.free,
+                    self.dir.iter().map(|d| (d * 1e4).round() / 1e4).collect::<Vec<_>>(),
+                    accepted.map(|_| self
+                        .trial
+                        .iter()
+                        .zip(&self.z)
+                        .map(|(a, b)| ((a - b) * 1e4).round() / 1e4)
+                        .collect::<Vec<_>>())
+                );
+            }
+            match accepted {
+                Some(_) => {
+                    std::mem::swap(&mut self.z, &mut self.trial);
+                    f = self.gradient_at(ocp, p);
+                    evals += 1;
+                }
+                None => {
+                    let status = if pg <= 1e3 * opts.tolerance {
+                        SolveStatus::Stalled
+                    } else {
+                        SolveStatus::LineSearchFailed
+                    };
+                    return report(status, iterations, f, pg, evals);
+                }
+            }
+        }
+    }
+
+    /// dir[F] = −(H_FF + μI)⁻¹ g_F by Cholesky, μ = 1e-9·(1 + max diag), raised ×1000 up to
+    /// five times if needed. With `strict` (exact Hessian) only μ ≤ 1e-6·(1 + max diag) is
+    /// tried and false returned if that fails; otherwise falls back to a scaled gradient.
+    fn newton_on_free_set(&mut self, strict: bool) -> bool {
+        let n = self.n;
+        let nf = self.free.len();
+        if nf == 0 {
+            return true;
+        }
+        let maxdiag = self.free.iter().fold(0.0_f64, |m, &i| m.max(self.hess[i * n + i]));
+        let mut mu = 1e-9 * (1.0 + maxdiag);
+        let tries = if strict { 2 } else { 6 };
+        for _ in 0..tries {
+            for (a, &ia) in self.free.iter().enumerate() {
+                for (b, &ib) in self.free.iter().enumerate().take(a + 1) {
+                    self.chol[a * nf + b] = self.hess[ia * n + ib] + if a == b { mu } else { 0.0 };
+                }
+            }
+            if cholesky_in_place(&mut self.chol, nf) {
+                for (a, &ia) in self.free.iter().enumerate() {
+                    self.rhs[a] = -self.g[ia];
+                }
+                cholesky_solve(&self.chol, nf, &mut self.rhs[..nf]);
+                for (a, &ia) in self.free.iter().enumerate() {
+                    self.dir[ia] = self.rhs[a];
+                }
+                return true;
+            }
+            mu *= 1e3;
+        }
+        if strict {
+            return false;
+        }
+        for &i in &self.free {
+            self.dir[i] = -self.g[i] / self.hess[i * n + i].max(1.0);
+        }
+        true
+    }
+
+    /// Armijo search along z(α) = P(z + α·dir), α = 1, ½, ¼, …, into `self.trial`;
+    /// Some(J(z(α))) if accepted. (Quadratic-interpolation backtracking was tried and took more
+    /// iterations on the hard-stop instances: the penalty walls make the arc far from a parabola.)
+    fn arc_search(&mut self, ocp: &Ocp, p: &OcpParams, f: f64, evals: &mut usize) -> Option<f64> {
+        let mut alpha = 1.0;
+        for _ in 0..MAX_BACKTRACKS {
+            let mut pred = 0.0;
+            for i in 0..self.n {
+                let zi = (self.z[i] + alpha * self.dir[i]).clamp(self.lo[i], self.hi[i]);
+                self.trial[i] = zi;
+                pred += self.g[i] * (zi - self.z[i]);
+            }
+            if pred >= 0.0 {
+                // Not a descent direction for the linear model (or no move at all).
+                if pred == 0.0 {
+                    return None;
+                }
+                alpha *= 0.5;
+                continue;
+            }
+            let ft = self.cost_at(ocp, p, true);
+            *evals += 1;
+            if ft.is_finite() && ft <= f + ARMIJO * pred {
+                return Some(ft);
+            }
+            alpha *= 0.5;
+        }
+        None
+    }
+
+    fn panoc(&mut self, ocp: &Ocp, p: &OcpParams, opts: &SolverOptions, start: Instant) -> SolveReport {
+        let n = self.n;
+        let cache = self.panoc.get_or_insert_with(|| PANOCCache::new(n, 1e-6, 10));
+        cache.reset();
+        let evals = RefCell::new(0usize);
+        let bufs = RefCell::new((&mut self.ws, &mut self.u, &mut self.g));
+        let f = |z: &[f64], c: &mut f64| -> Result<(), SolverError> {
+            let mut b = bufs.borrow_mut();
+            let (ws, u, _) = &mut *b;
+            for (ui, zi) in u.iter_mut().zip(z) {
+                *ui = zi * SCALE;
+            }
+            *c = ocp.cost(p, u, ws);
+            *evals.borrow_mut() += 1;
+            if c.is_finite() {
+                Ok(())
+            } else {
+                Err(SolverError::NotFiniteComputation("NMPC cost"))
+            }
+        };
+        let df = |z: &[f64], grad: &mut [f64]| -> Result<(), SolverError> {
+            let mut b = bufs.borrow_mut();
+            let (ws, u, _) = &mut *b;
+            for (ui, zi) in u.iter_mut().zip(z) {
+                *ui = zi * SCALE;
+            }
+            ocp.gradient(p, u, ws, grad);
+            grad.iter_mut().for_each(|g| *g *= SCALE);
+            *evals.borrow_mut() += 1;
+            if grad.iter().all(|g| g.is_finite()) {
+                Ok(())
+            } else {
+                Err(SolverError::NotFiniteComputation("NMPC gradient"))
+            }
+        };
+        let bounds = Rectangle::new(Some(&self.lo[..]), Some(&self.hi[..]));
+        let problem = Problem::new(&bounds, df, f);
+        let budget = (opts.time_budget_us - start.elapsed().as_secs_f64() * 1e6).max(1.0);
+        let mut optimizer = PANOCOptimizer::new(problem, cache)
+            .with_tolerance(opts.tolerance)
+            .with_max_iter(opts.max_iterations)
+            .with_max_duration(std::time::Duration::from_secs_f64(budget * 1e-6));
+        let result = optimizer.solve(&mut self.z);
+        drop(bufs);
+        let evals = evals.into_inner();
+        let (status, iterations) = match result {
+            Ok(s) => (
+                match s.exit_status() {
+                    ExitStatus::Converged => SolveStatus::Converged,
+                    ExitStatus::NotConvergedIterations => SolveStatus::MaxIterations,
+                    ExitStatus::NotConvergedOutOfTime => SolveStatus::OutOfTime,
+                },
+                s.iterations(),
+            ),
+            Err(_) => (SolveStatus::NotFinite, 0),
+        };
+        if status == SolveStatus::NotFinite {
+            self.z.iter_mut().for_each(|z| *z = 0.0);
+        }
+        let f = self.gradient_at(ocp, p);
+        SolveReport {
+            status,
+            iterations,
+            solve_time_us: 0.0,
+            cost: f,
+            projected_gradient: self.projected_gradient(),
+            evaluations: evals + 1,
+        }
+    }
+}
+
+/// In-place Cholesky A = L·Lᵀ of the lower triangle of row-major `a` (n × n); false if not
+/// positive definite.
+fn cholesky_in_place(a: &mut [f64], n: usize) -> bool {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+    }
+    true
+}
+
+/// Solves L·Lᵀ·x = b in place.
+fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i * n + k] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_known_system() {
+        // A = [[4, 2], [2, 3]], b = [2, 1] → x = [0.5, 0].
+        let mut a = vec![4.0, 0.0, 2.0, 3.0];
+        assert!(cholesky_in_place(&mut a, 2));
+        let mut b = vec![2.0, 1.0];
+        cholesky_solve(&a, 2, &mut b);
+        assert!((b[0] - 0.5).abs() < 1e-15 && b[1].abs() < 1e-15);
+        let mut bad = vec![1.0, 0.0, 2.0, 1.0];
+        assert!(!cholesky_in_place(&mut bad, 2));
+    }
+}

@@ -1,0 +1,172 @@
+//! Anti-lock braking in the hydraulic brake system: a production-like ABS on slip and wheel
+//! deceleration thresholds, per axle (pressure release / hold / re-apply).
+//!
+//! The wheel's slip velocity u = R·ω − v (negative in braking) is watched every plant step.
+//! Past the μ-slip peak a braked wheel is unstable: u falls away fast, so its rate u̇ is the
+//! peak detector that works on every road without knowing μ. Per axle:
+//! - **release** (pressure cap falls at `abs_release_rate_nmps`) once u̇ < −`abs_wheel_decel_mps2`
+//!   while the slip magnitude exceeds `abs_min_slip`, or once the slip magnitude exceeds
+//!   `abs_release_slip` (a hard limit); it keeps releasing until the wheel spins back up
+//!   (u̇ > 0) below that hard limit;
+//! - **hold** while the wheel still spins up fast (u̇ > `abs_wheel_decel_mps2`);
+//! - **re-apply** otherwise, slowly (`abs_reapply_rate_nmps`), which walks the slip back up the
+//!   stable side of the curve until the next peak detection: the cycle hunts around the peak.
+//!
+//! ABS engages on an axle at its first release (the cap starts at the torque then applied) and
+//! disengages once the cap is back above the driver's hydraulic torque, or below
+//! `abs_min_speed_mps`. The reference speed is the vehicle speed an estimator would provide.
+//! Rates are for the front axle; the rear's scale with the proportioning (1 − β)/β. The torque
+//! applied to an axle is min(hydraulic, cap).
+
+use crate::config::Brakes;
+
+/// ABS state of one axle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AbsAxle {
+    /// Whether ABS is modulating this axle.
+    pub active: bool,
+    /// Whether it is in the pressure-release phase.
+    pub releasing: bool,
+    /// Torque cap while active, N·m.
+    pub cap_nm: f64,
+    /// Slip velocity R·ω − v at the previous step, m/s (for u̇).
+    pub last_slip_velocity: Option<f64>,
+}
+
+/// ABS thresholds and rates (from [`Brakes`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Abs {
+    pub enabled: bool,
+    pub min_slip: f64,
+    pub release_slip: f64,
+    pub wheel_decel_mps2: f64,
+    pub release_rate_nmps: f64,
+    pub reapply_rate_nmps: f64,
+    pub min_speed_mps: f64,
+    /// Rate scale of each axle: 1 front, (1 − β)/β rear.
+    pub axle_scale: [f64; 2],
+}
+
+impl Abs {
+    pub fn new(b: &Brakes) -> Self {
+        Self {
+            enabled: b.abs_enabled,
+            min_slip: b.abs_min_slip,
+            release_slip: b.abs_release_slip,
+            wheel_decel_mps2: b.abs_wheel_decel_mps2,
+            release_rate_nmps: b.abs_release_rate_nmps,
+            reapply_rate_nmps: b.abs_reapply_rate_nmps,
+            min_speed_mps: b.abs_min_speed_mps,
+            axle_scale: [1.0, (1.0 - b.front_share) / b.front_share],
+        }
+    }
+
+    /// Advances axle `i`'s state by `dt` for slip `slip` and slip velocity `slip_velocity`
+    /// (R·ω − v, m/s) at vehicle speed `v` with hydraulic torque `hydraulic_nm` available;
+    /// returns the torque applied to the axle, N·m.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &self,
+        axle: &mut AbsAxle,
+        i: usize,
+        slip: f64,
+        slip_velocity: f64,
+        v: f64,
+        hydraulic_nm: f64,
+        dt: f64,
+    ) -> f64 {
+        let rate = axle.last_slip_velocity.map_or(0.0, |u0| (slip_velocity - u0) / dt);
+        axle.last_slip_velocity = Some(slip_velocity);
+        if !self.enabled || v < self.min_speed_mps {
+            axle.active = false;
+            axle.releasing = false;
+            return hydraulic_nm;
+        }
+        let depth = -slip;
+        let peak_passed = (depth > self.min_slip && rate < -self.wheel_decel_mps2) || depth > self.release_slip;
+        if !axle.active {
+            if !peak_passed {
+                return hydraulic_nm;
+            }
+            axle.active = true;
+            axle.cap_nm = hydraulic_nm;
+        }
+        if axle.releasing {
+            if rate > 0.0 && depth < self.release_slip {
+                axle.releasing = false;
+            }
+        } else if peak_passed {
+            axle.releasing = true;
+        }
+        let k = self.axle_scale[i];
+        if axle.releasing {
+            axle.cap_nm = (axle.cap_nm - k * self.release_rate_nmps * dt).max(0.0);
+        } else if rate <= self.wheel_decel_mps2 {
+            axle.cap_nm += k * self.reapply_rate_nmps * dt;
+        }
+        // The cap never runs ahead of what the driver's pressure gives.
+        if axle.cap_nm >= hydraulic_nm {
+            axle.active = false;
+            axle.releasing = false;
+            return hydraulic_nm;
+        }
+        axle.cap_nm
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn abs() -> Abs {
+        Abs::new(&Brakes::default())
+    }
+
+    #[test]
+    fn releases_on_fast_wheel_deceleration_then_reapplies_slowly() {
+        let a = abs();
+        let mut ax = AbsAxle::default();
+        let dt = 1e-3;
+        // Settled mild slip: untouched.
+        assert_eq!(a.step(&mut ax, 0, -0.05, -1.0, 20.0, 3000.0, dt), 3000.0);
+        assert_eq!(a.step(&mut ax, 0, -0.05, -1.0, 20.0, 3000.0, dt), 3000.0);
+        assert!(!ax.active);
+        // Slip velocity falls by 0.05 m/s in 1 ms (−50 m/s²) at 8 % slip: the peak is passed.
+        let t = a.step(&mut ax, 0, -0.08, -1.05, 20.0, 3000.0, dt);
+        assert!(ax.active && ax.releasing);
+        assert!((t - (3000.0 - a.release_rate_nmps * dt)).abs() < 1e-9);
+        // Still falling: keeps releasing.
+        let t2 = a.step(&mut ax, 0, -0.10, -1.06, 20.0, 3000.0, dt);
+        assert!((t2 - (t - a.release_rate_nmps * dt)).abs() < 1e-9);
+        // Spinning back up fast: release ends, hold while u̇ > threshold.
+        let t3 = a.step(&mut ax, 0, -0.09, -1.00, 20.0, 3000.0, dt);
+        assert!(!ax.releasing);
+        assert_eq!(t3, t2);
+        // Spin-up over: slow re-apply.
+        let t4 = a.step(&mut ax, 0, -0.06, -1.00, 20.0, 3000.0, dt);
+        assert!((t4 - (t3 + a.reapply_rate_nmps * dt)).abs() < 1e-9);
+        // Rear axle rates scale with (1 − β)/β.
+        let mut rear = AbsAxle::default();
+        let tr = a.step(&mut rear, 1, -0.6, -12.0, 20.0, 1000.0, dt);
+        assert!((1000.0 - tr - a.release_rate_nmps * dt * 0.3 / 0.7).abs() < 1e-9);
+    }
+
+    #[test]
+    fn hard_slip_limit_releases_and_disengages_when_the_driver_asks_less() {
+        let a = abs();
+        let mut ax = AbsAxle::default();
+        a.step(&mut ax, 0, -0.6, -12.0, 20.0, 3000.0, 1e-3);
+        a.step(&mut ax, 0, -0.6, -12.0, 20.0, 3000.0, 1e-3);
+        assert!(ax.active && ax.releasing);
+        assert_eq!(a.step(&mut ax, 0, -0.01, -0.2, 20.0, 100.0, 1e-3), 100.0);
+        assert!(!ax.active);
+        a.step(&mut ax, 0, -0.6, -12.0, 20.0, 3000.0, 1e-3);
+        assert_eq!(a.step(&mut ax, 0, -0.6, -12.0, 0.2, 3000.0, 1e-3), 3000.0);
+        assert!(!ax.active);
+        let off = Abs {
+            enabled: false,
+            ..abs()
+        };
+        assert_eq!(off.step(&mut ax, 0, -0.9, -18.0, 20.0, 3000.0, 1e-3), 3000.0);
+    }
+}

@@ -1,0 +1,474 @@
+//! `nmpc`: the paper's controller (SPEC §5.1, paper §2.2–2.5), as defined in docs/nmpc.md.
+//!
+//! Every control period with a braking demand it
+//! 1. computes the one-step prediction error e = y(k) − ŷ(k|k−1) of (v, ω₁, ω₂), where
+//!    ŷ(k|k−1) is the model's step from the previous measurement under the torque actually
+//!    commanded (feedback correction (b); off with `error_feedback = false`);
+//! 2. builds the OCP from the measured state (feedback correction (a)), the demand held over
+//!    the horizon, V_acc = OCV, I_max, the backed-off slip limit (1 − b)·s_max and the box
+//!    T_min ≤ T_m ≤ 0;
+//! 3. solves it warm-started from the previous plan shifted by one period (a cold start is
+//!    full regen, the box's lower bound);
+//! 4. applies the first move. If the solve fails (non-finite, line search failure, iteration
+//!    or time budget), it falls back to the previous plan shifted, or, when that is used up,
+//!    to friction only; every fallback is counted in [`Strategy::stats`];
+//! 5. clamps the move to the ECU's hard limits ([`RegenLimits::max_regen_motor_torque`]:
+//!    envelope, battery charge power, fade) and the demand, and commands the friction for the
+//!    rest, T_f1 = β·(T_total − |T_m,wheel|) with the T_m actually commanded, so the demand
+//!    is met whatever the solver did.
+//!
+//! With no demand it returns a zero command and forgets its plan and prediction.
+
+use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
+use crate::error::Result;
+use crate::optimizer::ocp::{Ocp, OcpParams};
+use crate::optimizer::settings::NmpcSettings;
+use crate::optimizer::solver::{SolveReport, SolveStatus, Solver, SolverOptions};
+use crate::optimizer::PredictionModel;
+use crate::plant::tire::Pacejka;
+use crate::plant::Plant;
+use serde_json::json;
+
+/// Log-spaced histogram of solve times: bins 1 % wide from 0.1 µs to 10 s; exact mean and max.
+#[derive(Debug, Clone)]
+pub struct TimeHistogram {
+    counts: Vec<u64>,
+    n: u64,
+    sum_us: f64,
+    max_us: f64,
+}
+
+const HIST_MIN_US: f64 = 0.1;
+const HIST_RATIO: f64 = 1.01;
+const HIST_BINS: usize = 1852; // 0.1 µs · 1.01^1852 ≈ 10 s
+
+impl Default for TimeHistogram {
+    fn default() -> Self {
+        Self {
+            counts: vec![0; HIST_BINS],
+            n: 0,
+            sum_us: 0.0,
+            max_us: 0.0,
+        }
+    }
+}
+
+impl TimeHistogram {
+    pub fn record(&mut self, us: f64) {
+        let us = if us.is_finite() { us.max(0.0) } else { 0.0 };
+        let bin = if us <= HIST_MIN_US {
+            0
+        } else {
+            ((us / HIST_MIN_US).ln() / HIST_RATIO.ln()) as usize
+        };
+        self.counts[bin.min(HIST_BINS - 1)] += 1;
+        self.n += 1;
+        self.sum_us += us;
+        self.max_us = self.max_us.max(us);
+    }
+    pub fn count(&self) -> u64 {
+        self.n
+    }
+    pub fn mean(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            self.sum_us / self.n as f64
+        }
+    }
+    pub fn max(&self) -> f64 {
+        self.max_us
+    }
+    /// The q-quantile (0..1), µs, to within the 1 % bin width (bin's geometric centre).
+    pub fn quantile(&self, q: f64) -> f64 {
+        if self.n == 0 {
+            return 0.0;
+        }
+        let target = ((q.clamp(0.0, 1.0) * self.n as f64).ceil() as u64).max(1);
+        let mut acc = 0;
+        for (i, c) in self.counts.iter().enumerate() {
+            acc += c;
+            if acc >= target {
+                return (HIST_MIN_US * HIST_RATIO.powf(i as f64 + 0.5)).min(self.max_us);
+            }
+        }
+        self.max_us
+    }
+}
+
+/// Counters behind [`Strategy::stats`].
+#[derive(Debug, Clone, Default)]
+pub struct NmpcStats {
+    pub times: TimeHistogram,
+    pub solves: u64,
+    pub iterations: u64,
+    pub fallbacks: u64,
+    /// Fallbacks that had no plan left and braked with friction only.
+    pub fallbacks_friction_only: u64,
+    pub converged: u64,
+    pub stalled: u64,
+    pub line_search_failed: u64,
+    pub max_iterations: u64,
+    pub out_of_time: u64,
+    pub not_finite: u64,
+    /// Braking periods with no regen possible (fade, zero envelope): no solve, T_m = 0.
+    pub no_regen_periods: u64,
+    /// Calls whose `dt_s` differed from the settings' period.
+    pub period_mismatches: u64,
+    /// Largest predicted violation of the road's slip limit s_max (not the backed-off one) by
+    /// an applied plan, slip units; a predicted slip below −1 counts as −1 (locked wheel).
+    pub max_slip_violation: f64,
+    /// Largest predicted charge-current violation of an applied plan, A.
+    pub max_current_violation_a: f64,
+}
+
+/// The NMPC strategy. Every buffer is allocated in [`Nmpc::new`].
+#[derive(Debug)]
+pub struct Nmpc {
+    settings: NmpcSettings,
+    ocp: Ocp,
+    solver: Solver,
+    options: SolverOptions,
+    limits: RegenLimits,
+    plan: Vec<f64>,
+    plan_valid: bool,
+    plan_offset: usize,
+    guess: Vec<f64>,
+    prev_command: Option<f64>,
+    /// (measured state, commanded T_m, demand) of the previous braking period.
+    last: Option<([f64; 3], f64, f64)>,
+    correction: [f64; 3],
+    last_report: Option<SolveReport>,
+    /// The last instance solved and its initial guess (for replay, benchmarks, debugging).
+    last_instance: Option<OcpParams>,
+    last_guess: Vec<f64>,
+    stats: NmpcStats,
+}
+
+impl Nmpc {
+    /// The controller for the car `plant` simulates (its tyre model is the plant's current
+    /// road: see [`Nmpc::set_tire`]).
+    pub fn new(plant: &Plant, settings: NmpcSettings) -> Result<Self> {
+        settings.validate()?;
+        let n = settings.horizon;
+        let ocp = Ocp {
+            model: PredictionModel::new(plant),
+            cost: settings.cost_config(),
+            horizon: n,
+            dt_s: settings.dt_s,
+        };
+        let options = SolverOptions {
+            kind: settings.solver,
+            hessian: settings.hessian,
+            max_iterations: settings.max_iterations,
+            time_budget_us: settings.time_budget_us,
+            tolerance: settings.tolerance,
+        };
+        Ok(Self {
+            settings,
+            ocp,
+            solver: Solver::new(n),
+            options,
+            limits: RegenLimits::new(plant),
+            plan: vec![0.0; n],
+            plan_valid: false,
+            plan_offset: 0,
+            guess: vec![0.0; n],
+            prev_command: None,
+            last: None,
+            correction: [0.0; 3],
+            last_report: None,
+            last_instance: None,
+            last_guess: vec![0.0; n],
+            stats: NmpcStats::default(),
+        })
+    }
+
+    pub fn settings(&self) -> &NmpcSettings {
+        &self.settings
+    }
+
+    /// The OCP (model and cost) the controller solves.
+    pub fn ocp(&self) -> &Ocp {
+        &self.ocp
+    }
+
+    /// Replaces the prediction model's tyre (a road-friction estimate; by default the
+    /// controller keeps the road it was built on, so a μ-jump is a model mismatch).
+    pub fn set_tire(&mut self, tire: Pacejka) {
+        self.ocp.model.tire = tire;
+    }
+
+    /// Changes the per-solve budgets (e.g. to test the fallback, or for a real-time-iteration
+    /// style run with `max_iterations = 1`).
+    ///
+    /// # Panics
+    /// If `max_iterations` is 0 or `time_budget_us` is not positive.
+    pub fn set_budget(&mut self, max_iterations: usize, time_budget_us: f64) {
+        assert!(max_iterations >= 1 && time_budget_us > 0.0, "budgets must be positive");
+        self.settings.max_iterations = max_iterations;
+        self.settings.time_budget_us = time_budget_us;
+        self.options.max_iterations = max_iterations;
+        self.options.time_budget_us = time_budget_us;
+    }
+
+    /// The last accepted plan T_m(k..k+N−1), N·m, if any.
+    pub fn plan(&self) -> Option<&[f64]> {
+        self.plan_valid.then_some(&self.plan[..])
+    }
+
+    /// The report of the last solve.
+    pub fn last_report(&self) -> Option<&SolveReport> {
+        self.last_report.as_ref()
+    }
+
+    /// The last instance solved and the warm start it was solved from.
+    pub fn last_instance(&self) -> Option<(&OcpParams, &[f64])> {
+        self.last_instance.as_ref().map(|p| (p, &self.last_guess[..]))
+    }
+
+    /// The output correction e used in the last solve.
+    pub fn correction(&self) -> [f64; 3] {
+        self.correction
+    }
+
+    pub fn counters(&self) -> &NmpcStats {
+        &self.stats
+    }
+
+    /// Forgets the plan, the prediction and the last command (braking ended).
+    pub fn reset(&mut self) {
+        self.plan_valid = false;
+        self.plan_offset = 0;
+        self.prev_command = None;
+        self.last = None;
+        self.correction = [0.0; 3];
+    }
+
+    fn record(&mut self, rep: &SolveReport) {
+        let s = &mut self.stats;
+        s.solves += 1;
+        s.iterations += rep.iterations as u64;
+        s.times.record(rep.solve_time_us);
+        match rep.status {
+            SolveStatus::Converged => s.converged += 1,
+            SolveStatus::Stalled => s.stalled += 1,
+            SolveStatus::LineSearchFailed => s.line_search_failed += 1,
+            SolveStatus::MaxIterations => s.max_iterations += 1,
+            SolveStatus::OutOfTime => s.out_of_time += 1,
+            SolveStatus::NotFinite => s.not_finite += 1,
+        }
+    }
+
+    /// The next move from a solve, or None if the solve failed. `slip_limit` is the road's
+    /// s_max (the OCP gets the backed-off one), for the violation statistics.
+    fn solve(&mut self, params: &OcpParams, slip_limit: f64) -> Option<f64> {
+        let n = self.settings.horizon;
+        if self.plan_valid {
+            for i in 0..n {
+                self.guess[i] = self.plan[(self.plan_offset + 1 + i).min(n - 1)];
+            }
+        } else {
+            self.guess.iter_mut().for_each(|g| *g = params.torque_min_nm);
+        }
+        self.last_instance = Some(*params);
+        self.last_guess.copy_from_slice(&self.guess);
+        let rep = self.solver.solve(&self.ocp, params, &mut self.guess, &self.options);
+        self.record(&rep);
+        self.last_report = Some(rep);
+        if !rep.status.is_success() || !rep.cost.is_finite() || self.guess.iter().any(|u| !u.is_finite()) {
+            return None;
+        }
+        // Predicted violations at the solution (the solver's last evaluation is there).
+        let ws = &self.solver.ws;
+        for i in 1..=n {
+            // Capped at a locked wheel (s = −1): the model has no wheel lock, its ω may go
+            // negative when friction alone exceeds the grip.
+            let s = ws.slip[i].max(-1.0);
+            self.stats.max_slip_violation = self.stats.max_slip_violation.max(-slip_limit - s);
+        }
+        for i in 0..n {
+            self.stats.max_current_violation_a = self
+                .stats
+                .max_current_violation_a
+                .max(ws.preg[i] / params.ocv_v - params.charge_limit_a);
+        }
+        self.plan.copy_from_slice(&self.guess);
+        self.plan_valid = true;
+        self.plan_offset = 0;
+        Some(self.plan[0])
+    }
+}
+
+impl Strategy for Nmpc {
+    fn name(&self) -> &'static str {
+        "nmpc"
+    }
+
+    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+        let demand = if input.demand_nm.is_finite() {
+            input.demand_nm.max(0.0)
+        } else {
+            0.0
+        };
+        if demand <= 0.0 {
+            self.reset();
+            return BrakeCommand::default();
+        }
+        if (input.dt_s - self.settings.dt_s).abs() > 1e-9 * self.settings.dt_s.max(1e-9) {
+            self.stats.period_mismatches += 1;
+        }
+        let x0 = [input.v_mps, input.omega_front, input.omega_rear];
+        let model = &self.ocp.model;
+
+        // Feedback correction (b): one-step prediction error over the period that passed.
+        self.correction = [0.0; 3];
+        if self.settings.error_feedback {
+            if let Some((x_prev, t_prev, d_prev)) = self.last {
+                let dt = if input.dt_s > 0.0 {
+                    input.dt_s
+                } else {
+                    self.settings.dt_s
+                };
+                let pred = model.step(x_prev, t_prev, d_prev, dt);
+                let e = [x0[0] - pred[0], x0[1] - pred[1], x0[2] - pred[2]];
+                if e.iter().all(|v| v.is_finite()) {
+                    self.correction = e;
+                }
+            }
+        }
+
+        let lo = model.torque_lower_bound(input.v_mps, input.omega_front, demand);
+        // The ECU's hard limit (envelope, battery charge power, fade) and the demand.
+        let hard = self
+            .limits
+            .max_regen_motor_torque(input)
+            .min(self.limits.motor_for_wheel(demand));
+        let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
+            input.slip_limit
+        } else {
+            0.15
+        };
+        let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
+            // Nothing to optimise: no regen possible.
+            self.stats.no_regen_periods += 1;
+            self.plan_valid = false;
+            0.0
+        } else {
+            let params = OcpParams {
+                x0,
+                prev_torque_nm: self.prev_command.unwrap_or(if input.motor_torque_nm.is_finite() {
+                    input.motor_torque_nm
+                } else {
+                    0.0
+                }),
+                demand_nm: demand,
+                ocv_v: input.battery_ocv_v.max(1.0),
+                charge_limit_a: input.charge_current_limit_a.max(0.0),
+                slip_limit: slip_limit * (1.0 - self.settings.slip_backoff),
+                correction: self.correction,
+                torque_min_nm: lo,
+            };
+            match self.solve(&params, slip_limit) {
+                Some(t) => t,
+                None => {
+                    self.stats.fallbacks += 1;
+                    if self.plan_valid && self.plan_offset + 1 < self.settings.horizon {
+                        self.plan_offset += 1;
+                        self.plan[self.plan_offset]
+                    } else {
+                        self.stats.fallbacks_friction_only += 1;
+                        self.plan_valid = false;
+                        0.0
+                    }
+                }
+            }
+        };
+        cmd = cmd.clamp(-hard.max(0.0), 0.0);
+        let regen_wheel = self.limits.wheel_for_motor(-cmd);
+        self.prev_command = Some(cmd);
+        self.last = Some((x0, cmd, demand));
+        BrakeCommand {
+            motor_torque_nm: cmd,
+            friction_front_nm: self.limits.friction_front(demand, regen_wheel),
+        }
+    }
+
+    fn stats(&self) -> Option<serde_json::Value> {
+        let s = &self.stats;
+        Some(json!({
+            "solves": s.solves,
+            "solve_time_us": {
+                "mean": s.times.mean(),
+                "p50": s.times.quantile(0.5),
+                "p99": s.times.quantile(0.99),
+                "max": s.times.max(),
+            },
+            "iterations_mean": if s.solves > 0 { s.iterations as f64 / s.solves as f64 } else { 0.0 },
+            "fallbacks": s.fallbacks,
+            "fallbacks_friction_only": s.fallbacks_friction_only,
+            "max_slip_violation": s.max_slip_violation.max(0.0),
+            "max_current_violation_a": s.max_current_violation_a.max(0.0),
+            "status_counts": {
+                "converged": s.converged,
+                "stalled": s.stalled,
+                "line_search_failed": s.line_search_failed,
+                "max_iterations": s.max_iterations,
+                "out_of_time": s.out_of_time,
+                "not_finite": s.not_finite,
+            },
+            "no_regen_periods": s.no_regen_periods,
+            "period_mismatches": s.period_mismatches,
+            "solver": self.settings.solver.name(),
+            "hessian": self.settings.hessian.name(),
+            "horizon": self.settings.horizon,
+            "dt_s": self.settings.dt_s,
+            "error_feedback": self.settings.error_feedback,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategy::test_support::{input, plant};
+
+    #[test]
+    fn histogram_quantiles_within_a_bin() {
+        let mut h = TimeHistogram::default();
+        for i in 1..=1000 {
+            h.record(i as f64);
+        }
+        assert!((h.mean() - 500.5).abs() < 1e-9);
+        assert_eq!(h.max(), 1000.0);
+        assert!((h.quantile(0.5) / 500.0 - 1.0).abs() < 0.011, "{}", h.quantile(0.5));
+        assert!((h.quantile(0.99) / 990.0 - 1.0).abs() < 0.011, "{}", h.quantile(0.99));
+    }
+
+    #[test]
+    fn no_demand_gives_zero_and_resets() {
+        let p = plant();
+        let mut c = Nmpc::new(&p, NmpcSettings::default()).unwrap();
+        let cmd = c.command(&input(&p, 15.0, 800.0));
+        assert!(cmd.motor_torque_nm < 0.0);
+        assert!(c.plan().is_some());
+        let cmd = c.command(&input(&p, 15.0, 0.0));
+        assert_eq!(cmd, BrakeCommand::default());
+        assert!(c.plan().is_none());
+    }
+
+    #[test]
+    fn moderate_demand_is_all_regen_and_friction_closes_the_gap() {
+        // 800 N·m at 15 m/s: within every limit, so the optimum is full regen
+        // (T_m = −800·0.97/8.28 = −93.7 N·m), friction ≈ 0.
+        let p = plant();
+        let mut c = Nmpc::new(&p, NmpcSettings::default()).unwrap();
+        let inp = input(&p, 15.0, 800.0);
+        let cmd = c.command(&inp);
+        assert!((cmd.motor_torque_nm + 800.0 * 0.97 / 8.28).abs() < 1e-6, "{cmd:?}");
+        let regen_wheel = -cmd.motor_torque_nm * 8.28 / 0.97;
+        assert!((cmd.friction_front_nm - 0.7 * (800.0 - regen_wheel)).abs() < 1e-9);
+        let rep = c.last_report().unwrap();
+        assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+    }
+}

@@ -1,0 +1,253 @@
+//! The brake ECU's safety layer between the measurements and the blending strategy.
+//!
+//! Every control period it checks what a production brake ECU can check, and on a failed
+//! check latches a degraded mode in which regeneration is handed to the friction brakes and
+//! the strategy is no longer consulted (the fault stays latched until the end of the run, as a
+//! diagnostic trouble code stays until the next ignition cycle):
+//! - **non-finite inputs**: any measurement that is NaN or infinite;
+//! - **battery**: the BMS reports a charge limit of zero below full charge;
+//! - **wheel against vehicle speed**: |R·ω_i − v| > 25 % of max(v, 2 m/s) for 0.1 s while ABS
+//!   is not modulating (deeper slip than that outside ABS is not physical braking);
+//! - **stuck wheel-speed sensor**: the same reading for 0.1 s while the car's speed changes;
+//! - **noisy wheel-speed sensor**: two changes faster than 1000 rad/s² (beyond what a wheel can
+//!   do under any brake or tyre torque) within 1 s;
+//! - **achieved against commanded motor torque**: the measured torque departs from the ECU's
+//!   model of the motor's lagged, envelope- and BMS-limited response by more than
+//!   max(15 N·m, 15 %) for two periods.
+//!
+//! The handover: friction is commanded to the whole demand at once. When the motor itself
+//! failed its torque is taken as gone; for sensor faults the motor's share decays with the
+//! friction brake's own time constant τ_h, so that with the brake's first-order response the
+//! sum stays at the demand during the handover.
+
+use crate::plant::Plant;
+use crate::strategy::{BrakeCommand, RegenLimits, StrategyInput};
+use serde::Serialize;
+
+/// One detection: when and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Detection {
+    pub at_s: f64,
+    pub reason: String,
+}
+
+/// The supervisor's state.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    limits: RegenLimits,
+    motor_tau_s: f64,
+    brake_tau_s: f64,
+    expected_motor_nm: f64,
+    mismatch_periods: u32,
+    implausible_s: [f64; 2],
+    last_omega: [f64; 2],
+    last_v: f64,
+    stuck_s: [f64; 2],
+    stuck_dv: [f64; 2],
+    fast_changes: [Vec<f64>; 2],
+    /// Latched detections, in order.
+    pub detections: Vec<Detection>,
+    degraded: bool,
+    motor_trusted: bool,
+    handover: f64,
+    held_motor_nm: f64,
+}
+
+const PLAUSIBLE_SLIP: f64 = 0.25;
+const PLAUSIBLE_FLOOR_MPS: f64 = 2.0;
+const CHECK_TIME_S: f64 = 0.1;
+const MAX_WHEEL_ACCEL: f64 = 1000.0;
+const MOTOR_TOLERANCE_NM: f64 = 15.0;
+const MOTOR_TOLERANCE_REL: f64 = 0.15;
+
+impl Supervisor {
+    /// A supervisor for the car `plant` models (the ECU's healthy model of it).
+    pub fn new(plant: &Plant) -> Self {
+        Self {
+            limits: RegenLimits::new(plant),
+            motor_tau_s: plant.motor.time_constant_s,
+            brake_tau_s: plant.brake.time_constant_s,
+            expected_motor_nm: 0.0,
+            mismatch_periods: 0,
+            implausible_s: [0.0; 2],
+            last_omega: [f64::NAN; 2],
+            last_v: f64::NAN,
+            stuck_s: [0.0; 2],
+            stuck_dv: [0.0; 2],
+            fast_changes: [Vec::new(), Vec::new()],
+            detections: Vec::new(),
+            degraded: false,
+            motor_trusted: true,
+            handover: 1.0,
+            held_motor_nm: 0.0,
+        }
+    }
+
+    /// Whether regeneration has been withdrawn for a detected fault.
+    pub fn degraded(&self) -> bool {
+        self.degraded
+    }
+
+    fn detect(&mut self, t: f64, reason: String, motor_failed: bool) {
+        if !self.degraded {
+            self.degraded = true;
+            self.held_motor_nm = self.expected_motor_nm.min(0.0);
+        }
+        if motor_failed {
+            self.motor_trusted = false;
+        }
+        if !self.detections.iter().any(|d| d.reason == reason) {
+            self.detections.push(Detection { at_s: t, reason });
+        }
+    }
+
+    /// Records a detection made elsewhere (e.g. a controller that fell back) without changing
+    /// the mode.
+    pub fn note(&mut self, t: f64, reason: &str) {
+        if !self.detections.iter().any(|d| d.reason == reason) {
+            self.detections.push(Detection {
+                at_s: t,
+                reason: reason.to_string(),
+            });
+        }
+    }
+
+    /// Checks this period's measurements (`abs_active` from the hydraulic unit).
+    pub fn check(&mut self, input: &StrategyInput, abs_active: bool) {
+        let t = input.time_s;
+        let dt = input.dt_s;
+        let signals = [
+            ("vehicle speed", input.v_mps),
+            ("front wheel speed", input.omega_front),
+            ("rear wheel speed", input.omega_rear),
+            ("motor torque", input.motor_torque_nm),
+            ("state of charge", input.soc),
+        ];
+        for (name, x) in signals {
+            if !x.is_finite() {
+                self.detect(t, format!("non-finite {name} measurement"), false);
+            }
+        }
+        // The BMS refusing all charge below full is a battery fault: regeneration is pointless.
+        if input.charge_current_limit_a <= 0.0 && input.soc.is_finite() && input.soc < 0.99 {
+            self.detect(
+                t,
+                "battery accepts no charge (BMS charge limit 0 below full)".into(),
+                false,
+            );
+        }
+        if !input.v_mps.is_finite() {
+            return;
+        }
+        let r = self.limits.plant().tire_radius_m;
+        let omegas = [input.omega_front, input.omega_rear];
+        let names = ["front", "rear"];
+        let mut deviating = [false; 2];
+        for i in 0..2 {
+            let w = omegas[i];
+            if !w.is_finite() {
+                continue;
+            }
+            // Plausibility against the vehicle speed.
+            let scale = input.v_mps.max(PLAUSIBLE_FLOOR_MPS);
+            if !abs_active && (w * r - input.v_mps).abs() > PLAUSIBLE_SLIP * scale {
+                self.implausible_s[i] += dt;
+            } else {
+                self.implausible_s[i] = 0.0;
+            }
+            deviating[i] = self.implausible_s[i] >= CHECK_TIME_S;
+            // Stuck: the same reading while the car's speed changes.
+            if self.last_omega[i] == w && input.v_mps > 1.0 {
+                self.stuck_s[i] += dt;
+                self.stuck_dv[i] += (input.v_mps - self.last_v).abs();
+            } else {
+                self.stuck_s[i] = 0.0;
+                self.stuck_dv[i] = 0.0;
+            }
+            if self.stuck_s[i] >= CHECK_TIME_S && self.stuck_dv[i] > 0.05 {
+                self.detect(t, format!("{} wheel-speed sensor stuck", names[i]), false);
+            }
+            // Noise: changes no wheel can make.
+            if self.last_omega[i].is_finite() && (w - self.last_omega[i]).abs() > MAX_WHEEL_ACCEL * dt {
+                self.fast_changes[i].retain(|&x| t - x < 1.0);
+                self.fast_changes[i].push(t);
+                if self.fast_changes[i].len() >= 2 {
+                    self.detect(t, format!("{} wheel-speed sensor noisy", names[i]), false);
+                }
+            }
+            self.last_omega[i] = w;
+        }
+        self.last_v = input.v_mps;
+        match deviating {
+            [true, true] => self.detect(
+                t,
+                "vehicle speed estimate implausible against both wheel speeds".into(),
+                false,
+            ),
+            [true, false] => self.detect(t, "front wheel speed implausible against vehicle speed".into(), false),
+            [false, true] => self.detect(t, "rear wheel speed implausible against vehicle speed".into(), false),
+            _ => {}
+        }
+        // Achieved against commanded motor torque.
+        if input.motor_torque_nm.is_finite() {
+            let e = (input.motor_torque_nm - self.expected_motor_nm).abs();
+            if e > MOTOR_TOLERANCE_NM.max(MOTOR_TOLERANCE_REL * self.expected_motor_nm.abs()) {
+                self.mismatch_periods += 1;
+            } else {
+                self.mismatch_periods = 0;
+            }
+            if self.mismatch_periods >= 2 {
+                self.detect(t, "motor torque not achieved (commanded vs measured)".into(), true);
+            }
+        }
+    }
+
+    /// The command to send: the strategy's while healthy (`None` when it was not asked),
+    /// else the degraded handover to friction for demand `input.demand_nm`.
+    pub fn arbitrate(&mut self, input: &StrategyInput, asked: Option<BrakeCommand>) -> BrakeCommand {
+        if !self.degraded {
+            if let Some(c) = asked {
+                return c;
+            }
+        }
+        let decay = if self.motor_trusted {
+            (-input.dt_s / self.brake_tau_s).exp()
+        } else {
+            0.0
+        };
+        self.handover *= decay;
+        // Friction is asked for the whole demand at once; the motor's share decays as the
+        // friction's first-order response builds, so motor + friction ≈ demand throughout.
+        let motor = if input.demand_nm > 0.0 {
+            self.held_motor_nm * self.handover
+        } else {
+            0.0
+        };
+        BrakeCommand {
+            motor_torque_nm: motor,
+            friction_front_nm: self.limits.friction_front(input.demand_nm, 0.0),
+        }
+    }
+
+    /// Advances the ECU's model of the motor's response to the command `motor_cmd_nm` sent for
+    /// the coming period, at motor speed `w_m` with BMS charge-power limit `charge_power_w`.
+    pub fn expect(&mut self, motor_cmd_nm: f64, input: &StrategyInput) {
+        let p = self.limits.plant();
+        let w_m = p.gear_ratio * input.omega_front;
+        let lo = if w_m.is_finite() {
+            let env = p.motor.max_regen_torque(w_m);
+            p.motor
+                .regen_torque_for_power(env, w_m, -input.charge_power_limit_w.max(0.0))
+        } else {
+            -p.motor.regen_peak_torque_nm
+        };
+        let hi = if w_m.is_finite() {
+            p.motor.max_drive_torque(w_m)
+        } else {
+            p.motor.peak_torque_nm
+        };
+        let target = motor_cmd_nm.clamp(lo.min(0.0), hi);
+        let alpha = 1.0 - (-input.dt_s / self.motor_tau_s).exp();
+        self.expected_motor_nm += alpha * (target - self.expected_motor_nm);
+    }
+}

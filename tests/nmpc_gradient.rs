@@ -1,0 +1,191 @@
+//! The NMPC's derivatives against central finite differences of its own cost, over random
+//! states, demands, plans and output corrections (SPEC §5.1; STYLE.md: derivatives checked
+//! against finite differences).
+//!
+//! The cost is smooth except at v = v_ε (slip floor), at the penalties' activation (g = 0) and
+//! at the loss table's speed nodes, where the one-sided gradient is still exact but a central
+//! difference straddling the kink is not; the strategies keep away from v_ε and use small steps.
+
+use brakeblend::config::{Road, VehicleConfig};
+use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
+use brakeblend::plant::Plant;
+use proptest::prelude::*;
+
+fn ocp(road: Road, horizon: usize) -> Ocp {
+    let plant = Plant::new(&VehicleConfig::default(), road).unwrap();
+    let s = NmpcSettings {
+        horizon,
+        ..NmpcSettings::default()
+    };
+    Ocp {
+        model: PredictionModel::new(&plant),
+        cost: s.cost_config(),
+        horizon,
+        dt_s: s.dt_s,
+    }
+}
+
+/// A random instance: speed, slips, demand, battery limit (binding or not), correction.
+fn instance() -> impl Strategy<Value = (OcpParams, Vec<f64>, usize, bool)> {
+    (
+        (1.0f64..35.0, -0.25f64..0.02, -0.1f64..0.02, 0.0f64..6000.0),
+        (5.0f64..250.0, 0.03f64..0.3, -0.05f64..0.05, -0.2f64..0.2),
+        (
+            1usize..=12,
+            proptest::collection::vec(0.0f64..1.0, 12),
+            any::<bool>(),
+            -300.0f64..0.0,
+        ),
+    )
+        .prop_map(|((v, s1, s2, demand), (imax, smax, ev, ew), (n, plan, wet, prev))| {
+            let r = 0.308;
+            let lo = -(demand * 0.97 / 8.28).min(300.0);
+            let p = OcpParams {
+                x0: [v, v * (1.0 + s1) / r, v * (1.0 + s2) / r],
+                prev_torque_nm: prev,
+                demand_nm: demand,
+                ocv_v: 387.0,
+                charge_limit_a: imax,
+                slip_limit: smax,
+                correction: [ev, ew, 0.5 * ew],
+                torque_min_nm: lo,
+            };
+            let u: Vec<f64> = plan.iter().take(n).map(|f| lo * f).collect();
+            (p, u, n, wet)
+        })
+}
+
+/// Central difference of J in u_j with step h, N·m.
+fn fd(o: &Ocp, p: &OcpParams, u: &[f64], j: usize, h: f64, ws: &mut Workspace) -> f64 {
+    let mut up = u.to_vec();
+    let mut um = u.to_vec();
+    up[j] += h;
+    um[j] -= h;
+    (o.cost(p, &up, ws) - o.cost(p, &um, ws)) / (2.0 * h)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    #[test]
+    fn adjoint_gradient_matches_central_differences((p, u, n, wet) in instance()) {
+        prop_assume!(p.x0[0] > 0.6); // the slip floor's kink is at v_ε = 0.5 m/s
+        let o = ocp(if wet { Road::Wet } else { Road::Dry }, n);
+        let mut ws = Workspace::new(n);
+        let mut g = vec![0.0; n];
+        let j = o.gradient(&p, &u, &mut ws, &mut g);
+        let j_plain = o.cost(&p, &u, &mut ws);
+        prop_assert!((j - j_plain).abs() <= 1e-12 * (1.0 + j.abs()), "cost {j} vs {j_plain}");
+        let terms = o.terms(&p, &u, &mut ws);
+        prop_assert!((terms.total - j).abs() <= 1e-9 * (1.0 + j.abs()), "terms {} vs {j}", terms.total);
+        let scale = g.iter().fold(1e-6f64, |m, x| m.max(x.abs()));
+        for k in 0..n {
+            // Two step sizes: a kink inside the stencil shows up as disagreement between them,
+            // and such a sample is skipped rather than counted as a gradient error.
+            let d1 = fd(&o, &p, &u, k, 1e-4, &mut ws);
+            let d2 = fd(&o, &p, &u, k, 2e-4, &mut ws);
+            if (d1 - d2).abs() > 1e-5 * scale {
+                continue;
+            }
+            prop_assert!(
+                (g[k] - d1).abs() <= 1e-6 * scale + 1e-7 * g[k].abs(),
+                "dJ/du[{k}] = {} vs central difference {d1} (scale {scale})", g[k]
+            );
+        }
+    }
+
+    #[test]
+    fn exact_hessian_matches_differences_of_the_gradient((p, u, n, _wet) in instance()) {
+        prop_assume!(p.x0[0] > 0.6 && n <= 6);
+        let o = ocp(Road::Dry, n);
+        let mut ws = Workspace::new(n);
+        let mut g0 = vec![0.0; n];
+        let mut h = vec![0.0; n * n];
+        o.gradient(&p, &u, &mut ws, &mut g0);
+        o.exact_hessian(&p, &u, &mut ws, &mut h);
+        let scale = h.iter().fold(1e-9f64, |m, x| m.max(x.abs()));
+        for k in 0..n {
+            let step = 1e-3;
+            let mut up = u.clone();
+            let mut um = u.clone();
+            up[k] += step;
+            um[k] -= step;
+            let mut gp = vec![0.0; n];
+            let mut gm = vec![0.0; n];
+            o.gradient(&p, &up, &mut ws, &mut gp);
+            o.gradient(&p, &um, &mut ws, &mut gm);
+            let mut up2 = u.clone();
+            let mut um2 = u.clone();
+            up2[k] += 2.0 * step;
+            um2[k] -= 2.0 * step;
+            let mut gp2 = vec![0.0; n];
+            let mut gm2 = vec![0.0; n];
+            o.gradient(&p, &up2, &mut ws, &mut gp2);
+            o.gradient(&p, &um2, &mut ws, &mut gm2);
+            for r in 0..n {
+                let d1 = (gp[r] - gm[r]) / (2.0 * step);
+                let d2 = (gp2[r] - gm2[r]) / (4.0 * step);
+                if (d1 - d2).abs() > 1e-3 * scale {
+                    continue; // a kink (penalty activation) inside the stencil
+                }
+                prop_assert!(
+                    (h[r * n + k] - d1).abs() <= 1e-3 * scale,
+                    "H[{r}][{k}] = {} vs {d1} (scale {scale})", h[r * n + k]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn gauss_newton_is_exact_for_the_torque_variation_term() {
+    // With only w_u left, J = w_u Σ √(Δ² + ε²) − ε is separable in Δ and both Hessians are exact.
+    let mut o = ocp(Road::Dry, 4);
+    o.cost.weights.w_s = 0.0;
+    o.cost.weights.w_p = 0.0;
+    o.cost.slip_penalty = 0.0;
+    o.cost.current_penalty = 0.0;
+    let p = OcpParams {
+        x0: [15.0, 15.0 / 0.308, 15.0 / 0.308],
+        prev_torque_nm: -20.0,
+        demand_nm: 2000.0,
+        ocv_v: 387.0,
+        charge_limit_a: 200.0,
+        slip_limit: 0.15,
+        correction: [0.0; 3],
+        torque_min_nm: -200.0,
+    };
+    let u = [-20.5, -22.0, -21.0, -60.0];
+    let mut ws = Workspace::new(4);
+    let mut g = [0.0; 4];
+    let (mut gn, mut ex) = ([0.0; 16], [0.0; 16]);
+    o.gradient(&p, &u, &mut ws, &mut g);
+    o.gauss_newton(&p, &u, &mut ws, &mut gn);
+    o.gradient(&p, &u, &mut ws, &mut g);
+    o.exact_hessian(&p, &u, &mut ws, &mut ex);
+    // Hand value: d²/dΔ² = w_u ε²/(Δ² + ε²)^{3/2}, Δ = (−0.5, −1.5, 1, −39), ε = 1, w_u = 0.01.
+    let c = |d: f64| 0.01 / (d * d + 1.0f64).powf(1.5);
+    let (c0, c1, c2, c3) = (c(-0.5), c(-1.5), c(1.0), c(-39.0));
+    let want = [
+        c0 + c1,
+        -c1,
+        0.0,
+        0.0, //
+        -c1,
+        c1 + c2,
+        -c2,
+        0.0, //
+        0.0,
+        -c2,
+        c2 + c3,
+        -c3, //
+        0.0,
+        0.0,
+        -c3,
+        c3,
+    ];
+    for k in 0..16 {
+        assert!((gn[k] - want[k]).abs() < 1e-12, "GN[{k}] {} vs {}", gn[k], want[k]);
+        assert!((ex[k] - want[k]).abs() < 1e-12, "exact[{k}] {} vs {}", ex[k], want[k]);
+    }
+}

@@ -1,0 +1,109 @@
+//! `optimizer::problem_file`: the example solves, outputs are consistent, bad files name the
+//! file and the field.
+
+use brakeblend::optimizer::problem_file::{example_json, solve_file, solve_str};
+use serde_json::Value;
+
+fn solve(text: &str) -> Value {
+    solve_str(text, "problem.json").unwrap()
+}
+
+fn err(text: &str) -> String {
+    solve_str(text, "problem.json").unwrap_err().to_string()
+}
+
+fn with(mut v: Value, path: &[&str], x: Value) -> String {
+    let mut cur = &mut v;
+    for p in &path[..path.len() - 1] {
+        cur = cur.get_mut(*p).unwrap();
+    }
+    cur[path[path.len() - 1]] = x;
+    v.to_string()
+}
+
+#[test]
+fn example_solves_and_the_output_is_consistent() {
+    let out = solve(&example_json());
+    assert_eq!(out["status"], "converged", "{out:#}");
+    let n = out["horizon"].as_u64().unwrap() as usize;
+    let t: Vec<f64> = serde_json::from_value(out["motor_torque_nm"].clone()).unwrap();
+    assert_eq!(t.len(), n);
+    let lo = out["bounds"]["motor_torque_min_nm"].as_f64().unwrap();
+    assert!(t.iter().all(|x| *x >= lo - 1e-12 && *x <= 0.0));
+    for key in ["v_mps", "omega_front_radps", "omega_rear_radps", "slip_front", "time_s"] {
+        assert_eq!(out["predicted"][key].as_array().unwrap().len(), n + 1, "{key}");
+    }
+    for key in ["battery_current_a", "regen_power_w"] {
+        assert_eq!(out["predicted"][key].as_array().unwrap().len(), n, "{key}");
+    }
+    // The example's 150 A limit binds: charge current (negative) at or under it.
+    let i: Vec<f64> = serde_json::from_value(out["predicted"]["battery_current_a"].clone()).unwrap();
+    assert!(i.iter().all(|x| *x >= -150.0 - 0.05), "{i:?}");
+    assert!(i.iter().any(|x| *x < -149.0), "the limit should bind: {i:?}");
+    let c = &out["cost"];
+    let sum = [
+        "torque_variation",
+        "slip",
+        "regen_power",
+        "slip_penalty",
+        "current_penalty",
+    ]
+    .iter()
+    .map(|k| c[*k].as_f64().unwrap())
+    .sum::<f64>();
+    assert!((sum - c["total"].as_f64().unwrap()).abs() < 1e-9);
+    // Friction is eq. 11 with the planned torques.
+    let f: Vec<f64> = serde_json::from_value(out["friction_front_nm"].clone()).unwrap();
+    for (fi, ti) in f.iter().zip(&t) {
+        assert!((fi - 0.7 * (3000.0 + ti * 8.28 / 0.97)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn file_on_disk_and_relative_vehicle_path() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("car.toml"), "[motor]\nregen_peak_torque_nm = 50.0\n").unwrap();
+    let v: Value = serde_json::from_str(&example_json()).unwrap();
+    let text = with(v, &["vehicle"], "car.toml".into());
+    let path = dir.path().join("p.json");
+    std::fs::write(&path, text).unwrap();
+    let out = solve_file(&path).unwrap();
+    assert!(
+        (out["bounds"]["motor_torque_min_nm"].as_f64().unwrap() + 50.0).abs() < 1e-12,
+        "{}",
+        out["bounds"]
+    );
+    let e = solve_file(&dir.path().join("missing.json")).unwrap_err().to_string();
+    assert!(e.contains("missing.json"), "{e}");
+}
+
+#[test]
+fn bad_files_name_the_file_and_the_field() {
+    let v: Value = serde_json::from_str(&example_json()).unwrap();
+    let e = err("{ \"state\": ");
+    assert!(e.contains("problem.json") && e.contains("line 1"), "{e}");
+    let e = err(&with(v.clone(), &["horizon"], 0.into()));
+    assert!(e.contains("problem.json") && e.contains("`horizon`"), "{e}");
+    let e = err(&with(v.clone(), &["horizon"], 10000.into()));
+    assert!(e.contains("`horizon`"), "{e}");
+    let e = err(&with(v.clone(), &["dt_s"], 0.5.into()));
+    assert!(e.contains("`dt_s`"), "{e}");
+    let e = err(&with(v.clone(), &["soc"], 1.5.into()));
+    assert!(e.contains("`soc`"), "{e}");
+    let e = err(&with(v.clone(), &["state", "v_mps"], (-1.0).into()));
+    assert!(e.contains("`state.v_mps`"), "{e}");
+    let e = err(&with(v.clone(), &["weights", "w_u"], (-1.0).into()));
+    assert!(e.contains("`weights.w_u`"), "{e}");
+    let e = err(&with(v.clone(), &["solver", "max_iterations"], 0.into()));
+    assert!(e.contains("`max_iterations`"), "{e}");
+    let e = err(&with(v.clone(), &["initial_guess_nm"], serde_json::json!([1.0, 2.0])));
+    assert!(e.contains("`initial_guess_nm`") && e.contains("horizon"), "{e}");
+    let e = err(&with(v.clone(), &["demand"], 5.into()));
+    assert!(e.contains("unknown field `demand`"), "{e}");
+    let e = err(&with(v.clone(), &["road"], "mud".into()));
+    assert!(e.contains("mud"), "{e}");
+    let e = err(&with(v.clone(), &["vehicle"], "nope.toml".into()));
+    assert!(e.contains("nope.toml"), "{e}");
+    let e = err(&with(v, &["demand_nm"], "lots".into()));
+    assert!(e.contains("problem.json") && e.contains("line"), "{e}");
+}
