@@ -70,6 +70,10 @@ struct CommonArgs {
     /// Switch the ABS off.
     #[arg(long)]
     no_abs: bool,
+    /// Fault schedule TOML (`[[fault]]` tables; see `brakeblend::fault`), added to the
+    /// scenario's own faults.
+    #[arg(long, value_name = "FILE")]
+    fault: Option<PathBuf>,
     /// Plant integration step, s.
     #[arg(long, default_value_t = 1e-3, value_name = "S")]
     plant_dt: f64,
@@ -222,6 +226,9 @@ fn settings(c: &CommonArgs) -> Result<SimSettings> {
     };
     if let Some(dt) = c.nmpc.dt_control {
         s.control_dt_s = dt;
+    }
+    if let Some(f) = &c.fault {
+        s.faults = brakeblend::fault::from_file(f)?;
     }
     s.validate()?;
     Ok(s)

@@ -222,13 +222,14 @@ impl Scenario {
         car
     }
 
-    /// The simulation settings for this scenario over `base` (road, SOC, road switch).
+    /// The simulation settings for this scenario over `base` (road, SOC, road switch; its
+    /// faults and those of `base`).
     pub fn settings(&self, base: &SimSettings) -> SimSettings {
         SimSettings {
             road: self.road,
             soc0: self.soc0,
             road_switch: self.road_switch,
-            faults: self.faults.clone(),
+            faults: self.faults.iter().chain(base.faults.iter()).copied().collect(),
             ..base.clone()
         }
     }

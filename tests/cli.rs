@@ -256,3 +256,94 @@ fn cycles_and_default_vehicle_print() {
     let t = String::from_utf8_lossy(&o.stdout);
     assert!(t.contains("mass_kg = 1928.0") && t.contains("# Vehicle mass in kg"));
 }
+
+#[test]
+fn remaining_failure_classes_of_issue_5() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o").display().to_string();
+    // Unreadable file: a folder where a file is expected.
+    let folder = d.path().join("folder.csv");
+    std::fs::create_dir(&folder).unwrap();
+    fails_with(
+        &["run", "--cycle", folder.to_str().unwrap(), "--out", &out],
+        &["folder.csv"],
+    );
+    fails_with(
+        &["run", "--vehicle", folder.to_str().unwrap(), "--out", &out],
+        &["folder.csv"],
+    );
+    // Duplicated time and a cycle with a header but no rows.
+    let dup = write(d.path(), "dup.csv", "time_s,speed_kmh\n0,0\n1,5\n1,6\n");
+    fails_with(
+        &["run", "--cycle", &dup, "--out", &out],
+        &["dup.csv", "line 4", "duplicated time"],
+    );
+    let zero = write(d.path(), "zero.csv", "time_s,speed_kmh\n");
+    fails_with(
+        &["run", "--cycle", &zero, "--out", &out],
+        &["zero.csv", "at least 2 rows"],
+    );
+    // Impossible horizons and weights.
+    fails_with(
+        &["run", "--strategy", "nmpc", "--horizon", "0", "--out", &out],
+        &["horizon"],
+    );
+    fails_with(
+        &["run", "--strategy", "nmpc", "--horizon", "10000", "--out", &out],
+        &["horizon"],
+    );
+    fails_with(
+        &["run", "--strategy", "nmpc", "--weights", "1,2", "--out", &out],
+        &["--weights"],
+    );
+    // Fault files.
+    let bad = write(
+        d.path(),
+        "bad_fault.toml",
+        "[[fault]]\nkind = \"motor_capped\"\nat_s = 1.0\n",
+    );
+    fails_with(
+        &["run", "--fault", &bad, "--out", &out],
+        &["bad_fault.toml", "fault[0].cap_nm"],
+    );
+    let unknown = write(
+        d.path(),
+        "unknown_fault.toml",
+        "[[fault]]\nkind = \"gremlins\"\nat_s = 1.0\n",
+    );
+    fails_with(
+        &["run", "--fault", &unknown, "--out", &out],
+        &["unknown_fault.toml", "gremlins"],
+    );
+    fails_with(&["run", "--scenario", "nope", "--out", &out], &["nope", "stop-mu-jump"]);
+}
+
+#[test]
+fn fault_file_run_reports_the_fault_section() {
+    let d = tempfile::tempdir().unwrap();
+    let f = write(
+        d.path(),
+        "f.toml",
+        "[[fault]]\nkind = \"motor_unavailable\"\nat_s = 1.5\n",
+    );
+    let out = d.path().join("o");
+    let o = bb(&[
+        "stop",
+        "--from-kmh",
+        "80",
+        "--intensity",
+        "0.3",
+        "--fault",
+        &f,
+        "--no-figures",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let fault = &s["faults"][0];
+    assert_eq!(fault["kind"], "motor_unavailable");
+    assert!(fault["detected_at_s"].as_f64().unwrap() >= 1.5);
+    assert!(fault["max_shortfall_nm"].as_f64().unwrap() > 0.0);
+}

@@ -1,0 +1,162 @@
+//! Determinism (issue 5): identical inputs give a byte-identical `summary.json` apart from the
+//! wall-clock fields (`wall_time_s`, `controller.solve_time_us`), across runs and across the
+//! thread counts of `suite`; a golden test pins the WLTC 3b totals of each baseline strategy so
+//! that a change in physics shows up as a failing test with a clear diff.
+
+use brakeblend::config::VehicleConfig;
+use brakeblend::cycle::Cycle;
+use brakeblend::plant::Plant;
+use brakeblend::sim::{run_cycle, SimSettings};
+use brakeblend::strategy::StrategyKind;
+use std::path::Path;
+use std::process::Command;
+
+fn bb(args: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_brakeblend"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// summary.json with the wall-clock fields removed, re-serialised.
+fn without_wall_clock(path: &Path) -> String {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let o = v.as_object_mut().unwrap();
+    o.remove("wall_time_s");
+    if let Some(c) = o.get_mut("controller").and_then(|c| c.as_object_mut()) {
+        c.remove("solve_time_us");
+    }
+    serde_json::to_string_pretty(&v).unwrap()
+}
+
+#[test]
+fn the_same_run_twice_gives_the_same_summary() {
+    let d = tempfile::tempdir().unwrap();
+    for kind in ["series", "parallel"] {
+        let a = d.path().join(format!("{kind}-a"));
+        let b = d.path().join(format!("{kind}-b"));
+        for dir in [&a, &b] {
+            bb(&[
+                "run",
+                "--cycle",
+                "us06",
+                "--strategy",
+                kind,
+                "--no-figures",
+                "--record-hz",
+                "10",
+                "--out",
+                dir.to_str().unwrap(),
+            ]);
+        }
+        assert_eq!(
+            without_wall_clock(&a.join("summary.json")),
+            without_wall_clock(&b.join("summary.json"))
+        );
+        assert_eq!(
+            std::fs::read(a.join("timeseries.csv")).unwrap(),
+            std::fs::read(b.join("timeseries.csv")).unwrap()
+        );
+    }
+}
+
+#[test]
+fn suite_results_do_not_depend_on_the_thread_count() {
+    let d = tempfile::tempdir().unwrap();
+    let one = d.path().join("one");
+    let two = d.path().join("two");
+    for (dir, threads) in [(&one, "1"), (&two, "2")] {
+        bb(&[
+            "suite",
+            "--scenarios",
+            "stop,stop-mu-jump,fault-motor,fault-wheel-noise",
+            "--strategies",
+            "friction,series",
+            "--threads",
+            threads,
+            "--no-figures",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+    }
+    assert_eq!(
+        std::fs::read_to_string(one.join("suite.csv")).unwrap(),
+        std::fs::read_to_string(two.join("suite.csv")).unwrap()
+    );
+    for sc in ["stop", "stop-mu-jump", "fault-motor", "fault-wheel-noise"] {
+        for k in ["friction", "series"] {
+            let rel = format!("{sc}/{k}/summary.json");
+            assert_eq!(
+                without_wall_clock(&one.join(&rel)),
+                without_wall_clock(&two.join(&rel)),
+                "{rel}"
+            );
+        }
+    }
+}
+
+/// Golden WLTC 3b totals (paper's test: SOC 0.80, dry, default car, 1 ms plant step),
+/// from `brakeblend run --strategy NAME`. Relative tolerance 1e-9: the physics is
+/// deterministic; only a change of model, parameters or integration moves these.
+#[test]
+fn golden_wltc3b_totals_of_each_baseline() {
+    // (strategy, E_reg kJ, E_brk kJ, E_friction_front kJ, E_motor_braking kJ, SOC end, Σ|ΔT_m| N·m, distance km)
+    let golden = [
+        (
+            StrategyKind::Friction,
+            0.0,
+            4439.807048837514,
+            3105.531191676786,
+            0.0,
+            0.7359562578158179,
+            0.0,
+            23.266467939958954,
+        ),
+        (
+            StrategyKind::Parallel,
+            1798.7133372138046,
+            4431.744861599637,
+            1545.3327047575729,
+            2220.7367319806685,
+            0.7445991410606119,
+            3640.168770386073,
+            23.26729105234368,
+        ),
+        (
+            StrategyKind::Series,
+            3877.969789213742,
+            4420.304170830116,
+            2.374028096824449,
+            4416.908304034876,
+            0.752944459051592,
+            7197.621012869901,
+            23.266562032163655,
+        ),
+    ];
+    let car = VehicleConfig::default();
+    let cycle = Cycle::embedded("wltc3b").unwrap();
+    let settings = SimSettings {
+        record: false,
+        ..SimSettings::default()
+    };
+    let close = |name: &str, got: f64, want: f64| {
+        assert!(
+            (got - want).abs() <= 1e-9 * want.abs().max(1.0),
+            "{name}: got {got:?}, golden {want:?}"
+        );
+    };
+    for (kind, e_reg, e_brk, e_ff, e_m, soc, dt, km) in golden {
+        let mut s = kind.build(&Plant::new(&car, settings.road).unwrap());
+        let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
+        let n = kind.name();
+        close(&format!("{n} E_reg"), out.energy_kj.regen_battery, e_reg);
+        close(&format!("{n} E_brk"), out.energy_kj.braking_total, e_brk);
+        close(&format!("{n} E_friction_front"), out.energy_kj.friction_front, e_ff);
+        close(&format!("{n} E_motor_braking"), out.energy_kj.motor_braking, e_m);
+        close(&format!("{n} SOC end"), out.soc_end, soc);
+        close(&format!("{n} torque variation"), out.torque_variation_nm, dt);
+        close(&format!("{n} distance"), out.distance_km, km);
+    }
+}
