@@ -76,7 +76,7 @@ pub struct Summary {
     pub recovery_rates: RecoveryRates,
     pub soc_start: f64,
     pub soc_end: f64,
-    /// RMSE of target − actual speed over the control periods, km/h.
+    /// RMSE of target − actual speed over the control periods, km/h (0 for stops: no target).
     pub speed_rmse_kmh: f64,
     pub speed_max_error_kmh: f64,
     /// Largest regenerative motor torque magnitude (motor shaft), N·m.

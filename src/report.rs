@@ -67,42 +67,73 @@ pub fn write_run(dir: &Path, out: &RunOutput) -> Result<()> {
 
 /// A short human summary of one run.
 pub fn human_summary(s: &Summary) -> String {
-    let mut t = format!(
-        "{} on {} ({} road): {:.2} km in {:.0} s\n  E_reg {:.0} kJ of E_brk {:.0} kJ: eta_reg {:.1} % (kinetic {:.1} %, motor share {:.1} %, in/out {:.1} %)\n  SOC {:.4} -> {:.4}; peak motor braking torque {:.1} N m; sum |dT_m| {:.0} N m\n  speed RMSE {:.2} km/h (max {:.2}); front slip min {:.4}, rear {:.4}; slip beyond {:.2}: {:.2} s\n  energy balance error {:.2e}",
-        s.strategy,
-        s.cycle,
-        s.road,
-        s.distance_km,
-        s.duration_s,
-        s.energy_kj.regen_battery,
-        s.energy_kj.braking_total,
-        100.0 * s.recovery_rate,
-        100.0 * s.recovery_rates.battery_over_kinetic_drop,
-        100.0 * s.recovery_rates.motor_share_of_wheel_braking,
-        100.0 * s.recovery_rates.battery_in_over_out,
-        s.soc_start,
-        s.soc_end,
-        s.motor_brake_torque_max_nm,
-        s.torque_variation_nm,
-        s.speed_rmse_kmh,
-        s.speed_max_error_kmh,
-        s.slip_front_min,
-        s.slip_rear_min,
-        s.slip_limit,
-        s.slip_violation_s,
-        s.energy_balance_rel_error
-    );
-    if let Some(stop) = &s.stop {
-        t.push_str(&format!(
-            "\n  stop: {:.2} m in {:.2} s, MFDD {:.2} m/s^2 ({:.3} g){}",
+    let e = &s.energy_kj;
+    let r = &s.recovery_rates;
+    let mut lines = vec![
+        format!("{} on {} ({} road): {:.2} km in {:.0} s", s.strategy, s.cycle, s.road, s.distance_km, s.duration_s),
+        format!(
+            "  E_reg {:.0} kJ of E_brk {:.0} kJ: eta_reg {:.1} % (kinetic {:.1} %, motor share {:.1} %, in/out {:.1} %)",
+            e.regen_battery,
+            e.braking_total,
+            100.0 * s.recovery_rate,
+            100.0 * r.battery_over_kinetic_drop,
+            100.0 * r.motor_share_of_wheel_braking,
+            100.0 * r.battery_in_over_out
+        ),
+        format!(
+            "  SOC {:.4} -> {:.4}; peak motor braking torque {:.1} N m; sum |dT_m| {:.0} N m",
+            s.soc_start, s.soc_end, s.motor_brake_torque_max_nm, s.torque_variation_nm
+        ),
+        format!(
+            "  front slip min {:.4}, rear {:.4}; slip beyond {:.2}: {:.2} s; wheel lock {:.2} s",
+            s.slip_front_min, s.slip_rear_min, s.slip_limit, s.slip_violation_s, s.wheel_lock_s
+        ),
+    ];
+    match &s.stop {
+        Some(stop) => lines.push(format!(
+            "  stop: {:.2} m in {:.2} s, MFDD {:.2} m/s^2 ({:.3} g){}; ABS active {:.2} s",
             stop.stopping_distance_m,
             stop.time_to_stop_s,
             stop.mfdd_mps2,
             stop.mfdd_mps2 / crate::units::G,
-            if stop.stopped { "" } else { " (did not stop)" }
+            if stop.stopped { "" } else { " (did not stop)" },
+            stop.abs_active_s
+        )),
+        None => lines.push(format!(
+            "  speed RMSE {:.2} km/h (max {:.2})",
+            s.speed_rmse_kmh, s.speed_max_error_kmh
+        )),
+    }
+    for f in &s.faults {
+        lines.push(format!(
+            "  fault {} at {:.2} s: {}; largest shortfall {:.0} N m, back within 5 % after {:.3} s",
+            f.fault.kind.name(),
+            f.fault.at_s,
+            match (&f.detection, f.detected_at_s) {
+                (Some(d), Some(t)) => format!("detected at {t:.2} s ({d})"),
+                _ => "not detected".to_string(),
+            },
+            f.max_shortfall_nm,
+            f.recovered_after_s
         ));
     }
-    t
+    if let Some(c) = &s.controller {
+        if let (Some(n), Some(fb)) = (c.get("solves"), c.get("fallbacks")) {
+            let p50 = c
+                .pointer("/solve_time_us/p50")
+                .and_then(|x| x.as_f64())
+                .unwrap_or(f64::NAN);
+            let p99 = c
+                .pointer("/solve_time_us/p99")
+                .and_then(|x| x.as_f64())
+                .unwrap_or(f64::NAN);
+            lines.push(format!(
+                "  controller: {n} solves, median {p50:.1} us, p99 {p99:.1} us, {fb} fallbacks"
+            ));
+        }
+    }
+    lines.push(format!("  energy balance error {:.2e}", s.energy_balance_rel_error));
+    lines.join("\n")
 }
 
 /// Comparison table in Markdown, like the paper's Table 2 (energies in kJ).
@@ -236,7 +267,13 @@ fn suite_columns() -> Vec<(&'static str, fn(&Summary) -> String)> {
             format!("{:.1}", s.motor_brake_torque_max_nm)
         }),
         ("torque_variation_nm", |s| format!("{:.0}", s.torque_variation_nm)),
-        ("speed_rmse_kmh", |s| format!("{:.3}", s.speed_rmse_kmh)),
+        ("speed_rmse_kmh", |s| {
+            if s.stop.is_some() {
+                String::new()
+            } else {
+                format!("{:.3}", s.speed_rmse_kmh)
+            }
+        }),
         ("slip_front_min", |s| format!("{:.4}", s.slip_front_min)),
         ("slip_violation_s", |s| format!("{:.3}", s.slip_violation_s)),
         ("wheel_lock_s", |s| format!("{:.3}", s.wheel_lock_s)),

@@ -504,7 +504,13 @@ fn simulate(
             },
         };
         supervisor.expect(cmd.motor_torque_nm, &input);
-        metrics.control_period(target - state.v_mps, if t_total > 0.0 { motor_brake } else { 0.0 });
+        // A stop has no speed target to track: its tracking error is not counted.
+        let speed_error = if matches!(demand, Demand::Cycle { .. }) {
+            target - state.v_mps
+        } else {
+            0.0
+        };
+        metrics.control_period(speed_error, if t_total > 0.0 { motor_brake } else { 0.0 });
         let braking = t_total > 0.0;
         if braking && tracker.onset_pos.is_none() {
             tracker.onset_pos = Some((state.time_s, state.position_m));
