@@ -17,6 +17,22 @@ use clap::{Args, Parser, Subcommand};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// Writes a line to stdout; a closed pipe (`brakeblend ... | head`) is not an error.
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// Writes text to stdout without a newline, ignoring a closed pipe.
+macro_rules! say_raw {
+    ($($t:tt)*) => {{
+        use std::io::Write;
+        let _ = write!(std::io::stdout(), $($t)*);
+    }};
+}
+
 /// A run whose energy balance residual exceeds this fails (SPEC §6).
 const ENERGY_BALANCE_TOLERANCE: f64 = 0.01;
 
@@ -51,6 +67,18 @@ enum Command {
     Vehicle(VehicleArgs),
     /// Time whole WLTC 3b runs (median of repeated runs; build with --release).
     Bench(BenchArgs),
+    /// Solve one NMPC problem instance and print the solution as JSON (docs/nmpc.md).
+    Solve(SolveArgs),
+}
+
+#[derive(Args)]
+struct SolveArgs {
+    /// Problem instance JSON (schema in docs/nmpc.md; `--example` prints one).
+    #[arg(long, value_name = "FILE", required_unless_present = "example")]
+    problem: Option<PathBuf>,
+    /// Print a valid problem instance instead of solving.
+    #[arg(long, conflicts_with = "problem")]
+    example: bool,
 }
 
 #[derive(Args, Clone)]
@@ -348,8 +376,8 @@ fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf
     check_out_dir(&dir, "summary.json", common.force)?;
     let out = job.run(&car, &s, &spec)?;
     write_one(&dir, &out, job.kind(), !common.no_figures)?;
-    println!("{}", report::human_summary(&out.summary));
-    println!("  wrote {}", dir.display());
+    say!("{}", report::human_summary(&out.summary));
+    say!("  wrote {}", dir.display());
     out.check_energy_balance(ENERGY_BALANCE_TOLERANCE)
 }
 
@@ -424,8 +452,8 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         &summaries,
         &figs,
     )?;
-    println!("{}", report::comparison_markdown(&summaries));
-    println!(
+    say!("{}", report::comparison_markdown(&summaries));
+    say!(
         "wrote {}/comparison.json, comparison.md, report.html and one folder per strategy",
         a.out.display()
     );
@@ -511,8 +539,8 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     report::write_suite(&a.out, &results)?;
-    println!("{}", report::suite_markdown(&results));
-    println!(
+    say!("{}", report::suite_markdown(&results));
+    say!(
         "wrote {}/suite.csv, suite.md, report.html and a folder per scenario",
         a.out.display()
     );
@@ -536,21 +564,29 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
 
 fn cmd_scenarios() -> Result<()> {
     for s in scenario::all() {
-        println!("{:<14} {}", s.name, s.description);
+        say!("{:<14} {}", s.name, s.description);
     }
     Ok(())
 }
 
 fn cmd_cycles() -> Result<()> {
-    println!(
+    say!(
         "{:<8} {:>10} {:>13} {:>10} {:>11}",
-        "name", "duration_s", "distance_km", "max_kmh", "mean_kmh"
+        "name",
+        "duration_s",
+        "distance_km",
+        "max_kmh",
+        "mean_kmh"
     );
     for name in EMBEDDED {
         let c = Cycle::embedded(name)?.summary();
-        println!(
+        say!(
             "{:<8} {:>10.0} {:>13.3} {:>10.1} {:>11.1}",
-            c.name, c.duration_s, c.distance_km, c.max_speed_kmh, c.mean_speed_kmh
+            c.name,
+            c.duration_s,
+            c.distance_km,
+            c.max_speed_kmh,
+            c.mean_speed_kmh
         );
     }
     Ok(())
@@ -559,11 +595,11 @@ fn cmd_cycles() -> Result<()> {
 fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
     if let Some(p) = &a.check {
         let car = VehicleConfig::from_file(p)?;
-        print!("{}", toml::to_string(&car).map_err(|e| Error::Usage(e.to_string()))?);
+        say_raw!("{}", toml::to_string(&car).map_err(|e| Error::Usage(e.to_string()))?);
         return Ok(());
     }
     if a.print_default {
-        print!("{DEFAULT_VEHICLE_TOML}");
+        say_raw!("{DEFAULT_VEHICLE_TOML}");
         return Ok(());
     }
     Err(Error::Usage("vehicle: pass --print-default or --check FILE".into()))
@@ -587,7 +623,7 @@ fn cmd_bench(a: BenchArgs) -> Result<()> {
     }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
-    println!(
+    say!(
         "WLTC 3b ({} s simulated, plant 1 ms, recording 100 Hz) with {}: median {:.3} s over {} runs = {:.0}x real time",
         cycle.duration_s(),
         a.strategy,
@@ -595,6 +631,19 @@ fn cmd_bench(a: BenchArgs) -> Result<()> {
         a.runs,
         cycle.duration_s() / median
     );
+    Ok(())
+}
+
+fn cmd_solve(a: SolveArgs) -> Result<()> {
+    if a.example {
+        say!("{}", brakeblend::optimizer::problem_file::example_json());
+        return Ok(());
+    }
+    let path = a
+        .problem
+        .ok_or_else(|| Error::Usage("solve: pass --problem FILE.json or --example".into()))?;
+    let v = brakeblend::optimizer::problem_file::solve_file(&path)?;
+    say!("{}", serde_json::to_string_pretty(&v).expect("solution serialises"));
     Ok(())
 }
 
@@ -609,6 +658,7 @@ fn main() -> ExitCode {
         Command::Cycles => cmd_cycles(),
         Command::Vehicle(a) => cmd_vehicle(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Solve(a) => cmd_solve(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -347,3 +347,32 @@ fn fault_file_run_reports_the_fault_section() {
     assert!(fault["detected_at_s"].as_f64().unwrap() >= 1.5);
     assert!(fault["max_shortfall_nm"].as_f64().unwrap() > 0.0);
 }
+
+#[test]
+fn solve_example_round_trip_and_bad_problem_files() {
+    let d = tempfile::tempdir().unwrap();
+    let o = bb(&["solve", "--example"]);
+    assert!(o.status.success());
+    let p = write(d.path(), "p.json", &String::from_utf8_lossy(&o.stdout));
+    let o = bb(&["solve", "--problem", &p]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v.get("cost").is_some(), "{v}");
+    let bad = write(d.path(), "bad.json", "{ \"horizon\": ");
+    fails_with(&["solve", "--problem", &bad], &["bad.json"]);
+    fails_with(&["solve", "--problem", "/nonexistent/p.json"], &["/nonexistent/p.json"]);
+}
+
+#[test]
+fn a_closed_pipe_is_not_a_panic() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_brakeblend"))
+        .args(["vehicle", "--print-default"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+}
