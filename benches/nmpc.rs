@@ -151,8 +151,8 @@ fn tails() {
     for (name, t) in [("battery", 1.0), ("slip", 2.5)] {
         let (ocp, p, warm) = instance(t);
         for kind in [SolverKind::ProjectedNewton, SolverKind::Panoc] {
-            for hessian in [HessianKind::Exact, HessianKind::GaussNewton] {
-                if kind == SolverKind::Panoc && hessian == HessianKind::GaussNewton {
+            for hessian in [HessianKind::Auto, HessianKind::Exact, HessianKind::GaussNewton] {
+                if kind == SolverKind::Panoc && hessian != HessianKind::Auto {
                     continue;
                 }
                 let mut solver = Solver::new(ocp.horizon);

@@ -25,7 +25,9 @@ impl Strategy for CappedSeries {
         let motor = wanted.min(self.limits.max_regen_motor_torque(input)).min(self.cap_nm);
         BrakeCommand {
             motor_torque_nm: -motor,
-            friction_front_nm: self.limits.friction_front(input.demand_nm, self.limits.wheel_for_motor(motor)),
+            friction_front_nm: self
+                .limits
+                .friction_front(input.demand_nm, self.limits.wheel_for_motor(motor)),
         }
     }
 }

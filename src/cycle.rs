@@ -254,7 +254,13 @@ impl Cycle {
                 } else if i < last && t >= self.time_s[i + 1] {
                     i += 1;
                 }
-                i
+                // Samples uniform only within the tolerance (which grows with the times, e.g.
+                // epoch time stamps) can put the guess several samples off: keep it only where
+                // it brackets `t`, else search.
+                if t >= self.time_s[i] && (i == last || t < self.time_s[i + 1]) {
+                    return i;
+                }
+                self.time_s.partition_point(|&ti| ti <= t).saturating_sub(1).min(last)
             }
             None => {
                 // Number of samples at or before `t`, minus one.

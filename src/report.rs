@@ -250,8 +250,11 @@ pub struct SuiteScenario {
     pub figures: Vec<std::path::PathBuf>,
 }
 
-/// Suite columns: (header, value of a summary) — one place for CSV and Markdown.
-fn suite_columns() -> Vec<(&'static str, fn(&Summary) -> String)> {
+/// A suite column: its header and how a summary's value is formatted.
+type SuiteColumn = (&'static str, fn(&Summary) -> String);
+
+/// Suite columns — one place for CSV and Markdown.
+fn suite_columns() -> Vec<SuiteColumn> {
     fn opt(x: Option<f64>) -> String {
         x.map_or(String::new(), |v| format!("{v:.3}"))
     }

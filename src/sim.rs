@@ -59,6 +59,8 @@ const TCS_SLIP_ON: f64 = 0.05;
 const TCS_SLIP_FULL: f64 = 0.15;
 /// Rate at which the traction-control factor recovers, 1/s.
 const TCS_RECOVERY_PER_S: f64 = 2.0;
+/// Most samples a recorded run may hold (about 2.3 GB; 28 h at 100 Hz).
+pub const MAX_RECORDED_SAMPLES: usize = 10_000_000;
 
 impl Default for SimSettings {
     fn default() -> Self {
@@ -362,7 +364,15 @@ fn simulate(
     let n_control = ((t_end - state.time_s) / control_dt).round().max(0.0) as usize;
     let mut series = Vec::new();
     if settings.record {
-        series.reserve(n_control * per_control / per_record + 2);
+        // The series is reserved whole: refuse one that cannot fit rather than abort on it.
+        let n_samples = n_control.saturating_mul(per_control) / per_record + 2;
+        if n_samples > MAX_RECORDED_SAMPLES {
+            return Err(Error::Usage(format!(
+                "the run would record {n_samples} samples, more than {MAX_RECORDED_SAMPLES}: \
+                 shorten the cycle or record at a lower rate (--record-hz)"
+            )));
+        }
+        series.reserve(n_samples);
     }
     let mut metrics = Metrics::new(plant, &state);
     let mut tracker = StopTracker::default();

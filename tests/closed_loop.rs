@@ -24,7 +24,7 @@ fn run(cycle: &str, kind: StrategyKind) -> Summary {
 #[test]
 fn energy_balance_closes_on_every_cycle_for_every_strategy() {
     for cycle in EMBEDDED {
-        for kind in StrategyKind::BASELINES {
+        for kind in StrategyKind::ALL {
             let s = run(cycle, kind);
             assert!(
                 s.energy_balance_rel_error < 0.005,

@@ -1,13 +1,13 @@
 //! Determinism (issue 5): identical inputs give a byte-identical `summary.json` apart from the
 //! wall-clock fields (`wall_time_s`, `controller.solve_time_us`), across runs and across the
-//! thread counts of `suite`; a golden test pins the WLTC 3b totals of each baseline strategy so
+//! thread counts of `suite`; a golden test pins the WLTC 3b totals of each strategy so
 //! that a change in physics shows up as a failing test with a clear diff.
 
 use brakeblend::config::VehicleConfig;
 use brakeblend::cycle::Cycle;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
-use brakeblend::strategy::StrategyKind;
+use brakeblend::strategy::{StrategyKind, StrategySpec};
 use std::path::Path;
 use std::process::Command;
 
@@ -97,11 +97,11 @@ fn suite_results_do_not_depend_on_the_thread_count() {
     }
 }
 
-/// Golden WLTC 3b totals (paper's test: SOC 0.80, dry, default car, 1 ms plant step),
+/// Golden WLTC 3b totals of every strategy (paper's test: SOC 0.80, dry, default car, 1 ms plant step),
 /// from `brakeblend run --strategy NAME`. Relative tolerance 1e-9: the physics is
 /// deterministic; only a change of model, parameters or integration moves these.
 #[test]
-fn golden_wltc3b_totals_of_each_baseline() {
+fn golden_wltc3b_totals_of_each_strategy() {
     // (strategy, E_reg kJ, E_brk kJ, E_friction_front kJ, E_motor_braking kJ, SOC end, Σ|ΔT_m| N·m, distance km)
     let golden = [
         (
@@ -134,6 +134,16 @@ fn golden_wltc3b_totals_of_each_baseline() {
             7197.621012869901,
             23.266562032163655,
         ),
+        (
+            StrategyKind::Nmpc,
+            3861.0189920952635,
+            4420.39560115839,
+            16.57704703391564,
+            4396.676331157522,
+            0.7528735316530246,
+            7070.491743717321,
+            23.266536661408235,
+        ),
     ];
     let car = VehicleConfig::default();
     let cycle = Cycle::embedded("wltc3b").unwrap();
@@ -148,7 +158,11 @@ fn golden_wltc3b_totals_of_each_baseline() {
         );
     };
     for (kind, e_reg, e_brk, e_ff, e_m, soc, dt, km) in golden {
-        let mut s = kind.build(&Plant::new(&car, settings.road).unwrap());
+        let mut spec = StrategySpec::new(kind);
+        // The NMPC's wall-clock budget is a safety net that a loaded machine could trip; the
+        // golden figures are those of the algorithm, so it is lifted here.
+        spec.nmpc.time_budget_us = 1e9;
+        let mut s = spec.build(&Plant::new(&car, settings.road).unwrap()).unwrap();
         let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
         let n = kind.name();
         close(&format!("{n} E_reg"), out.energy_kj.regen_battery, e_reg);

@@ -46,6 +46,6 @@ fn check(kinds: &[StrategyKind]) {
 }
 
 #[test]
-fn every_fault_scenario_keeps_braking_for_the_baselines() {
-    check(&StrategyKind::BASELINES);
+fn every_fault_scenario_keeps_braking_for_every_strategy() {
+    check(&StrategyKind::ALL);
 }

@@ -44,3 +44,179 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
     assert!(c["solves"].as_u64().unwrap() > 10_000, "{c}");
     assert!(c["max_current_violation_a"].as_f64().unwrap() < 0.5, "{c}");
 }
+
+/// Prints the tables of docs/nmpc.md §6 (`cargo test --release --test nmpc_closed_loop --
+/// --ignored --nocapture`); ignored by default because it runs 13 WLTC cycles and 16 stops.
+#[test]
+#[ignore]
+fn results_tables() {
+    use brakeblend::optimizer::{HessianKind, SolverKind, Weights};
+    use brakeblend::sim::{run_stop, StopSpec};
+    use brakeblend::strategy::parallel::Parallel;
+    use brakeblend::strategy::Strategy;
+    let num = |v: &serde_json::Value, d: usize| match v.as_f64() {
+        Some(x) => format!("{x:.d$}"),
+        None => "–".into(),
+    };
+    let cfg = VehicleConfig::default();
+    let cyc = Cycle::embedded("wltc3b").unwrap();
+    let plant = Plant::new(&cfg, Road::Dry).unwrap();
+    let sim = SimSettings {
+        record: false,
+        ..SimSettings::default()
+    };
+    println!("| strategy | η_reg | E_reg kJ | Σ|ΔT_m| N·m | slip viol. s | SOC end | iter. mean | fallbacks | solve p50 µs | p99 µs | max µs | run s |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut rows: Vec<(String, Box<dyn Strategy>)> = vec![
+        ("series".into(), Box::new(Series::new(&plant))),
+        ("parallel".into(), Box::new(Parallel::new(&plant))),
+    ];
+    let variants: Vec<(&str, NmpcSettings)> = vec![
+        ("nmpc (defaults)", NmpcSettings::default()),
+        (
+            "nmpc, error_feedback = false",
+            NmpcSettings {
+                error_feedback: false,
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, N = 5",
+            NmpcSettings {
+                horizon: 5,
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, N = 20",
+            NmpcSettings {
+                horizon: 20,
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, w_u = 0.1",
+            NmpcSettings {
+                weights: Weights {
+                    w_u: 0.1,
+                    ..Weights::default()
+                },
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, w_s = 1000",
+            NmpcSettings {
+                weights: Weights {
+                    w_s: 1000.0,
+                    ..Weights::default()
+                },
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, hessian = gauss_newton",
+            NmpcSettings {
+                hessian: HessianKind::GaussNewton,
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, hessian = exact",
+            NmpcSettings {
+                hessian: HessianKind::Exact,
+                ..NmpcSettings::default()
+            },
+        ),
+        (
+            "nmpc, solver = panoc",
+            NmpcSettings {
+                solver: SolverKind::Panoc,
+                ..NmpcSettings::default()
+            },
+        ),
+    ];
+    for (l, s) in variants {
+        rows.push((l.into(), Box::new(Nmpc::new(&plant, s).unwrap())));
+    }
+    for (l, s) in rows.iter_mut() {
+        let o = run_cycle(&cfg, &cyc, s.as_mut(), &sim).unwrap().summary;
+        let c = o.controller.clone().unwrap_or_default();
+        let t = &c["solve_time_us"];
+        println!(
+            "| {l} | {:.2} % | {:.0} | {:.0} | {:.3} | {:.4} | {} | {} | {} | {} | {} | {:.2} |",
+            100.0 * o.recovery_rate,
+            o.energy_kj.regen_battery,
+            o.torque_variation_nm,
+            o.slip_violation_s,
+            o.soc_end,
+            num(&c["iterations_mean"], 2),
+            num(&c["fallbacks"], 0),
+            num(&t["p50"], 1),
+            num(&t["p99"], 1),
+            num(&t["max"], 0),
+            o.wall_time_s
+        );
+    }
+    println!();
+    println!("| road | strategy | η_reg | stop dist. m | MFDD m/s² | min s₁ | slip viol. s | Σ|ΔT_m| N·m | iter. mean | fallbacks | solve p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for road in [Road::Dry, Road::Wet, Road::Snow, Road::Ice] {
+        let plant = Plant::new(&cfg, road).unwrap();
+        let sim = SimSettings {
+            record: false,
+            road,
+            ..SimSettings::default()
+        };
+        let mut v: Vec<(&str, Box<dyn Strategy>)> = vec![
+            ("series", Box::new(Series::new(&plant))),
+            ("nmpc", Box::new(Nmpc::new(&plant, NmpcSettings::default()).unwrap())),
+            (
+                "nmpc, gauss_newton",
+                Box::new(
+                    Nmpc::new(
+                        &plant,
+                        NmpcSettings {
+                            hessian: HessianKind::GaussNewton,
+                            ..NmpcSettings::default()
+                        },
+                    )
+                    .unwrap(),
+                ),
+            ),
+            (
+                "nmpc, panoc",
+                Box::new(
+                    Nmpc::new(
+                        &plant,
+                        NmpcSettings {
+                            solver: SolverKind::Panoc,
+                            ..NmpcSettings::default()
+                        },
+                    )
+                    .unwrap(),
+                ),
+            ),
+        ];
+        for (l, s) in v.iter_mut() {
+            let o = run_stop(&cfg, &StopSpec::default(), s.as_mut(), &sim).unwrap().summary;
+            let st = o.stop.clone().unwrap();
+            let c = o.controller.clone().unwrap_or_default();
+            let t = &c["solve_time_us"];
+            println!(
+                "| {road} | {l} | {:.2} % | {:.2} | {:.2} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {} |",
+                100.0 * o.recovery_rate,
+                st.stopping_distance_m,
+                st.mfdd_mps2,
+                o.slip_front_min,
+                o.slip_violation_s,
+                o.torque_variation_nm,
+                num(&c["iterations_mean"], 2),
+                num(&c["fallbacks"], 0),
+                num(&t["p50"], 0),
+                num(&t["p99"], 0),
+                num(&t["max"], 0)
+            );
+        }
+    }
+}

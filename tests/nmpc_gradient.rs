@@ -2,9 +2,13 @@
 //! states, demands, plans and output corrections (SPEC §5.1; STYLE.md: derivatives checked
 //! against finite differences).
 //!
-//! The cost is smooth except at v = v_ε (slip floor), at the penalties' activation (g = 0) and
-//! at the loss table's speed nodes, where the one-sided gradient is still exact but a central
-//! difference straddling the kink is not; the strategies keep away from v_ε and use small steps.
+//! The cost is smooth except at v = v_ε (the slip floor) and, in ω, at the loss table's speed
+//! nodes, where the one-sided gradient is still exact but a central difference straddling the
+//! kink is not: samples keep v > 0.6 m/s, and a sample whose differences at two step sizes
+//! disagree (a kink inside the stencil) is skipped rather than counted as an error.
+
+// Indexed loops mirror the formulas being checked.
+#![allow(clippy::needless_range_loop)]
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
@@ -74,22 +78,34 @@ proptest! {
         let mut ws = Workspace::new(n);
         let mut g = vec![0.0; n];
         let j = o.gradient(&p, &u, &mut ws, &mut g);
+        // Same terms, summed backwards by the adjoint pass and forwards by the rollout.
         let j_plain = o.cost(&p, &u, &mut ws);
-        prop_assert!((j - j_plain).abs() <= 1e-12 * (1.0 + j.abs()), "cost {j} vs {j_plain}");
+        prop_assert!((j - j_plain).abs() <= 1e-10 * (1.0 + j.abs()), "cost {j} vs {j_plain}");
         let terms = o.terms(&p, &u, &mut ws);
         prop_assert!((terms.total - j).abs() <= 1e-9 * (1.0 + j.abs()), "terms {} vs {j}", terms.total);
         let scale = g.iter().fold(1e-6f64, |m, x| m.max(x.abs()));
         for k in 0..n {
-            // Two step sizes: a kink inside the stencil shows up as disagreement between them,
-            // and such a sample is skipped rather than counted as a gradient error.
-            let d1 = fd(&o, &p, &u, k, 1e-4, &mut ws);
-            let d2 = fd(&o, &p, &u, k, 2e-4, &mut ws);
-            if (d1 - d2).abs() > 1e-5 * scale {
+            // Central differences at three step sizes. A kink of the cost inside a stencil shows
+            // up as disagreement beyond the O(h²) pattern — between h and 2h, or between h and
+            // h/10 when both wide stencils straddle it alike — and such a sample is skipped
+            // rather than counted as a gradient error; otherwise the Richardson extrapolation
+            // (4·D(h) − D(2h))/3 is the reference.
+            // Steps of 0.01 N·m: smaller ones drown in the cost's round-off (its terms cancel).
+            let h = 1e-2;
+            let d1 = fd(&o, &p, &u, k, h, &mut ws);
+            let d2 = fd(&o, &p, &u, k, 2.0 * h, &mut ws);
+            let d_small = fd(&o, &p, &u, k, 0.1 * h, &mut ws);
+            // Relative to the gradient's scale, plus the differences' own round-off, ≈ ε·|J|/h.
+            let roundoff = 1e-14 * (1.0 + j.abs()) / h;
+            // The reference's own uncertainty: how much the differences move with the step.
+            let fd_error = (d1 - d2).abs().max((d1 - d_small).abs());
+            if fd_error > 1e-5 * scale + 10.0 * roundoff {
                 continue;
             }
+            let reference = (4.0 * d1 - d2) / 3.0;
             prop_assert!(
-                (g[k] - d1).abs() <= 1e-6 * scale + 1e-7 * g[k].abs(),
-                "dJ/du[{k}] = {} vs central difference {d1} (scale {scale})", g[k]
+                (g[k] - reference).abs() <= 1e-6 * scale + 1e-7 * g[k].abs() + roundoff + fd_error,
+                "dJ/du[{k}] = {} vs extrapolated central difference {reference} (scale {scale})", g[k]
             );
         }
     }

@@ -5,6 +5,9 @@
 //! from the best grid points, step halving down to 1e-7 N·m. It uses only `Ocp::cost`, so it
 //! shares the model and the cost with the solver but none of the derivative or solver code.
 
+// Indexed loops mirror the formulas being checked.
+#![allow(clippy::needless_range_loop)]
+
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::{
     HessianKind, NmpcSettings, Ocp, OcpParams, PredictionModel, Solver, SolverKind, SolverOptions, Workspace,
@@ -186,7 +189,7 @@ fn optimum_matches_an_independent_search_on_short_horizons() {
             for h in [HessianKind::Auto, HessianKind::Exact, HessianKind::GaussNewton] {
                 let (j, u, status) = solve(&o, &p, h);
                 let tol = 1e-4 * j_ref.abs().max(1.0);
-                if std::env::var("SHOW").is_ok() && h == HessianKind::Auto {
+                if std::env::var("NMPC_SHOW").is_ok() && h == HessianKind::Auto {
                     let mut ws = Workspace::new(n);
                     let t = o.terms(&p, &u, &mut ws);
                     println!("{name} N={n}: J {j:.9} ref {j_ref:.9} diff {:.2e} lo {:.1} u {:?} slipv {:.2e} curv {:.3} pen {:.3e} {:.3e}", j - j_ref, p.torque_min_nm, u.iter().map(|x| (x * 100.0).round() / 100.0).collect::<Vec<_>>(), t.max_slip_violation, t.max_current_violation_a, t.slip_penalty, t.current_penalty);
@@ -204,7 +207,7 @@ fn optimum_matches_an_independent_search_on_short_horizons() {
 fn constraints_hold_at_the_solution_when_the_instance_is_feasible() {
     // Feasible = some input satisfies both limits over the horizon (checked on the
     // reference grid); then the soft limits must hold at the solution up to the penalty's
-    // residual (ρ = 1e4, τ = 1e-3): 0.2 % of s_max and 0.2 % of I_max.
+    // residual (ρ = 1e3, τ = 0.01; docs/nmpc.md): 1 % of s_lim and 0.5 % of I_max.
     for (name, road, p) in cases() {
         for n in 1..=3 {
             let o = ocp(road, n);
@@ -228,12 +231,12 @@ fn constraints_hold_at_the_solution_when_the_instance_is_feasible() {
             let t = o.terms(&p, &u, &mut ws);
             if feasible {
                 assert!(
-                    t.max_slip_violation <= 2e-3 * p.slip_limit,
+                    t.max_slip_violation <= 1e-2 * p.slip_limit,
                     "{name} N={n}: slip violation {}",
                     t.max_slip_violation
                 );
                 assert!(
-                    t.max_current_violation_a <= 2e-3 * p.charge_limit_a,
+                    t.max_current_violation_a <= 5e-3 * p.charge_limit_a,
                     "{name} N={n}: current violation {} A",
                     t.max_current_violation_a
                 );

@@ -36,9 +36,10 @@ fn example_solves_and_the_output_is_consistent() {
     for key in ["battery_current_a", "regen_power_w"] {
         assert_eq!(out["predicted"][key].as_array().unwrap().len(), n, "{key}");
     }
-    // The example's 150 A limit binds: charge current (negative) at or under it.
+    // The example's 150 A limit binds: charge current (negative) at or under it, up to the
+    // soft limit's residual (0.5 % at the default penalty).
     let i: Vec<f64> = serde_json::from_value(out["predicted"]["battery_current_a"].clone()).unwrap();
-    assert!(i.iter().all(|x| *x >= -150.0 - 0.05), "{i:?}");
+    assert!(i.iter().all(|x| *x >= -150.0 * 1.005), "{i:?}");
     assert!(i.iter().any(|x| *x < -149.0), "the limit should bind: {i:?}");
     let c = &out["cost"];
     let sum = [

@@ -296,3 +296,38 @@ fn standstill_and_fade_need_no_solve() {
     assert_eq!(c.counters().solves, 0);
     assert_eq!(c.counters().no_regen_periods, 1);
 }
+
+#[test]
+fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
+    let p = plant(Road::Dry);
+    let mut s = p.rolling_state(20.0, 0.8);
+    let mut c = Nmpc::new(&p, NmpcSettings::default()).unwrap();
+    let demand = 2000.0;
+    for _ in 0..3 {
+        let cmd = c.command(&input(&p, &s, demand));
+        hold(&p, &mut s, &cmd);
+    }
+    assert_eq!(Strategy::fallbacks(&c), 0);
+    let plan = c.plan().unwrap().to_vec();
+    c.set_budget_exhausted(true);
+    let cmd = c.command(&input(&p, &s, demand));
+    assert_demand_met(&p, demand, &cmd);
+    assert_eq!(Strategy::fallbacks(&c), 1);
+    assert_eq!(c.last_report().unwrap().status, SolveStatus::OutOfTime);
+    // The shifted plan's next move, within the hard limits.
+    assert!(
+        (cmd.motor_torque_nm - plan[1]).abs() < 1e-9 || cmd.motor_torque_nm > plan[1],
+        "{cmd:?} vs {plan:?}"
+    );
+    for _ in 0..15 {
+        let cmd = c.command(&input(&p, &s, demand));
+        assert_demand_met(&p, demand, &cmd);
+        hold(&p, &mut s, &cmd);
+    }
+    assert_eq!(Strategy::fallbacks(&c), 16);
+    assert!(c.counters().fallbacks_friction_only >= 16 - 9);
+    c.set_budget_exhausted(false);
+    c.command(&input(&p, &s, demand));
+    assert_eq!(Strategy::fallbacks(&c), 16);
+    assert_eq!(c.stats().unwrap()["status_counts"]["out_of_time"], 16);
+}

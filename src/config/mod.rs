@@ -567,11 +567,21 @@ impl VehicleConfig {
         non_negative(file, "motor.loss_iron_w_per_radps", m.loss_iron_w_per_radps)?;
         non_negative(file, "motor.loss_windage_w_per_radps3", m.loss_windage_w_per_radps3)?;
         non_negative(file, "motor.loss_constant_w", m.loss_constant_w)?;
-        if m.loss_map_torque_points < 2 {
-            return Err(Error::invalid(file, "motor.loss_map_torque_points", "needs at least 2"));
+        // The generated table holds torque × speed points: bounded so that it fits in memory.
+        const MAX_LOSS_MAP_POINTS: usize = 1000;
+        if !(2..=MAX_LOSS_MAP_POINTS).contains(&m.loss_map_torque_points) {
+            return Err(Error::invalid(
+                file,
+                "motor.loss_map_torque_points",
+                "must be in 2..=1000",
+            ));
         }
-        if m.loss_map_speed_points < 2 {
-            return Err(Error::invalid(file, "motor.loss_map_speed_points", "needs at least 2"));
+        if !(2..=MAX_LOSS_MAP_POINTS).contains(&m.loss_map_speed_points) {
+            return Err(Error::invalid(
+                file,
+                "motor.loss_map_speed_points",
+                "must be in 2..=1000",
+            ));
         }
         let top_speed_mps = crate::units::rpm_to_radps(m.max_speed_rpm) / d.gear_ratio * self.wheels.tire_radius_m;
         check(
@@ -581,6 +591,25 @@ impl VehicleConfig {
             top_speed_mps > 20.0,
             "high enough for at least 20 m/s at the wheels",
         )?;
+        if m.loss_map_csv.is_empty() {
+            // The generated table's far corner: its loss and T·ω must be finite numbers.
+            let (t, w) = (
+                m.peak_torque_nm.max(m.regen_peak_torque_nm),
+                crate::units::rpm_to_radps(m.max_speed_rpm),
+            );
+            let p = m.loss_copper_w_per_nm2 * t * t
+                + m.loss_iron_w_per_radps * w
+                + m.loss_windage_w_per_radps3 * w * w * w
+                + m.loss_constant_w
+                + t * w;
+            if !p.is_finite() {
+                return Err(Error::invalid(
+                    file,
+                    "motor",
+                    format!("the loss model at {t} N·m and {w} rad/s (max_speed_rpm) overflows to {p} W"),
+                ));
+            }
+        }
 
         let bt = &self.battery;
         if bt.cells_in_series == 0 {

@@ -1,12 +1,12 @@
 //! The NMPC's optimal-control problem and its solvers (SPEC §5.1; docs/nmpc.md).
 //!
-//! - [`model`]: the prediction model, one linearly implicit Euler step of (v, ω₁, ω₂);
-//! - [`ocp`]: cost with its three terms and the soft-constraint penalties, exact gradient by
-//!   a backward (adjoint) sweep, Gauss-Newton Hessian;
-//! - [`solver`]: projected Gauss-Newton (default) and `optimization_engine` PANOC;
-//! - [`settings`]: [`NmpcSettings`];
-//! - [`problem_file`]: one OCP instance from a JSON file (`brakeblend solve --problem`);
-//! - [`dual`]: the forward-mode scalar that gives exact stage Jacobians.
+//! - [`model`] — the prediction model, one linearly implicit Euler step of (v, ω₁, ω₂);
+//! - [`ocp`] — cost with its three terms and the soft-constraint penalties, exact gradient by
+//!   a backward (adjoint) sweep, exact and Gauss-Newton Hessians;
+//! - [`solver`] — projected Newton (default) and `optimization_engine` PANOC;
+//! - [`settings`] — [`NmpcSettings`];
+//! - [`problem_file`] — one OCP instance from a JSON file (`brakeblend solve --problem`);
+//! - [`dual`] — the forward-mode scalar that gives exact stage Jacobians.
 //!
 //! The closed-loop controller built on these is [`crate::strategy::nmpc::Nmpc`].
 

@@ -12,7 +12,7 @@
 //!    T_f2 = T_f1·(1 − β)/β (eq. 9); τ₁ = T_m,wheel − T_f1, τ₂ = −T_f2;
 //! 5. **linearly implicit Euler** in (v, ω₁, ω₂), exactly the unlocked branch of the plant
 //!    ([`crate::plant::Plant::step`]): the tyre force is linearised in the slip velocity
-//!    u_i = R·ω_i − v, F_i ≈ F⁰_i + c_i·(R·Δω_i − Δv), with c_i = F_zi·pos(μ'_i)/v_f, and
+//!    σ_i = R·ω_i − v, F_i ≈ F⁰_i + c_i·(R·Δω_i − Δv), with c_i = F_zi·pos(μ'_i)/v_f, and
 //!    J₁·Δω₁ = Δt·(τ₁ − R·F₁), J₂·Δω₂ = Δt·(τ₂ − R·F₂), m·Δv = Δt·(F₁ + F₂ − F_res − m·g·sinθ)
 //!    solved in closed form:
 //!    d_i = J_i + Δt·R²·c_i, α_i = F⁰_i + c_i·Δt·R·(τ_i − R·F⁰_i)/d_i, β_i = −c_i·J_i/d_i,
@@ -25,8 +25,8 @@
 //! Δt = 10 ms down to standstill; past the peak it becomes explicit, as the physics is unstable
 //! there (the wheel locks). Unlike the plant the model has no wheel locking, no v ≥ 0 clamp and
 //! no actuator lags: the friction and motor torques act at once. Everything is smooth except
-//! at v = v_ε (the slip floor), at μ'(s)'s sign of the load-transfer denominator clamp (never
-//! reached) and at the loss map's cell edges (bilinear table).
+//! at v = v_ε (the slip floor), at the load-transfer denominator clamp and axle-load floors
+//! (never reached in practice) and, in ∂/∂ω, at the loss map's speed nodes.
 
 use super::dual::Real;
 use crate::config::Calibration;

@@ -12,14 +12,18 @@
 //!      + w_s Σ_{i=1}^{N}   s₁(y_i)²                                  front slip
 //!      − w_P Σ_{i=0}^{N−1} P_reg(u_i, y_i)                           regenerated power
 //!      + ρ_s Σ_{i=1}^{N}   sp((−s_max − s₁(y_i))/s_max)²             soft slip limit
-//!      + ρ_I Σ_{i=0}^{N−1} sp((I_chg,i − I_max)/I_ref)²              soft current limit
+//!      + ρ_I·w_P·V_acc·I_ref Σ_{i=0}^{N−1} sp((I_chg,i − I_max)/I_ref)²   soft current limit
 //! ```
 //!
 //! with I_chg,i = P_reg(u_i, y_i)/V_acc (charging current, A, V_acc = OCV held over the
 //! horizon), I_ref = max(I_max, [`CURRENT_REF_FLOOR_A`]) and the smooth positive part
-//! sp(g) = ½·(g + √(g² + τ²)), τ = [`PENALTY_SMOOTHING`] (a C² stand-in for max(0, g): a
+//! sp(g) = ½·(g + √(g² + τ²)), τ = [`CostConfig::penalty_smoothing`] (a C² stand-in for max(0, g): a
 //! Newton method stalls on the curvature jump of max(0, g)² when several stages sit on their
 //! limit). The box T_min ≤ u_i ≤ 0 is left to the solver.
+
+// Numerical kernels over stage, state and horizon indices: indexed loops read like the
+// formulas in the docs.
+#![allow(clippy::needless_range_loop)]
 
 use super::dual::{Real, D4};
 use super::model::PredictionModel;
@@ -29,21 +33,17 @@ use serde::{Deserialize, Serialize};
 pub const TORQUE_SCALE_NM: f64 = 100.0;
 /// Floor of the current normalisation I_ref = max(I_max, this), A (keeps I_max = 0 finite).
 pub const CURRENT_REF_FLOOR_A: f64 = 10.0;
-/// τ of the penalties' smooth positive part, in units of the normalised violation (1e-3, i.e.
-/// 0.1 % of the limit). At g = 0 the penalty is ρ·τ²/4 = 2.5e-3 at ρ = 1e4.
-pub const PENALTY_SMOOTHING: f64 = 1e-3;
-
 /// Smooth positive part sp(g) = ½(g + √(g² + τ²)) and its derivative.
 #[inline(always)]
-fn smooth_pos(g: f64) -> (f64, f64) {
-    let r = (g * g + PENALTY_SMOOTHING * PENALTY_SMOOTHING).sqrt();
+fn smooth_pos(g: f64, tau: f64) -> (f64, f64) {
+    let r = (g * g + tau * tau).sqrt();
     (0.5 * (g + r), 0.5 * (1.0 + g / r))
 }
 
 /// d²/dg² of sp(g)², = 2·(sp'² + sp·sp''), sp'' = τ²/(2·r³); ≥ 0 (sp² is convex).
 #[inline(always)]
-fn smooth_pos_sq_curvature(g: f64) -> f64 {
-    let t2 = PENALTY_SMOOTHING * PENALTY_SMOOTHING;
+fn smooth_pos_sq_curvature(g: f64, tau: f64) -> f64 {
+    let t2 = tau * tau;
     let r = (g * g + t2).sqrt();
     let (sp, dsp) = (0.5 * (g + r), 0.5 * (1.0 + g / r));
     2.0 * (dsp * dsp + sp * t2 / (2.0 * r * r * r))
@@ -79,8 +79,10 @@ pub struct CostConfig {
     pub smoothing_nm: f64,
     /// ρ_s of the soft slip limit, –.
     pub slip_penalty: f64,
-    /// ρ_I of the soft current limit, –.
+    /// ρ_I of the soft current limit, relative to the regen reward w_P·V_acc·I_ref, –.
     pub current_penalty: f64,
+    /// τ of the penalties' smooth positive part sp, in units of the normalised violation.
+    pub penalty_smoothing: f64,
 }
 
 /// Parameters of one instance, held constant over the horizon.
@@ -196,11 +198,19 @@ impl Ocp {
         p.charge_limit_a.max(CURRENT_REF_FLOOR_A)
     }
 
+    /// Weight of sp(h)² in the current penalty: ρ_I·w_P·V_acc·I_ref, i.e. ρ_I relative to the
+    /// regen reward of one stage per unit of h, so that the residual violation at the optimum
+    /// (sp·sp' = 1/(2ρ_I)) is the same fraction of I_max at any limit, voltage or w_P.
+    #[inline(always)]
+    pub fn current_weight(&self, p: &OcpParams) -> f64 {
+        self.cost.current_penalty * self.cost.weights.w_p * p.ocv_v * Self::i_ref(p)
+    }
+
     /// Slip-dependent stage cost ℓ_s(s), dℓ_s/ds, and the penalty's sp(g) and sp'(g).
     #[inline(always)]
     fn slip_cost(&self, p: &OcpParams, s: f64) -> (f64, f64, f64, f64) {
         let c = &self.cost;
-        let (g, dg) = smooth_pos((-p.slip_limit - s) / p.slip_limit);
+        let (g, dg) = smooth_pos((-p.slip_limit - s) / p.slip_limit, c.penalty_smoothing);
         let val = c.weights.w_s * s * s + c.slip_penalty * g * g;
         let der = 2.0 * c.weights.w_s * s - 2.0 * c.slip_penalty * g * dg / p.slip_limit;
         (val, der, g, dg)
@@ -211,9 +221,10 @@ impl Ocp {
     fn power_cost(&self, p: &OcpParams, preg: f64) -> (f64, f64, f64, f64) {
         let c = &self.cost;
         let iref = Self::i_ref(p);
-        let (h, dh) = smooth_pos((preg / p.ocv_v - p.charge_limit_a) / iref);
-        let val = -c.weights.w_p * preg + c.current_penalty * h * h;
-        let der = -c.weights.w_p + 2.0 * c.current_penalty * h * dh / (iref * p.ocv_v);
+        let (h, dh) = smooth_pos((preg / p.ocv_v - p.charge_limit_a) / iref, c.penalty_smoothing);
+        let rho = self.current_weight(p);
+        let val = -c.weights.w_p * preg + rho * h * h;
+        let der = -c.weights.w_p + 2.0 * rho * h * dh / (iref * p.ocv_v);
         (val, der, h, dh)
     }
 
@@ -222,7 +233,8 @@ impl Ocp {
     fn slip_curvature(&self, p: &OcpParams, s: f64) -> f64 {
         let g = (-p.slip_limit - s) / p.slip_limit;
         2.0 * self.cost.weights.w_s
-            + self.cost.slip_penalty * smooth_pos_sq_curvature(g) / (p.slip_limit * p.slip_limit)
+            + self.cost.slip_penalty * smooth_pos_sq_curvature(g, self.cost.penalty_smoothing)
+                / (p.slip_limit * p.slip_limit)
     }
 
     /// Smoothed |Δ|: (√(Δ² + ε²) − ε, d/dΔ, d²/dΔ²).
@@ -261,7 +273,7 @@ impl Ocp {
             prev = u[i];
             let (_, _, h, _) = self.power_cost(p, ws.preg[i]);
             t.regen_power -= c.weights.w_p * ws.preg[i];
-            t.current_penalty += c.current_penalty * h * h;
+            t.current_penalty += self.current_weight(p) * h * h;
             t.max_current_violation_a = t.max_current_violation_a.max(ws.preg[i] / p.ocv_v - p.charge_limit_a);
         }
         for i in 1..=n {
@@ -418,8 +430,10 @@ impl Ocp {
     /// row-major into `hess`: the second-order adjoint identity
     /// d²J/du² = Σ_i Z_iᵀ·∇²L_i·Z_i + (exact ΔT terms), with Z_i = ∂(x_i, u_i)/∂u built from the
     /// forward sensitivities and L_i the stage Lagrangian with the adjoints λ_{i+1} of the
-    /// gradient pass. Each 4 × 4 ∇²L_i is a forward difference of its exact (dual-number)
-    /// gradient, symmetrised. O(N) stage evaluations, O(N³) assembly.
+    /// gradient pass. The state columns of each 4 × 4 ∇²L_i are forward differences (step
+    /// 1e-8·(1 + |x_k|)) of its exact dual-number gradient, symmetrised; ∂²L_i/∂u² is
+    /// analytic (Φ is affine in u); stage 0 needs only that (x_0 is fixed). 3N + 1 stage
+    /// evaluations, O(N³) assembly.
     pub fn exact_hessian(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
         let n = self.horizon;
         hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
@@ -428,31 +442,35 @@ impl Ocp {
             let x = ws.x[i];
             let ui = if i < n { u[i] } else { 0.0 };
             let lam_next = if i < n { ws.lam[i + 1] } else { [0.0; 3] };
-            let g0 = self.stage_lagrangian_gradient(p, i, x, ui, lam_next);
             let mut hs = [[0.0; 4]; 4];
-            let kmax = if i < n { 4 } else { 3 };
-            for k in 0..kmax {
-                let mut xp = x;
-                let mut up = ui;
-                let h = if k < 3 {
-                    let h = 1e-6 * (1.0 + x[k].abs());
-                    xp[k] += h;
-                    h
-                } else {
-                    let h = 1e-6 * (TORQUE_SCALE_NM + ui.abs());
-                    up += h;
-                    h
-                };
-                let gk = self.stage_lagrangian_gradient(p, i, xp, up, lam_next);
-                for r in 0..4 {
-                    hs[r][k] = (gk[r] - g0[r]) / h;
-                }
+            // Φ is affine in u (τ is), so ∂²L_i/∂u² = ℓ_P''·P_u² + ℓ_P'·P_uu exactly.
+            if i < n {
+                let (_, dlp, _, _) = self.power_cost(p, ws.preg[i]);
+                let iref = Self::i_ref(p);
+                let hnorm = (ws.preg[i] / p.ocv_v - p.charge_limit_a) / iref;
+                let ddlp = self.current_weight(p) * smooth_pos_sq_curvature(hnorm, self.cost.penalty_smoothing)
+                    / (iref * iref * p.ocv_v * p.ocv_v);
+                hs[3][3] = ddlp * ws.dp_du[i] * ws.dp_du[i] + dlp * ws.dp_duu[i];
             }
-            for r in 0..4 {
-                for c in 0..r {
-                    let v = 0.5 * (hs[r][c] + hs[c][r]);
-                    hs[r][c] = v;
-                    hs[c][r] = v;
+            // x_0 is fixed (S_0 = 0): only the u block of stage 0 enters the reduced Hessian.
+            if i > 0 {
+                let g0 = self.stage_lagrangian_gradient(p, i, x, ui, lam_next);
+                for k in 0..3 {
+                    let mut xp = x;
+                    let h = 1e-8 * (1.0 + x[k].abs());
+                    xp[k] += h;
+                    let gk = self.stage_lagrangian_gradient(p, i, xp, ui, lam_next);
+                    for r in 0..4 {
+                        hs[r][k] = (gk[r] - g0[r]) / h;
+                    }
+                }
+                for r in 0..3 {
+                    for c in 0..r {
+                        let v = 0.5 * (hs[r][c] + hs[c][r]);
+                        hs[r][c] = v;
+                        hs[c][r] = v;
+                    }
+                    hs[r][3] = hs[3][r];
                 }
             }
             ws.stage_hess[i] = hs;
@@ -507,7 +525,6 @@ impl Ocp {
     pub fn gauss_newton(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
         let n = self.horizon;
         hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
-        let c = &self.cost;
         let iref = Self::i_ref(p);
         // sens[i*n + j] = ∂x_i/∂u_j (zero for j ≥ i).
         for j in 0..n {
@@ -528,7 +545,8 @@ impl Ocp {
             // Direct curvature of P_reg in u_i (−∂²Loss/∂T²), times dℓ_P/dP, if convex.
             hess[i * n + i] += (dlp * ws.dp_duu[i]).max(0.0);
             let hnorm = (ws.preg[i] / p.ocv_v - p.charge_limit_a) / iref;
-            let w = c.current_penalty * smooth_pos_sq_curvature(hnorm) / (iref * iref * p.ocv_v * p.ocv_v);
+            let w = self.current_weight(p) * smooth_pos_sq_curvature(hnorm, self.cost.penalty_smoothing)
+                / (iref * iref * p.ocv_v * p.ocv_v);
             if w > 1e-300 {
                 let dp = ws.dp_dx[i];
                 for j in 0..i {

@@ -47,6 +47,7 @@ pub struct ProblemSolver {
     pub smoothing_nm: f64,
     pub slip_penalty: f64,
     pub current_penalty: f64,
+    pub penalty_smoothing: f64,
     pub slip_backoff: f64,
 }
 
@@ -62,6 +63,7 @@ impl Default for ProblemSolver {
             smoothing_nm: s.smoothing_nm,
             slip_penalty: s.slip_penalty,
             current_penalty: s.current_penalty,
+            penalty_smoothing: s.penalty_smoothing,
             slip_backoff: s.slip_backoff,
         }
     }
@@ -243,7 +245,9 @@ impl ProblemFile {
             smoothing_nm: o.smoothing_nm,
             slip_penalty: o.slip_penalty,
             current_penalty: o.current_penalty,
+            penalty_smoothing: o.penalty_smoothing,
             slip_backoff: o.slip_backoff,
+            fallback_periods: 0,
             error_feedback: true,
             solver: o.solver,
             hessian: o.hessian,

@@ -30,15 +30,16 @@ impl SolverKind {
     }
 }
 
-/// Iterations that [`HessianKind::Auto`] runs with Gauss-Newton before switching to exact.
+/// Iterations that [`HessianKind::Auto`] always runs with Gauss-Newton.
 pub const AUTO_GAUSS_NEWTON_ITERATIONS: usize = 2;
 
 /// Which Hessian the projected Newton method uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HessianKind {
-    /// Generalised Gauss-Newton for the first [`AUTO_GAUSS_NEWTON_ITERATIONS`] iterations (the
-    /// easy steps: active-set changes), exact from then on (default).
+    /// Generalised Gauss-Newton while it converges fast; exact from the first iteration after
+    /// the first [`AUTO_GAUSS_NEWTON_ITERATIONS`] whose step cut the projected gradient by
+    /// less than 4× (default).
     Auto,
     /// Exact reduced Hessian by the second-order adjoint identity; the Gauss-Newton one
     /// stands in where it is not positive definite on the free set.
@@ -70,14 +71,24 @@ pub struct NmpcSettings {
     pub weights: Weights,
     /// ε of the smoothed |ΔT_m| = √(ΔT² + ε²) − ε, N·m (1.0), > 0.
     pub smoothing_nm: f64,
-    /// ρ_s of the soft slip limit on (−s_max − s₁)/s_max (1e4), ≥ 0; larger = harder.
+    /// ρ_s of the soft slip limit on (−s_lim − s₁)/s_lim (1e3), ≥ 0; larger = harder.
     pub slip_penalty: f64,
-    /// ρ_I of the soft current limit on (I_chg − I_max)/I_ref (1e4), ≥ 0; larger = harder.
+    /// ρ_I of the soft current limit on h = (I_chg − I_max)/I_ref, relative to the regen reward
+    /// (the term is ρ_I·w_P·V_acc·I_ref·sp(h)²) (200), ≥ 0; larger = harder. At the optimum
+    /// sp(h)·sp'(h) = 1/(2ρ_I): 200 puts it at h ≈ 0, the middle of the τ band.
     pub current_penalty: f64,
+    /// τ of the penalties' smooth positive part sp(g) = ½(g + √(g² + τ²)), in units of the
+    /// normalised violation (0.01), > 0: the width of the penalty's onset. Larger is easier
+    /// for Newton and acts a little before the limit.
+    pub penalty_smoothing: f64,
     /// Back-off b of the slip limit, fraction of s_max (0.05), in [0, 0.5): the OCP enforces
     /// s₁ ≥ −(1 − b)·s_max so that the plant, which lags the model (actuator lags), stays inside
     /// s_max. Violations are reported against s_max itself.
     pub slip_backoff: f64,
+    /// Periods a failed solve may fall back on the previous plan shifted before friction only
+    /// (2), in 0..=200, used as min(this, horizon − 1). Short: a persistent failure must reach the friction brakes,
+    /// which lag by τ_h, quickly (a longer shift only delays the hand-over).
+    pub fallback_periods: usize,
     /// Add the one-step prediction error of (v, ω₁, ω₂) to the predicted outputs (true).
     pub error_feedback: bool,
     /// Algorithm (projected_newton).
@@ -102,9 +113,11 @@ impl Default for NmpcSettings {
             dt_s: 0.01,
             weights: Weights::default(),
             smoothing_nm: 1.0,
-            slip_penalty: 1e4,
-            current_penalty: 1e4,
+            slip_penalty: 1e3,
+            current_penalty: 200.0,
+            penalty_smoothing: 0.01,
             slip_backoff: 0.05,
+            fallback_periods: 2,
             error_feedback: true,
             solver: SolverKind::ProjectedNewton,
             hessian: HessianKind::Auto,
@@ -180,6 +193,13 @@ impl NmpcSettings {
             (0.0..0.5).contains(&self.slip_backoff),
             "in [0, 0.5)",
         )?;
+        if self.fallback_periods > MAX_HORIZON {
+            return Err(Error::invalid(
+                file,
+                &k("fallback_periods"),
+                format!("{}: must be in 0..={MAX_HORIZON}", self.fallback_periods),
+            ));
+        }
         if self.max_iterations == 0 || self.max_iterations > 100_000 {
             return Err(Error::invalid(
                 file,
@@ -205,6 +225,7 @@ impl NmpcSettings {
             smoothing_nm: self.smoothing_nm,
             slip_penalty: self.slip_penalty,
             current_penalty: self.current_penalty,
+            penalty_smoothing: self.penalty_smoothing,
         }
     }
 }

@@ -23,6 +23,9 @@
 //! and box, L-BFGS memory 10, its cache allocated once. Kept for the comparison in
 //! docs/nmpc.md.
 
+// Numerical kernels over horizon indices: indexed loops read like the algorithm in the docs.
+#![allow(clippy::needless_range_loop)]
+
 use super::ocp::{Ocp, OcpParams, Workspace, TORQUE_SCALE_NM};
 use super::settings::{HessianKind, SolverKind, AUTO_GAUSS_NEWTON_ITERATIONS};
 use optimization_engine::constraints::Rectangle;
@@ -64,7 +67,8 @@ impl SolveStatus {
         }
     }
     /// Whether the strategy may apply the result (`Converged`, or `Stalled` within 1000×
-    /// the tolerance: a minimum at a kink of the loss table, see docs/nmpc.md).
+    /// the tolerance: a minimum where the cost is not smooth, e.g. on a speed node of the loss
+    /// table or at the slip floor v = v_ε; see docs/nmpc.md).
     pub fn is_success(self) -> bool {
         matches!(self, SolveStatus::Converged | SolveStatus::Stalled)
     }
@@ -103,6 +107,8 @@ pub struct Solver {
     z: Vec<f64>,
     u: Vec<f64>,
     g: Vec<f64>,
+    /// Gradient at the first (α = 1) trial point, computed with its cost.
+    g_trial: Vec<f64>,
     hess: Vec<f64>,
     chol: Vec<f64>,
     dir: Vec<f64>,
@@ -136,6 +142,7 @@ impl Solver {
             z: vec![0.0; n],
             u: vec![0.0; n],
             g: vec![0.0; n],
+            g_trial: vec![0.0; n],
             hess: vec![0.0; n * n],
             chol: vec![0.0; n * n],
             dir: vec![0.0; n],
@@ -214,6 +221,10 @@ impl Solver {
         let mut evals = 1;
         let mut f = self.gradient_at(ocp, p);
         let mut iterations = 0;
+        let mut reuse_exact = false;
+        let mut reused = false;
+        let mut last_pg = f64::INFINITY;
+        let mut auto_exact = false;
         let report = |status, iterations, f, pg, evals| SolveReport {
             status,
             iterations,
@@ -240,19 +251,34 @@ impl Solver {
 
             // Newton direction on the ε-free set.
             self.u.iter_mut().zip(&self.z).for_each(|(ui, zi)| *ui = zi * SCALE);
+            // Auto: Gauss-Newton while it converges fast; exact (for good) once, after the
+            // first AUTO_GAUSS_NEWTON_ITERATIONS iterations, a step cut the projected gradient
+            // by less than 4× (Gauss-Newton's linear regime near the μ peak).
+            if opts.hessian == HessianKind::Auto
+                && !auto_exact
+                && iterations > AUTO_GAUSS_NEWTON_ITERATIONS
+                && pg > 0.25 * last_pg
+            {
+                auto_exact = true;
+            }
             let mut exact = match opts.hessian {
                 HessianKind::Exact => true,
                 HessianKind::GaussNewton => false,
-                HessianKind::Auto => iterations > AUTO_GAUSS_NEWTON_ITERATIONS,
+                HessianKind::Auto => auto_exact,
             };
-            if exact {
+            let s2 = SCALE * SCALE;
+            if exact && reuse_exact && pg <= 0.25 * last_pg {
+                // Previous iteration: exact Hessian, full Newton step, pg cut ≥ 4×: keep it.
+                reused = true;
+            } else if exact {
                 ocp.exact_hessian(p, &self.u, &mut self.ws, &mut self.hess);
+                self.hess.iter_mut().for_each(|h| *h *= s2);
             } else {
                 ocp.gauss_newton(p, &self.u, &mut self.ws, &mut self.hess);
+                self.hess.iter_mut().for_each(|h| *h *= s2);
             }
-            let s2 = SCALE * SCALE;
-            self.hess.iter_mut().for_each(|h| *h *= s2);
             let eps = pg.min(ACTIVE_EPS);
+            last_pg = pg;
             self.free.clear();
             for i in 0..n {
                 let at_lo = self.z[i] <= self.lo[i] + eps && self.g[i] > 0.0;
@@ -285,6 +311,10 @@ impl Solver {
                 }
             }
             let mut accepted = self.arc_search(ocp, p, f, &mut evals);
+            // Reuse this exact Hessian once if the full Newton step is taken and the next
+            // projected gradient shows fast convergence (checked at the top of the loop).
+            reuse_exact = exact && !reused && matches!(accepted, Some((_, true)));
+            reused = false;
             if accepted.is_none() {
                 // Projected steepest descent, first step to the box's width.
                 let gmax = self.g.iter().fold(0.0_f64, |m, g| m.max(g.abs()));
@@ -294,26 +324,22 @@ impl Solver {
                 }
                 accepted = self.arc_search(ocp, p, f, &mut evals);
             }
-            if std::env::var("NMPC_TRACE").is_ok() {
-                eprintln!(
-                    "it {iterations} f {f:.12} pg {pg:.3e} exact {exact} free {:?} dir {:?} acc {:?}",
-                    self.free,
-                    self.dir.iter().map(|d| (d * 1e4).round() / 1e4).collect::<Vec<_>>(),
-                    accepted.map(|_| self
-                        .trial
-                        .iter()
-                        .zip(&self.z)
-                        .map(|(a, b)| ((a - b) * 1e4).round() / 1e4)
-                        .collect::<Vec<_>>())
-                );
-            }
             match accepted {
-                Some(_) => {
+                Some((ft, with_gradient)) => {
                     std::mem::swap(&mut self.z, &mut self.trial);
-                    f = self.gradient_at(ocp, p);
-                    evals += 1;
+                    if with_gradient {
+                        // The α = 1 trial was evaluated by a gradient pass: reuse it.
+                        std::mem::swap(&mut self.g, &mut self.g_trial);
+                        f = ft;
+                    } else {
+                        f = self.gradient_at(ocp, p);
+                        evals += 1;
+                    }
                 }
                 None => {
+                    // The trials left their data in the workspace: restore the returned point's.
+                    f = self.gradient_at(ocp, p);
+                    evals += 1;
                     let status = if pg <= 1e3 * opts.tolerance {
                         SolveStatus::Stalled
                     } else {
@@ -365,9 +391,11 @@ impl Solver {
     }
 
     /// Armijo search along z(α) = P(z + α·dir), α = 1, ½, ¼, …, into `self.trial`;
-    /// Some(J(z(α))) if accepted. (Quadratic-interpolation backtracking was tried and took more
+    /// Some((J(z(α)), α == 1)) if accepted. The α = 1 trial is evaluated by a gradient pass
+    /// (into `g_trial` and the workspace), since a full step is usually taken; the backtracks
+    /// by plain rollouts. (Quadratic-interpolation backtracking was tried and took more
     /// iterations on the hard-stop instances: the penalty walls make the arc far from a parabola.)
-    fn arc_search(&mut self, ocp: &Ocp, p: &OcpParams, f: f64, evals: &mut usize) -> Option<f64> {
+    fn arc_search(&mut self, ocp: &Ocp, p: &OcpParams, f: f64, evals: &mut usize) -> Option<(f64, bool)> {
         let mut alpha = 1.0;
         for _ in 0..MAX_BACKTRACKS {
             let mut pred = 0.0;
@@ -384,10 +412,20 @@ impl Solver {
                 alpha *= 0.5;
                 continue;
             }
-            let ft = self.cost_at(ocp, p, true);
+            let full = alpha == 1.0;
+            let ft = if full {
+                for (ui, zi) in self.u.iter_mut().zip(&self.trial) {
+                    *ui = zi * SCALE;
+                }
+                let j = ocp.gradient(p, &self.u, &mut self.ws, &mut self.g_trial);
+                self.g_trial.iter_mut().for_each(|gi| *gi *= SCALE);
+                j
+            } else {
+                self.cost_at(ocp, p, true)
+            };
             *evals += 1;
             if ft.is_finite() && ft <= f + ARMIJO * pred {
-                return Some(ft);
+                return Some((ft, full));
             }
             alpha *= 0.5;
         }
@@ -437,7 +475,6 @@ impl Solver {
             .with_max_iter(opts.max_iterations)
             .with_max_duration(std::time::Duration::from_secs_f64(budget * 1e-6));
         let result = optimizer.solve(&mut self.z);
-        drop(bufs);
         let evals = evals.into_inner();
         let (status, iterations) = match result {
             Ok(s) => (

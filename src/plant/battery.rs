@@ -8,6 +8,10 @@ use crate::config::BatteryConfig;
 /// Linear interpolation in a table with strictly increasing `xs`, clamped at the ends.
 pub fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     let n = xs.len();
+    // NaN in, NaN out (`partition_point` below would give 0 and the index underflow).
+    if x.is_nan() {
+        return f64::NAN;
+    }
     if x <= xs[0] {
         return ys[0];
     }

@@ -26,7 +26,7 @@ fn uniform_spacing(axis: &[f64]) -> Option<(f64, f64)> {
     let uniform = axis
         .iter()
         .enumerate()
-        .all(|(i, &x)| (x - (axis[0] + dx * i as f64)).abs() <= 1e-9 * dx.abs().max(1.0));
+        .all(|(i, &x)| (x - (axis[0] + dx * i as f64)).abs() <= 1e-9 * dx.abs());
     uniform.then(|| (axis[0], 1.0 / dx))
 }
 

@@ -10,8 +10,10 @@
 //! 3. solves it warm-started from the previous plan shifted by one period (a cold start is
 //!    full regen, the box's lower bound);
 //! 4. applies the first move. If the solve fails (non-finite, line search failure, iteration
-//!    or time budget), it falls back to the previous plan shifted, or, when that is used up,
-//!    to friction only; every fallback is counted in [`Strategy::stats`];
+//!    or time budget), it falls back to the previous plan shifted, for at most
+//!    `fallback_periods` periods (a hiccup), then to friction only (a persistent failure is
+//!    handed to the friction brakes at once, which lag by τ_h); every fallback is counted in
+//!    [`Strategy::stats`] and [`Strategy::fallbacks`];
 //! 5. clamps the move to the ECU's hard limits ([`RegenLimits::max_regen_motor_torque`]:
 //!    envelope, battery charge power, fade) and the demand, and commands the friction for the
 //!    rest, T_f1 = β·(T_total − |T_m,wheel|) with the T_m actually commanded, so the demand
@@ -142,6 +144,8 @@ pub struct Nmpc {
     /// The last instance solved and its initial guess (for replay, benchmarks, debugging).
     last_instance: Option<OcpParams>,
     last_guess: Vec<f64>,
+    /// Fault injection ([`Strategy::set_budget_exhausted`]): every solve runs out of budget.
+    budget_exhausted: bool,
     stats: NmpcStats,
 }
 
@@ -180,6 +184,7 @@ impl Nmpc {
             last_report: None,
             last_instance: None,
             last_guess: vec![0.0; n],
+            budget_exhausted: false,
             stats: NmpcStats::default(),
         })
     }
@@ -273,6 +278,20 @@ impl Nmpc {
         }
         self.last_instance = Some(*params);
         self.last_guess.copy_from_slice(&self.guess);
+        if self.budget_exhausted {
+            // Injected fault: the budget is gone before the first iteration.
+            let rep = SolveReport {
+                status: SolveStatus::OutOfTime,
+                iterations: 0,
+                solve_time_us: 0.0,
+                cost: f64::NAN,
+                projected_gradient: f64::NAN,
+                evaluations: 0,
+            };
+            self.record(&rep);
+            self.last_report = Some(rep);
+            return None;
+        }
         let rep = self.solver.solve(&self.ocp, params, &mut self.guess, &self.options);
         self.record(&rep);
         self.last_report = Some(rep);
@@ -373,7 +392,8 @@ impl Strategy for Nmpc {
                 Some(t) => t,
                 None => {
                     self.stats.fallbacks += 1;
-                    if self.plan_valid && self.plan_offset + 1 < self.settings.horizon {
+                    let limit = self.settings.fallback_periods.min(self.settings.horizon - 1);
+                    if self.plan_valid && self.plan_offset < limit {
                         self.plan_offset += 1;
                         self.plan[self.plan_offset]
                     } else {
@@ -392,6 +412,14 @@ impl Strategy for Nmpc {
             motor_torque_nm: cmd,
             friction_front_nm: self.limits.friction_front(demand, regen_wheel),
         }
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.stats.fallbacks
+    }
+
+    fn set_budget_exhausted(&mut self, exhausted: bool) {
+        self.budget_exhausted = exhausted;
     }
 
     fn stats(&self) -> Option<serde_json::Value> {

@@ -1,0 +1,226 @@
+//! docs/nmpc.md §1.2–1.3 rebuilt from the page alone (vehicle constants from the config
+//! defaults, nothing from `optimizer`), on a fixed instance where every term is active: the
+//! slip and current penalties, the slip cost, the torque-variation term with a large first
+//! step, and a non-zero output correction. The code's cost must match to 1e-10 relative.
+
+// Indexed loops mirror the formulas being checked.
+#![allow(clippy::needless_range_loop)]
+
+use brakeblend::config::{Road, VehicleConfig};
+use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
+use brakeblend::plant::Plant;
+
+const G: f64 = 9.81;
+
+struct Car {
+    m: f64,
+    l: f64,
+    a: f64,
+    b: f64,
+    h: f64,
+    c_aero: f64,
+    f_r: f64,
+    r: f64,
+    i_t: f64,
+    eta: f64,
+    beta: f64,
+    j1: f64,
+    j2: f64,
+    pb: f64,
+    pc: f64,
+    pd: f64,
+    pe: f64,
+}
+
+fn car(cfg: &VehicleConfig, road: Road) -> Car {
+    let t = cfg.roads.get(road);
+    let jw = cfg.wheels.wheel_inertia_kgm2;
+    let it = cfg.driveline.gear_ratio;
+    Car {
+        m: cfg.body.mass_kg,
+        l: cfg.body.wheelbase_m,
+        a: cfg.body.cg_to_front_axle_m,
+        b: cfg.body.wheelbase_m - cfg.body.cg_to_front_axle_m,
+        h: cfg.body.cg_height_m,
+        c_aero: 0.5 * cfg.body.air_density_kgpm3 * cfg.body.drag_coefficient * cfg.body.frontal_area_m2,
+        f_r: cfg.body.rolling_resistance,
+        r: cfg.wheels.tire_radius_m,
+        i_t: it,
+        eta: cfg.driveline.efficiency,
+        beta: cfg.brakes.front_share,
+        j1: 2.0 * jw + cfg.driveline.rotor_inertia_kgm2 * it * it,
+        j2: 2.0 * jw,
+        pb: t.b,
+        pc: t.c,
+        pd: t.d,
+        pe: t.e,
+    }
+}
+
+impl Car {
+    /// Eq. 5 and its slope.
+    fn mu(&self, s: f64) -> (f64, f64) {
+        let x = self.pb * s;
+        let phi = x - self.pe * (x - x.atan());
+        let dphi = self.pb * (1.0 - self.pe + self.pe / (1.0 + x * x));
+        let th = self.pc * phi.atan();
+        (
+            self.pd * th.sin(),
+            self.pd * th.cos() * self.pc / (1.0 + phi * phi) * dphi,
+        )
+    }
+
+    /// §1.2 items 1–5 (level road).
+    fn step(&self, x: [f64; 3], u: f64, demand: f64, dt: f64) -> [f64; 3] {
+        let (v, w1, w2) = (x[0], x[1], x[2]);
+        let vf = v.max(0.5);
+        let s1 = (self.r * w1 - v) / vf;
+        let s2 = (self.r * w2 - v) / vf;
+        let (mu1, d1) = self.mu(s1);
+        let (mu2, d2) = self.mu(s2);
+        let f_res = self.c_aero * v * v + if v > 0.0 { self.f_r * self.m * G } else { 0.0 };
+        let den = (1.0 - self.h / self.l * (mu2 - mu1)).max(0.1);
+        let acc = ((G / self.l) * (mu1 * self.b + mu2 * self.a) - f_res / self.m) / den;
+        let fz1 = (self.m * G / self.l * (self.b - self.h * acc / G)).max(0.0);
+        let fz2 = (self.m * G / self.l * (self.a + self.h * acc / G)).max(0.0);
+        let pos = |y: f64| 0.5 * (y + (y * y + 1.0).sqrt());
+        let c = [fz1 * pos(d1) / vf, fz2 * pos(d2) / vf];
+        let f0 = [mu1 * fz1, mu2 * fz2];
+        let tw = self.i_t * u / self.eta;
+        let tf1 = self.beta * (demand + tw);
+        let tf2 = tf1 * (1.0 - self.beta) / self.beta;
+        let tau = [tw - tf1, -tf2];
+        let j = [self.j1, self.j2];
+        let r = self.r;
+        let mut al = [0.0; 2];
+        let mut be = [0.0; 2];
+        for k in 0..2 {
+            let d = j[k] + dt * r * r * c[k];
+            al[k] = f0[k] + c[k] * dt * r * (tau[k] - r * f0[k]) / d;
+            be[k] = -c[k] * j[k] / d;
+        }
+        let dv = dt * (al[0] + al[1] - f_res) / (self.m - dt * (be[0] + be[1]));
+        let f = [al[0] + be[0] * dv, al[1] + be[1] * dv];
+        [
+            v + dv,
+            w1 + dt * (tau[0] - r * f[0]) / j[0],
+            w2 + dt * (tau[1] - r * f[1]) / j[1],
+        ]
+    }
+}
+
+/// §1.2 loss on the default parametric map: linear in speed between the table's speed nodes
+/// of the quadratic-in-T model (the Hermite reproduces it exactly).
+fn loss(cfg: &VehicleConfig, t: f64, w: f64) -> f64 {
+    let m = &cfg.motor;
+    let w = w.abs();
+    let w_hi = m.max_speed_rpm * 2.0 * std::f64::consts::PI / 60.0;
+    let nw = m.loss_map_speed_points;
+    let dw = w_hi / (nw - 1) as f64;
+    let j = ((w / dw) as usize).min(nw - 2);
+    let (w0, w1) = (dw * j as f64, dw * (j + 1) as f64);
+    let f = (w - w0) / (w1 - w0);
+    let lp = |ww: f64| {
+        m.loss_copper_w_per_nm2 * t * t
+            + m.loss_iron_w_per_radps * ww
+            + m.loss_windage_w_per_radps3 * ww * ww * ww
+            + m.loss_constant_w
+    };
+    (1.0 - f) * lp(w0) + f * lp(w1)
+}
+
+#[test]
+fn the_cost_on_the_doc_page_is_the_cost_in_the_code() {
+    let cfg = VehicleConfig::default();
+    let road = Road::Dry;
+    let plant = Plant::new(&cfg, road).unwrap();
+    let s = NmpcSettings::default();
+    let n = 6;
+    let ocp = Ocp {
+        model: PredictionModel::new(&plant),
+        cost: s.cost_config(),
+        horizon: n,
+        dt_s: s.dt_s,
+    };
+    // 11 m/s, front slip −0.125 heading past s_lim = 0.1425, battery limited to 150 A.
+    let v = 11.0;
+    let p = OcpParams {
+        x0: [v, v * 0.875 / 0.308, v * 0.96 / 0.308],
+        prev_torque_nm: -60.0,
+        demand_nm: 5400.0,
+        ocv_v: 387.0,
+        charge_limit_a: 150.0,
+        slip_limit: 0.15 * (1.0 - s.slip_backoff),
+        correction: [0.02, -1.0, 0.05],
+        torque_min_nm: -300.0,
+    };
+    let u = [-150.0, -290.0, -280.0, -120.0, -200.0, -260.5];
+
+    // The page's formula.
+    let c = car(&cfg, road);
+    let w = s.weights;
+    let (eps, tau) = (s.smoothing_nm, s.penalty_smoothing);
+    let sp = |g: f64| 0.5 * (g + (g * g + tau * tau).sqrt());
+    let i_ref = p.charge_limit_a.max(10.0);
+    let mut x = p.x0;
+    let mut prev = p.prev_torque_nm;
+    let (mut j_du, mut j_s, mut j_p, mut j_ps, mut j_pi) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for i in 0..=n {
+        let e = if i == 0 { [0.0; 3] } else { p.correction };
+        let y = [x[0] + e[0], x[1] + e[1], x[2] + e[2]];
+        let s1 = (c.r * y[1] - y[0]) / y[0].max(0.5);
+        if i >= 1 {
+            j_s += w.w_s * s1 * s1;
+            j_ps += s.slip_penalty * sp((-p.slip_limit - s1) / p.slip_limit).powi(2);
+        }
+        if i < n {
+            let wm = c.i_t * y[1];
+            let preg = -u[i] * wm - loss(&cfg, u[i], wm);
+            let ichg = preg / p.ocv_v;
+            j_du += w.w_u * (((u[i] - prev).powi(2) + eps * eps).sqrt() - eps);
+            j_p -= w.w_p * preg;
+            j_pi += s.current_penalty * w.w_p * p.ocv_v * i_ref * sp((ichg - p.charge_limit_a) / i_ref).powi(2);
+            prev = u[i];
+            x = c.step(x, u[i], p.demand_nm, s.dt_s);
+        }
+    }
+    let total = j_du + j_s + j_p + j_ps + j_pi;
+
+    // The code's.
+    let mut ws = Workspace::new(n);
+    let t = ocp.terms(&p, &u, &mut ws);
+    let j = ocp.cost(&p, &u, &mut ws);
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs().max(1e-12);
+    assert!(rel(j, total) < 1e-10, "J: code {j} vs page {total}");
+    assert!(
+        rel(t.torque_variation, j_du) < 1e-10,
+        "{} vs {j_du}",
+        t.torque_variation
+    );
+    assert!(rel(t.slip, j_s) < 1e-10, "{} vs {j_s}", t.slip);
+    assert!(rel(t.regen_power, j_p) < 1e-10, "{} vs {j_p}", t.regen_power);
+    assert!(rel(t.slip_penalty, j_ps) < 1e-10, "{} vs {j_ps}", t.slip_penalty);
+    assert!(rel(t.current_penalty, j_pi) < 1e-10, "{} vs {j_pi}", t.current_penalty);
+    // Every term matters on this instance.
+    for (name, v) in [
+        ("ΔT", j_du),
+        ("slip", j_s),
+        ("slip penalty", j_ps),
+        ("current penalty", j_pi),
+    ] {
+        assert!(v > 1e-3, "{name} term {v} is not exercised");
+    }
+    assert!(j_p < -1.0);
+    // And the states the page predicts are the code's.
+    let mut xc = p.x0;
+    for (i, ui) in u.iter().enumerate() {
+        xc = c.step(xc, *ui, p.demand_nm, s.dt_s);
+        for k in 0..3 {
+            assert!(
+                (ws.x[i + 1][k] - xc[k]).abs() <= 1e-10 * (1.0 + xc[k].abs()),
+                "x[{}][{k}]",
+                i + 1
+            );
+        }
+    }
+}
