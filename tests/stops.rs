@@ -55,6 +55,7 @@ fn dry_08g_stop_has_no_lock_and_the_expected_mfdd_and_distance_for_every_baselin
     }
 }
 
+/// Issue 4 asks for 15 % of the μ-limited ideal; the ABS gets within 2.4 %, so 5 % guards it.
 #[test]
 fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
     let v0 = kmh_to_mps(100.0);
@@ -66,7 +67,7 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
         assert_eq!(out.summary.wheel_lock_s, 0.0, "{kind}: a wheel locked");
         assert!(m.abs_active_s > 10.0, "{kind}: ABS active only {} s", m.abs_active_s);
         assert!(
-            m.stopping_distance_m < 1.15 * ideal && m.stopping_distance_m > ideal,
+            m.stopping_distance_m < 1.05 * ideal && m.stopping_distance_m > ideal,
             "{kind}: {} m vs ideal {ideal} m",
             m.stopping_distance_m
         );
