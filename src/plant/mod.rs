@@ -254,11 +254,12 @@ impl Plant {
     /// Motor torque bounds (lo ≤ 0 ≤ hi), N·m, at motor speed `w_m` and `soc` from the envelope
     /// and the battery's charge/discharge power, evaluated only where a torque `probe_lo`
     /// (`probe_hi`) would need them.
-    fn motor_bounds(&self, w_m: f64, soc: f64, ocv: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
+    /// `charge_power_w` is the BMS charge-power limit now.
+    fn motor_bounds(&self, w_m: f64, ocv: f64, charge_power_w: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
         let env_lo = self.motor.max_regen_torque(w_m);
         let mut lo = -env_lo;
         if probe_lo < 0.0 {
-            let p_min = -self.charge_power_limit_at(soc, ocv);
+            let p_min = -charge_power_w;
             let t = probe_lo.max(lo);
             if self.motor.electrical_power(t, w_m) < p_min {
                 lo = self.motor.regen_torque_for_power(-t, w_m, p_min);
@@ -307,10 +308,17 @@ impl Plant {
             0.0
         };
         let ocv = self.battery.ocv(s.soc);
+        // BMS limits at the step's start: I_max and the terminal power it allows, (OCV + I·R)·I.
+        let charge_limit = if self.faults.charge_refused {
+            0.0
+        } else {
+            self.battery.max_charge_current_at(s.soc, ocv)
+        };
+        let charge_power = (ocv + charge_limit * self.battery.resistance_ohm()) * charge_limit;
         let (lo, hi) = self.motor_bounds(
             w_m0,
-            s.soc,
             ocv,
+            charge_power,
             t_cmd.min(s.motor_torque_nm),
             t_cmd.max(s.motor_torque_nm),
         );
@@ -405,11 +413,6 @@ impl Plant {
         let p_e = self.motor.electrical_power(t_m, w_m);
         let current = self.battery.current_at(p_e, ocv);
         let voltage = ocv - current * self.battery.resistance_ohm();
-        let charge_limit = if self.faults.charge_refused {
-            0.0
-        } else {
-            self.battery.max_charge_current_at(s.soc, ocv)
-        };
 
         s.time_s += dt;
         s.position_m += v_mean * dt;
