@@ -5,6 +5,9 @@
 
 use crate::config::BatteryConfig;
 
+/// SOC below which the BMS tapers the discharge limit to zero (empty cut-off), fraction.
+pub const EMPTY_CUTOFF_SOC: f64 = 0.02;
+
 /// Linear interpolation in a table with strictly increasing `xs`, clamped at the ends.
 pub fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     let n = xs.len();
@@ -105,16 +108,22 @@ impl Battery {
         (ocv + i * self.cfg.internal_resistance_ohm) * i
     }
 
+    /// Discharge-current limit at `soc`, A: the configured limit, tapered linearly to zero over
+    /// the last [`EMPTY_CUTOFF_SOC`] of charge (the BMS's empty cut-off).
+    pub fn max_discharge_current(&self, soc: f64) -> f64 {
+        self.cfg.max_discharge_current_a * (soc / EMPTY_CUTOFF_SOC).clamp(0.0, 1.0)
+    }
+
     /// Largest discharge power at the terminals, W: (OCV − I_d·R)·I_d at the discharge limit
-    /// (or at the matched-load maximum OCV/(2R) if that is lower).
+    /// (or at the matched-load maximum OCV/(2R) if that is lower); 0 when empty.
     pub fn max_discharge_power(&self, soc: f64) -> f64 {
-        self.max_discharge_power_at(self.ocv(soc))
+        self.max_discharge_power_at(soc, self.ocv(soc))
     }
 
     /// [`Battery::max_discharge_power`] at a known open-circuit voltage `ocv`, W.
-    pub fn max_discharge_power_at(&self, ocv: f64) -> f64 {
+    pub fn max_discharge_power_at(&self, soc: f64, ocv: f64) -> f64 {
         let r = self.cfg.internal_resistance_ohm;
-        let mut i = self.cfg.max_discharge_current_a;
+        let mut i = self.max_discharge_current(soc);
         if r > 0.0 {
             i = i.min(ocv / (2.0 * r));
         }
@@ -189,6 +198,15 @@ mod tests {
         cfg.temperature_c = 17.5; // halfway between the rows
         let mid = Battery::new(&cfg);
         assert!((mid.table_charge_limit(0.3) - 270.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn discharge_limit_tapers_to_zero_at_empty() {
+        let b = pack();
+        assert_eq!(b.max_discharge_current(0.5), 540.0);
+        assert!((b.max_discharge_current(0.01) - 270.0).abs() < 1e-9);
+        assert_eq!(b.max_discharge_current(0.0), 0.0);
+        assert_eq!(b.max_discharge_power(0.0), 0.0);
     }
 
     #[test]

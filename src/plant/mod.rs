@@ -255,7 +255,15 @@ impl Plant {
     /// and the battery's charge/discharge power, evaluated only where a torque `probe_lo`
     /// (`probe_hi`) would need them.
     /// `charge_power_w` is the BMS charge-power limit now.
-    fn motor_bounds(&self, w_m: f64, ocv: f64, charge_power_w: f64, probe_lo: f64, probe_hi: f64) -> (f64, f64) {
+    fn motor_bounds(
+        &self,
+        w_m: f64,
+        soc: f64,
+        ocv: f64,
+        charge_power_w: f64,
+        probe_lo: f64,
+        probe_hi: f64,
+    ) -> (f64, f64) {
         let env_lo = self.motor.max_regen_torque(w_m);
         let mut lo = -env_lo;
         if probe_lo < 0.0 {
@@ -267,7 +275,7 @@ impl Plant {
         }
         let mut hi = self.motor.max_drive_torque(w_m);
         if probe_hi > 0.0 {
-            let p_max = self.battery.max_discharge_power_at(ocv);
+            let p_max = self.battery.max_discharge_power_at(soc, ocv);
             let t = probe_hi.min(hi);
             if self.motor.electrical_power(t, w_m) > p_max {
                 // P_e rises monotonically with T > 0: bisection on [0, t].
@@ -317,6 +325,7 @@ impl Plant {
         let charge_power = (ocv + charge_limit * self.battery.resistance_ohm()) * charge_limit;
         let (lo, hi) = self.motor_bounds(
             w_m0,
+            s.soc,
             ocv,
             charge_power,
             t_cmd.min(s.motor_torque_nm),
@@ -410,8 +419,15 @@ impl Plant {
         let v_mean = 0.5 * (v0 + v1);
         let w_mean = [0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1])];
         let w_m = self.gear_ratio * w_mean[0];
-        let p_e = self.motor.electrical_power(t_m, w_m);
-        let current = self.battery.current_at(p_e, ocv);
+        let mut p_e = self.motor.electrical_power(t_m, w_m);
+        let mut current = self.battery.current_at(p_e, ocv);
+        // An empty pack delivers no more than it holds: the drive's draw (its idle losses at
+        // zero torque included) is cut so that SOC stays ≥ 0.
+        let available = (s.soc.max(0.0) * self.battery.capacity_c() / dt).max(0.0);
+        if current > available {
+            current = available;
+            p_e = (ocv - current * self.battery.resistance_ohm()) * current;
+        }
         let voltage = ocv - current * self.battery.resistance_ohm();
 
         s.time_s += dt;
