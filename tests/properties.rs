@@ -8,7 +8,11 @@
 //! distance a at 35–65 % of l, CG height h_g 0.35–0.8 m, front brake share β 0.5–0.9, tyre
 //! radius R_t 0.25–0.4 m, gear ratio i_t 5–12, motor peak torque 150–500 N·m and power
 //! 50–250 kW (regen peaks 50–100 % of them), battery capacity 30–120 A·h. Cycles are 20–120 s
-//! at 1 Hz with |a| ≤ 3 m/s² and speeds in [0, 150 km/h]; roads are any preset, SOC₀ 0.2–0.95.
+//! at 1 Hz with |a| ≤ 3 m/s² and speeds in [0, 150 km/h]; roads are any preset, SOC₀ 0.05–0.95.
+//!
+//! This file found that a small battery at a low SOC could run empty and its SOC go negative
+//! (no empty cut-off): [`soc_stays_at_or_above_zero_when_the_battery_runs_empty`] pins the
+//! case, fixed by the BMS's empty cut-off in `plant::battery`.
 //!
 //! NMPC problems: v 0.5–40 m/s, front and rear slip −0.3…0.05, T_total 0–6000 N·m, SOC
 //! 0.1–0.99, each weight 0.1–10 × its default, horizon 1–20, any road, solver and Hessian, an
@@ -141,7 +145,7 @@ proptest! {
         car in vehicle(),
         road in road(),
         cycle in cycle(),
-        soc0 in 0.2..=0.95f64,
+        soc0 in 0.05..=0.95f64,
     ) {
         car.validate("proptest car").map_err(|e| TestCaseError::fail(e.to_string()))?;
         let settings = SimSettings {
@@ -265,5 +269,146 @@ proptest! {
                 "T_m[{k}] = {t} outside [{lo}, 0] (status {status})"
             );
         }
+    }
+}
+
+/// Speeds (m/s, 1 Hz) of the case below: a saw-tooth up to 150 km/h with ±2.35 m/s² steps.
+const EMPTYING_CYCLE_MPS: [f64; 101] = [
+    0.0,
+    0.0,
+    0.0,
+    2.3539732531196713,
+    4.707946506239343,
+    7.061919759359014,
+    4.7211812094441585,
+    2.3804426595293027,
+    4.7344159126489735,
+    7.088389165768644,
+    9.442362418888315,
+    7.101623868973459,
+    4.760885319058604,
+    7.114858572178274,
+    9.468831825297945,
+    11.822805078417616,
+    9.48206652850276,
+    7.141327978587904,
+    9.495301231707575,
+    11.849274484827246,
+    14.203247737946917,
+    11.86250918803206,
+    9.521770638117204,
+    11.875743891236874,
+    14.229717144356545,
+    16.583690397476218,
+    14.242951847561361,
+    11.902213297646504,
+    14.256186550766175,
+    16.610159803885846,
+    18.96413305700552,
+    16.623394507090662,
+    14.282655957175805,
+    16.636629210295478,
+    18.99060246341515,
+    21.344575716534823,
+    19.003837166619967,
+    16.66309861670511,
+    19.017071869824782,
+    21.371045122944455,
+    23.725018376064128,
+    21.38427982614927,
+    19.043541276234414,
+    21.397514529354087,
+    23.75148778247376,
+    26.105461035593432,
+    23.764722485678575,
+    21.42398393576372,
+    23.77795718888339,
+    26.131930442003064,
+    28.485903695122737,
+    26.14516514520788,
+    23.804426595293023,
+    26.158399848412696,
+    28.51237310153237,
+    30.86634635465204,
+    28.525607804737184,
+    26.184869254822328,
+    28.538842507942,
+    30.892815761061673,
+    33.246789014181346,
+    30.90605046426649,
+    28.565311914351632,
+    30.919285167471305,
+    33.27325842059098,
+    35.62723167371065,
+    33.28649312379579,
+    30.945754573880937,
+    33.29972782700061,
+    35.65370108012028,
+    38.00767433323995,
+    35.666935783325094,
+    33.32619723341024,
+    35.68017048652991,
+    38.03414373964958,
+    40.38811699276925,
+    38.047378442854395,
+    35.70663989293954,
+    38.06061314605921,
+    40.41458639917888,
+    41.666666666666664,
+    39.32592811675181,
+    36.98518956683696,
+    39.33916281995663,
+    41.666666666666664,
+    41.666666666666664,
+    39.32592811675181,
+    36.98518956683696,
+    39.33916281995663,
+    41.666666666666664,
+    41.666666666666664,
+    39.32592811675181,
+    36.98518956683696,
+    39.33916281995663,
+    41.666666666666664,
+    41.666666666666664,
+    39.32592811675181,
+    36.98518956683696,
+    39.33916281995663,
+    41.666666666666664,
+    41.666666666666664,
+];
+
+/// Found by `closed_loop_invariants_hold_for_random_cars_roads_and_cycles` with SOC₀ = 0.2
+/// (shrunk case): a 2.7 t car with a 30 A·h pack and 207 kW of drive power empties the battery
+/// after about 87 s of this cycle, and the SOC then fell below 0 (−0.00013 at 87.55 s with
+/// `friction`): nothing limited discharge at an empty battery, and the motor's idle losses
+/// drained it even at zero torque. Fixed by the BMS's empty cut-off (`plant::battery`).
+#[test]
+fn soc_stays_at_or_above_zero_when_the_battery_runs_empty() {
+    let mut car = VehicleConfig::default();
+    car.body.mass_kg = 2675.369443148363;
+    car.body.wheelbase_m = 2.2;
+    car.body.cg_to_front_axle_m = 0.77;
+    car.body.cg_height_m = 0.35;
+    car.brakes.front_share = 0.5;
+    car.wheels.tire_radius_m = 0.25;
+    car.driveline.gear_ratio = 5.0;
+    car.motor.peak_torque_nm = 279.06595969819125;
+    car.motor.peak_power_w = 207238.75029172155;
+    car.motor.regen_peak_torque_nm = 139.53297984909563;
+    car.motor.regen_peak_power_w = 103619.37514586077;
+    car.battery.capacity_ah = 30.0;
+    car.validate("car").unwrap();
+    let time = (0..EMPTYING_CYCLE_MPS.len()).map(|i| i as f64).collect();
+    let cycle = Cycle::new("emptying", time, EMPTYING_CYCLE_MPS.to_vec()).unwrap();
+    let settings = SimSettings {
+        soc0: 0.2,
+        record: false,
+        ..SimSettings::default()
+    };
+    let plant = Plant::new(&car, settings.road).unwrap();
+    for kind in StrategyKind::BASELINES {
+        let mut strategy = kind.build(&plant);
+        let out = run_cycle(&car, &cycle, strategy.as_mut(), &settings).unwrap();
+        assert!(out.summary.soc_end >= 0.0, "{kind}: SOC end {}", out.summary.soc_end);
     }
 }

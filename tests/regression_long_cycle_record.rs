@@ -13,6 +13,9 @@ use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings, MAX_RECORDED_SAMPLES};
 use brakeblend::strategy::StrategyKind;
 
+/// A day recorded at 100 Hz still fits.
+const _: () = assert!(MAX_RECORDED_SAMPLES >= 100 * 3600 * 24);
+
 /// The exact input.
 const INPUT: &str = "time_s,speed_kmh\n0,0\n1e12,0\n";
 
@@ -43,5 +46,4 @@ fn a_huge_recorded_run_is_a_usage_error() {
 fn a_long_but_feasible_run_still_records() {
     // 10 s at 100 Hz: 1000 samples, far under the limit.
     assert_eq!(run("time_s,speed_kmh\n0,0\n10,0\n").unwrap(), 1000);
-    assert!(MAX_RECORDED_SAMPLES >= 100 * 3600 * 24);
 }
