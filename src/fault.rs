@@ -21,6 +21,10 @@
 //! `std_radps`, `seed`); `speed_estimate_factor` (`factor`: the vehicle-speed estimate reads
 //! factor × v); `nmpc_budget_exhausted` (every NMPC solve runs out of budget);
 //! `sensor_nan` (`signal` = `vehicle_speed`, `wheel_front` or `wheel_rear` reads NaN).
+//!
+//! Sensor faults act on what the blending strategy and the brake ECU's supervisor
+//! (`crate::supervisor`) measure. The ABS keeps its own wheel-speed channel and the driver
+//! model looks out of the window: neither sees a sensor fault (a simplification).
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
