@@ -401,7 +401,7 @@ impl Roads {
 }
 
 /// Checks that `value` is finite and passes `ok`; otherwise an error naming `key`.
-fn check(file: &str, key: &str, value: f64, ok: bool, what: &str) -> Result<()> {
+pub(crate) fn check(file: &str, key: &str, value: f64, ok: bool, what: &str) -> Result<()> {
     if !value.is_finite() {
         return Err(Error::invalid(file, key, format!("{value} is not a finite number")));
     }

@@ -128,15 +128,8 @@ impl Default for NmpcSettings {
     }
 }
 
-fn finite(file: &str, key: &str, v: f64, ok: bool, what: &str) -> Result<()> {
-    if !v.is_finite() {
-        return Err(Error::invalid(file, key, format!("{v} is not a finite number")));
-    }
-    if !ok {
-        return Err(Error::invalid(file, key, format!("{v}: must be {what}")));
-    }
-    Ok(())
-}
+/// A finite value that passes its range check, else an error naming the key.
+use crate::config::check as finite;
 
 impl NmpcSettings {
     /// Checks every field; the error names it (source "nmpc settings").
