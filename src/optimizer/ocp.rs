@@ -410,19 +410,7 @@ impl Ocp {
             ws.sens[j] = [0.0; 3];
         }
         for i in 0..n {
-            let a = ws.jac_x[i];
-            for j in 0..i {
-                let sj = ws.sens[i * n + j];
-                let mut out = [0.0; 3];
-                for (r, o) in out.iter_mut().enumerate() {
-                    *o = a[r][0] * sj[0] + a[r][1] * sj[1] + a[r][2] * sj[2];
-                }
-                ws.sens[(i + 1) * n + j] = out;
-            }
-            ws.sens[(i + 1) * n + i] = ws.jac_u[i];
-            for j in i + 1..n {
-                ws.sens[(i + 1) * n + j] = [0.0; 3];
-            }
+            propagate_sensitivity(ws, n, i);
         }
     }
 
@@ -557,19 +545,7 @@ impl Ocp {
                 add_outer(hess, n, &ws.row[..=i], w);
             }
             // S_{i+1}.
-            let a = ws.jac_x[i];
-            for j in 0..i {
-                let sj = ws.sens[i * n + j];
-                let mut out = [0.0; 3];
-                for (r, o) in out.iter_mut().enumerate() {
-                    *o = a[r][0] * sj[0] + a[r][1] * sj[1] + a[r][2] * sj[2];
-                }
-                ws.sens[(i + 1) * n + j] = out;
-            }
-            ws.sens[(i + 1) * n + i] = ws.jac_u[i];
-            for j in i + 1..n {
-                ws.sens[(i + 1) * n + j] = [0.0; 3];
-            }
+            propagate_sensitivity(ws, n, i);
         }
         // Terminal slip.
         let w = self.slip_curvature(p, ws.slip[n]);
@@ -602,5 +578,23 @@ fn add_outer(hess: &mut [f64], n: usize, r: &[f64], w: f64) {
         for (h, rb) in row.iter_mut().zip(r) {
             *h += wa * rb;
         }
+    }
+}
+
+/// One step of the forward sensitivities: S_{i+1} = A_i·S_i for the earlier inputs, B_i for
+/// input i, zero for the later ones (row block i + 1 of `ws.sens`, N columns).
+fn propagate_sensitivity(ws: &mut Workspace, n: usize, i: usize) {
+    let a = ws.jac_x[i];
+    for j in 0..i {
+        let sj = ws.sens[i * n + j];
+        let mut out = [0.0; 3];
+        for (r, o) in out.iter_mut().enumerate() {
+            *o = a[r][0] * sj[0] + a[r][1] * sj[1] + a[r][2] * sj[2];
+        }
+        ws.sens[(i + 1) * n + j] = out;
+    }
+    ws.sens[(i + 1) * n + i] = ws.jac_u[i];
+    for j in i + 1..n {
+        ws.sens[(i + 1) * n + j] = [0.0; 3];
     }
 }
