@@ -104,3 +104,55 @@ impl Driver {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Road, VehicleConfig};
+
+    fn setup() -> (Plant, Driver) {
+        let p = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+        let d = Driver::new(&p, DriverGains::default());
+        (p, d)
+    }
+
+    #[test]
+    fn on_target_at_constant_speed_the_demand_is_the_road_load() {
+        // 20 m/s held: F = f_r·m·g + ½ρC_dA·v² = 0.009·1928·9.81 + 0.419688·400 = 170.2 + 167.9 N.
+        let (_, mut d) = setup();
+        let c = Cycle::new("flat", vec![0.0, 100.0], vec![20.0, 20.0]).unwrap();
+        let out = d.demand(&c, 10.0, 20.0, 0.01);
+        let hand = 0.009 * 1928.0 * 9.81 + 0.5 * 1.206 * 0.29 * 2.4 * 400.0;
+        assert!((out.force_n - hand).abs() < 1e-9, "{} vs {hand}", out.force_n);
+        assert_eq!(out.brake_torque_nm, 0.0);
+    }
+
+    #[test]
+    fn a_decelerating_target_becomes_a_braking_torque() {
+        // Target falls at 2 m/s² from 20 m/s; on target the feed-forward is
+        // m_eff·(−2) + road load, m_eff = m + (J₁ + J₂)/R², and T_total = −F·R_t.
+        let (p, mut d) = setup();
+        let c = Cycle::new("brake", vec![0.0, 10.0], vec![20.0, 0.0]).unwrap();
+        let v = c.speed_at(2.0);
+        let out = d.demand(&c, 2.0, v, 0.01);
+        let r = p.tire_radius_m;
+        let m_eff = 1928.0 + (p.inertia_front + p.inertia_rear) / (r * r);
+        let road = 0.009 * 1928.0 * 9.81 + p.body.aero_coeff * v * v;
+        let f = -2.0 * m_eff + road;
+        assert!((out.force_n - f).abs() < 1e-6, "{} vs {f}", out.force_n);
+        assert!((out.brake_torque_nm + f * r).abs() < 1e-6);
+    }
+
+    #[test]
+    fn proportional_term_and_standstill_hold() {
+        let (_, mut d) = setup();
+        let c = Cycle::new("flat", vec![0.0, 100.0], vec![20.0, 20.0]).unwrap();
+        let on = d.clone().demand(&c, 10.0, 20.0, 0.01).force_n;
+        // 1 m/s too slow: + K_p·1 plus one period of integral K_i·1·0.01.
+        let slow = d.demand(&c, 10.0, 19.0, 0.01).force_n;
+        assert!((slow - on - (6000.0 + 15.0)).abs() < 1e-9, "{}", slow - on);
+        let stop = Cycle::new("stop", vec![0.0, 100.0], vec![0.0, 0.0]).unwrap();
+        let h = d.demand(&stop, 5.0, 0.0, 0.01);
+        assert_eq!(h.brake_torque_nm, DriverGains::default().hold_torque_nm);
+    }
+}

@@ -230,7 +230,8 @@ impl Supervisor {
     }
 
     /// Advances the ECU's model of the motor's response to the command `motor_cmd_nm` sent for
-    /// the coming period, at motor speed `w_m` with BMS charge-power limit `charge_power_w`.
+    /// the coming period: clipped to the envelope at the measured motor speed i_t·ω₁ and to the
+    /// BMS charge-power limit of `input`, then the first-order lag τ_m over one period.
     pub fn expect(&mut self, motor_cmd_nm: f64, input: &StrategyInput) {
         let p = self.limits.plant();
         let w_m = p.gear_ratio * input.omega_front;
