@@ -142,9 +142,11 @@ fn friction_stop_at_1ms_is_stable_and_converged_against_0_1ms() {
     assert!((x1 - x_hand).abs() < 0.03 * x_hand, "{x1} vs {x_hand}");
 }
 
+/// The whole accepted step range, its ends included: a 0.8 g friction stop to rest.
 #[test]
-fn plant_is_stable_at_5ms_and_0_1ms_down_to_standstill() {
-    for dt in [5e-3, 1e-4] {
+fn plant_is_stable_at_every_accepted_step_down_to_standstill() {
+    use brakeblend::plant::{MAX_PLANT_STEP_S, MIN_PLANT_STEP_S};
+    for dt in [MAX_PLANT_STEP_S, 5e-3, 1e-4, MIN_PLANT_STEP_S] {
         let (x, wmin, _, end) = friction_stop(dt);
         assert!(x.is_finite() && wmin >= 0.0 && end.v_mps == 0.0, "dt {dt}");
     }
