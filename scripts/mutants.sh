@@ -32,15 +32,23 @@ run_group() {
   local group=$1 shard=${2:-}
   local spec=${MUTANT_GROUPS[$group]:?unknown group $group (one of ${ORDER[*]})}
   local files=${spec%%|*} tests=${spec#*|}
-  local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "mutants.out-$group")
+  local out="mutants.out-$group${shard:+-${shard/\//of}}"
+  local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "$out")
   for f in $files; do args+=(-f "$f"); done
-  for t in $tests; do args+=(-C "$t"); done
   [[ -n $shard ]] && args+=(--shard "$shard")
-  echo "== $group: $files; tests: $tests ${shard:+shard $shard}" >&2
+  # Two stages. Stage 1 runs only the library's unit tests (an incremental build and about two
+  # seconds of tests per mutant); stage 2 (`--iterate`) re-tests only stage 1's survivors against
+  # the group's integration tests. A mutant is caught if either stage catches it; the
+  # counts of both are in "$out"/mutants.out/{previously_caught,caught,missed,timeout}.txt.
   # Exit status 2 means "some mutants missed": reported, not a script failure.
   # The CLI compare test runs the binary on four whole cycles: slow at opt-level 1, and the
   # library tests reach the same code.
-  cargo mutants "${args[@]}" -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
+  echo "== $group stage 1: $files; tests: --lib ${shard:+shard $shard}" >&2
+  cargo mutants "${args[@]}" -C --lib -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
+  local stage2=(--iterate)
+  for t in $tests; do stage2+=(-C "$t"); done
+  echo "== $group stage 2 (survivors of stage 1): tests: $tests" >&2
+  cargo mutants "${args[@]}" "${stage2[@]}" -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
 }
 
 if [[ $# -ge 1 ]]; then
