@@ -17,7 +17,8 @@ use brakeblend::optimizer::{HessianKind, NmpcSettings, Ocp, OcpParams, Solver, S
 use brakeblend::plant::{ActuatorCommand, Plant};
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
-use brakeblend::strategy::{Strategy, StrategyInput};
+use brakeblend::strategy::Strategy;
+use brakeblend::vehicle_model::VehicleModel;
 use criterion::{black_box, criterion_group, Criterion};
 use std::time::{Duration, Instant};
 
@@ -31,26 +32,13 @@ fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
         max_iterations: 1000,
         ..NmpcSettings::default()
     };
-    let mut c = Nmpc::new(&plant, settings).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&plant), settings).unwrap();
     let mut s = plant.rolling_state(100.0 / 3.6, 0.8);
     let full = 0.8 * plant.body.mass_kg * 9.81 * plant.tire_radius_m;
     let steps = (t_after_s / 0.01).round() as usize;
     for k in 0..=steps {
         let demand = full * (k as f64 * 0.01 / 0.3).min(1.0);
-        let inp = StrategyInput {
-            time_s: s.time_s,
-            dt_s: 0.01,
-            v_mps: s.v_mps,
-            omega_front: s.omega_front,
-            omega_rear: s.omega_rear,
-            soc: s.soc,
-            charge_current_limit_a: plant.battery.max_charge_current(s.soc),
-            charge_power_limit_w: plant.battery.max_charge_power(s.soc),
-            battery_ocv_v: plant.battery.ocv(s.soc),
-            motor_torque_nm: s.motor_torque_nm,
-            slip_limit: plant.slip_limit(),
-            demand_nm: demand,
-        };
+        let inp = plant.measure(&s, 0.01, demand);
         let cmd = c.command(&inp);
         if k == steps {
             break;
@@ -134,7 +122,7 @@ fn bench_wltc(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(15));
     g.bench_function("wltc3b", |b| {
         b.iter(|| {
-            let mut s = Nmpc::new(&plant, NmpcSettings::default()).unwrap();
+            let mut s = Nmpc::new(&VehicleModel::of(&plant), NmpcSettings::default()).unwrap();
             black_box(run_cycle(&cfg, &cycle, &mut s, &sim).unwrap().summary.recovery_rate)
         })
     });

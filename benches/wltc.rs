@@ -8,6 +8,7 @@ use brakeblend::cycle::Cycle;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 use criterion::{criterion_group, criterion_main, Criterion};
 
 fn wltc(c: &mut Criterion) {
@@ -20,7 +21,7 @@ fn wltc(c: &mut Criterion) {
     for kind in StrategyKind::BASELINES {
         group.bench_function(kind.name(), |b| {
             b.iter(|| {
-                let mut s = kind.build(&plant);
+                let mut s = kind.build(&VehicleModel::of(&plant));
                 run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap()
             })
         });

@@ -5,13 +5,13 @@
 
 use brakeblend::config::VehicleConfig;
 use brakeblend::cycle::Cycle;
-use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
-use brakeblend::strategy::{BrakeCommand, RegenLimits, Strategy, StrategyInput, StrategyKind};
+use brakeblend::strategy::{BrakeCommand, SensorFrame, Strategy, StrategyKind};
+use brakeblend::vehicle_model::VehicleModel;
 
 /// Series blending with the motor's braking torque capped at `cap_nm`.
 struct CappedSeries {
-    limits: RegenLimits,
+    model: VehicleModel,
     cap_nm: f64,
 }
 
@@ -20,14 +20,14 @@ impl Strategy for CappedSeries {
         "capped-series"
     }
 
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
-        let wanted = self.limits.motor_for_wheel(input.demand_nm);
-        let motor = wanted.min(self.limits.max_regen_motor_torque(input)).min(self.cap_nm);
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
+        let wanted = self.model.motor_for_wheel(input.demand_nm);
+        let motor = wanted.min(self.model.max_regen_motor_torque(input)).min(self.cap_nm);
         BrakeCommand {
             motor_torque_nm: -motor,
             friction_front_nm: self
-                .limits
-                .friction_front(input.demand_nm, self.limits.wheel_for_motor(motor)),
+                .model
+                .friction_front(input.demand_nm, self.model.wheel_for_motor(motor)),
         }
     }
 }
@@ -39,12 +39,12 @@ fn main() -> brakeblend::Result<()> {
         record: false,
         ..SimSettings::default()
     };
-    let plant = Plant::new(&car, settings.road)?;
+    let model = VehicleModel::new(&car, settings.road)?;
     let mut mine = CappedSeries {
-        limits: RegenLimits::new(&plant),
+        model: model.clone(),
         cap_nm: 50.0,
     };
-    let mut series = StrategyKind::Series.build(&plant);
+    let mut series = StrategyKind::Series.build(&model);
     for strategy in [&mut mine as &mut dyn Strategy, series.as_mut()] {
         let s = run_cycle(&car, &cycle, strategy, &settings)?.summary;
         println!(

@@ -15,6 +15,7 @@ use brakeblend::driver::DriverGains;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn main() -> brakeblend::Result<()> {
     let previous = std::env::args().any(|a| a == "--previous-driver");
@@ -53,7 +54,7 @@ fn main() -> brakeblend::Result<()> {
     for name in EMBEDDED {
         let cycle = Cycle::embedded(name)?;
         let plant = Plant::new(&car, settings.road)?;
-        let mut strategy = StrategyKind::Series.build(&plant);
+        let mut strategy = StrategyKind::Series.build(&VehicleModel::of(&plant));
         let out = run_cycle(&car, &cycle, strategy.as_mut(), &settings)?;
         let s = &out.summary;
         let q = s.drive_quality.clone().unwrap_or_default();

@@ -7,9 +7,9 @@
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
-use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, run_stop, SimSettings, StopSpec};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn main() -> brakeblend::Result<()> {
     let car = VehicleConfig::default();
@@ -20,7 +20,7 @@ fn main() -> brakeblend::Result<()> {
             record: false,
             ..SimSettings::default()
         };
-        let mut s = StrategyKind::Series.build(&Plant::new(&car, Road::Dry)?);
+        let mut s = StrategyKind::Series.build(&VehicleModel::new(&car, Road::Dry)?);
         Ok(if stop {
             run_stop(&car, &StopSpec::default(), s.as_mut(), &settings)?.summary
         } else {

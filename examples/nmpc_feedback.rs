@@ -15,11 +15,11 @@
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::NmpcSettings;
-use brakeblend::plant::Plant;
 use brakeblend::scenario::{find, ScenarioKind};
 use brakeblend::sim::{run_stop, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
-use brakeblend::strategy::{BrakeCommand, Strategy, StrategyInput};
+use brakeblend::strategy::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy};
+use brakeblend::vehicle_model::VehicleModel;
 
 /// The NMPC, recording the correction e it used in every braking period.
 struct Logged {
@@ -32,7 +32,7 @@ impl Strategy for Logged {
     fn name(&self) -> &'static str {
         "nmpc"
     }
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let c = self.nmpc.command(input);
         let e = self.nmpc.correction();
         if input.demand_nm > 0.0 && e != [0.0; 3] {
@@ -42,8 +42,11 @@ impl Strategy for Logged {
         }
         c
     }
-    fn stats(&self) -> Option<serde_json::Value> {
+    fn stats(&self) -> Option<ControllerStats> {
         self.nmpc.stats()
+    }
+    fn solve_times(&self) -> Option<SolveTimes> {
+        self.nmpc.solve_times()
     }
     fn fallbacks(&self) -> u64 {
         self.nmpc.fallbacks()
@@ -75,7 +78,7 @@ fn main() -> brakeblend::Result<()> {
                     ..NmpcSettings::default()
                 };
                 let mut s = Logged {
-                    nmpc: Nmpc::new(&Plant::new(&model_car, road)?, nmpc_settings)?,
+                    nmpc: Nmpc::new(&VehicleModel::new(&model_car, road)?, nmpc_settings)?,
                     sum: [0.0; 3],
                 };
                 let o = run_stop(&plant_car, &spec, &mut s, &settings)?.summary;

@@ -12,11 +12,11 @@
 use brakeblend::config::VehicleConfig;
 use brakeblend::cycle::Cycle;
 use brakeblend::optimizer::NmpcSettings;
-use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, RunOutput, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
 use brakeblend::strategy::series::Series;
-use brakeblend::strategy::{regen_fade, BrakeCommand, RegenLimits, Strategy, StrategyInput};
+use brakeblend::strategy::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy};
+use brakeblend::vehicle_model::VehicleModel;
 
 /// Speed bands, km/h (upper edges; the last is open).
 const BANDS: [(f64, f64); 4] = [(0.0, 10.0), (10.0, 30.0), (30.0, 60.0), (60.0, f64::INFINITY)];
@@ -72,7 +72,7 @@ fn figures(out: &RunOutput, dt: f64) -> Figures {
 struct Shadow {
     nmpc: Nmpc,
     series: Series,
-    limits: RegenLimits,
+    model: VehicleModel,
     log: Vec<[f64; 6]>,
 }
 
@@ -80,15 +80,15 @@ impl Strategy for Shadow {
     fn name(&self) -> &'static str {
         "nmpc"
     }
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let c = self.nmpc.command(input);
         let s = self.series.command(input);
         if input.demand_nm > 0.0 {
             let lo = self.nmpc.last_instance().map_or(0.0, |(p, _)| p.torque_min_nm);
-            let fade = regen_fade(&self.limits.plant().config().calibration, input.v_mps);
+            let fade = self.model.regen_fade(input.v_mps);
             self.log.push([
                 input.v_mps * 3.6,
-                self.limits.motor_for_wheel(input.demand_nm),
+                self.model.motor_for_wheel(input.demand_nm),
                 fade,
                 -c.motor_torque_nm,
                 -s.motor_torque_nm,
@@ -97,8 +97,11 @@ impl Strategy for Shadow {
         }
         c
     }
-    fn stats(&self) -> Option<serde_json::Value> {
+    fn stats(&self) -> Option<ControllerStats> {
         self.nmpc.stats()
+    }
+    fn solve_times(&self) -> Option<SolveTimes> {
+        self.nmpc.solve_times()
     }
     fn fallbacks(&self) -> u64 {
         self.nmpc.fallbacks()
@@ -113,22 +116,22 @@ fn main() -> brakeblend::Result<()> {
         ..SimSettings::default()
     };
     let dt = settings.plant_dt_s;
-    let plant = Plant::new(&car, settings.road)?;
-    let mut series = Series::new(&plant);
+    let model = VehicleModel::new(&car, settings.road)?;
+    let mut series = Series::new(&model);
     let s_out = run_cycle(&car, &cycle, &mut series, &settings)?;
     let s = figures(&s_out, dt);
     drop(s_out);
     let mut shadow = Shadow {
         // The solve budget lifted: the figures are the algorithm's, not the machine load's.
         nmpc: Nmpc::new(
-            &plant,
+            &model,
             NmpcSettings {
                 time_budget_us: 1e9,
                 ..NmpcSettings::default()
             },
         )?,
-        series: Series::new(&plant),
-        limits: RegenLimits::new(&plant),
+        series: Series::new(&model),
+        model: model.clone(),
         log: Vec::new(),
     };
     let n_out = run_cycle(&car, &cycle, &mut shadow, &settings)?;

@@ -6,9 +6,9 @@
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
-use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn main() -> brakeblend::Result<()> {
     let cycle = Cycle::embedded("wltc3b")?;
@@ -17,7 +17,7 @@ fn main() -> brakeblend::Result<()> {
         ..SimSettings::default()
     };
     let eta = |car: &VehicleConfig, kind: StrategyKind| -> brakeblend::Result<f64> {
-        let mut s = kind.build(&Plant::new(car, Road::Dry)?);
+        let mut s = kind.build(&VehicleModel::new(car, Road::Dry)?);
         Ok(run_cycle(car, &cycle, s.as_mut(), &settings)?.summary.recovery_rate)
     };
     let base = VehicleConfig::default();

@@ -6,13 +6,14 @@ use brakeblend::config::VehicleConfig;
 use brakeblend::cycle::Cycle;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn main() -> brakeblend::Result<()> {
     let car = VehicleConfig::default();
     let cycle = Cycle::embedded("wltc3b")?;
     let settings = SimSettings::default();
     let plant = brakeblend::plant::Plant::new(&car, settings.road)?;
-    let mut strategy = StrategyKind::Series.build(&plant);
+    let mut strategy = StrategyKind::Series.build(&VehicleModel::of(&plant));
     let out = run_cycle(&car, &cycle, strategy.as_mut(), &settings)?;
     let s = &out.summary;
     println!(

@@ -90,6 +90,19 @@ pub struct RoadLoad {
 }
 
 impl RoadLoad {
+    /// The road load of the car as the vehicle model `m` describes it (the driver's
+    /// knowledge of the car), as [`RoadLoad::from_plant`].
+    pub fn from_model(m: &crate::vehicle_model::VehicleModel) -> Self {
+        let b = &m.body;
+        let r = m.tire_radius_m;
+        Self {
+            mass_eff_kg: b.mass_kg + (m.inertia_front + m.inertia_rear) / (r * r),
+            a_n: b.rolling_resistance * b.mass_kg * G * b.grade_rad.cos() + b.grade_force(),
+            b_n_per_mps: 0.0,
+            c_n_per_mps2: b.aero_coeff,
+        }
+    }
+
     /// The road load of the car `plant` models (SPEC §3: paper eq. 2 drag, rolling resistance
     /// f_r·m·g·cosθ, grade m·g·sinθ) and its effective mass, as in `driver.rs`.
     pub fn from_plant(plant: &Plant) -> Self {

@@ -21,7 +21,7 @@
 
 use crate::cycle::Cycle;
 use crate::drive_quality::RoadLoad;
-use crate::plant::Plant;
+use crate::vehicle_model::VehicleModel;
 
 /// Driver gains. The feed-forward carries the trace; the PI gains (unchanged since they were
 /// tuned for WLTC 3b within 1 km/h RMSE with every strategy) correct the remainder. The checks
@@ -85,15 +85,15 @@ pub struct Driver {
 }
 
 impl Driver {
-    /// A driver for the car `plant` models.
-    pub fn new(plant: &Plant, gains: DriverGains) -> Self {
+    /// A driver who knows the car as `model` describes it.
+    pub fn new(model: &VehicleModel, gains: DriverGains) -> Self {
         // m_eff = m + (J_front + J_rear)/R_t², road load f_r·m·g·cosθ + m·g·sinθ + ½ρC_dA_F·v².
-        let road = RoadLoad::from_plant(plant);
+        let road = RoadLoad::from_model(model);
         Self {
             gains,
             integral_n: 0.0,
             mass_eff_kg: road.mass_eff_kg,
-            radius_m: plant.tire_radius_m,
+            radius_m: model.tire_radius_m,
             aero_coeff: road.c_n_per_mps2,
             road_n: road.a_n,
         }
@@ -136,8 +136,8 @@ mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
 
-    fn setup() -> (Plant, Driver) {
-        let p = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+    fn setup() -> (VehicleModel, Driver) {
+        let p = VehicleModel::new(&VehicleConfig::default(), Road::Dry).unwrap();
         let d = Driver::new(&p, DriverGains::default());
         (p, d)
     }

@@ -1,7 +1,7 @@
 //! Figures of a run and of a comparison, as PNG (the paper's Figures 7–11 and 13).
 //!
 //! Everything is drawn with `plotters` into an in-memory RGB bitmap, encoded with `png` and
-//! written atomically ([`crate::report::write_atomic`]). Text uses DejaVu Sans embedded in the
+//! written atomically ([`crate::output::write_atomic`]). Text uses DejaVu Sans embedded in the
 //! binary (`assets/DejaVuSans.ttf`, licence in `assets/DejaVuSans-LICENSE.txt`) through
 //! plotters' `ab_glyph` font backend: no system font, fontconfig or font-kit code is compiled
 //! in, so the figures render the same on a bare machine.
@@ -15,7 +15,7 @@
 
 use crate::error::{Error, Result};
 use crate::metrics::Summary;
-use crate::report::{create_dir, write_atomic};
+use crate::output::{create_dir, write_atomic};
 use crate::sim::Sample;
 use crate::units::G;
 use ab_glyph::{point, Font, FontRef, PxScale, ScaleFont};
@@ -1008,7 +1008,7 @@ mod tests {
             let car = crate::config::VehicleConfig::default();
             let settings = crate::sim::SimSettings::default();
             let plant = crate::plant::Plant::new(&car, settings.road).unwrap();
-            let mut s = crate::strategy::StrategyKind::Friction.build(&plant);
+            let mut s = crate::strategy::StrategyKind::Friction.build(&crate::vehicle_model::VehicleModel::of(&plant));
             let stop = crate::sim::StopSpec {
                 from_kmh: 10.0,
                 ..Default::default()

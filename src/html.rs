@@ -10,7 +10,7 @@
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
 use crate::metrics::Summary;
-use crate::report::write_atomic;
+use crate::output::write_atomic;
 use crate::units::G;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

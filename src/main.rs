@@ -8,7 +8,6 @@ use brakeblend::error::{Error, Result};
 use brakeblend::figures::{self, RunKind};
 use brakeblend::metrics::Summary;
 use brakeblend::optimizer::NmpcSettings;
-use brakeblend::plant::Plant;
 use brakeblend::scenario::{self, Scenario};
 use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
 use brakeblend::strategy::{StrategyKind, StrategySpec};
@@ -354,11 +353,11 @@ impl Job {
     fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec) -> Result<RunOutput> {
         match self {
             Job::Cycle(c) => {
-                let mut s = spec.build(&Plant::new(car, settings.road)?)?;
+                let mut s = spec.build(&brakeblend::vehicle_model::VehicleModel::new(car, settings.road)?)?;
                 run_cycle(car, c, s.as_mut(), settings)
             }
             Job::Stop(st) => {
-                let mut s = spec.build(&Plant::new(car, settings.road)?)?;
+                let mut s = spec.build(&brakeblend::vehicle_model::VehicleModel::new(car, settings.road)?)?;
                 run_stop(car, st, s.as_mut(), settings)
             }
             Job::Scenario(sc) => sc.run(car, settings, &|p| spec.build(p)),
@@ -489,7 +488,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         None => scenario::all(),
     };
     check_out_dir(&a.out, "suite.csv", a.force)?;
-    report::create_dir(&a.out)?;
+    brakeblend::output::create_dir(&a.out)?;
     let base = SimSettings::default();
     let nmpc = NmpcArgs {
         horizon: None,
@@ -502,7 +501,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         .build()
         .map_err(|e| Error::Usage(format!("cannot start worker threads: {e}")))?;
     let total = (scenarios.len() * a.strategies.len()) as u64;
-    let bar = report::progress_bar(total, "suite");
+    let bar = progress_bar(total, "suite");
     // One task per scenario: its strategies run in order so its comparison figures can be made
     // and its time series dropped before the next; scenarios run in parallel.
     let results: Vec<report::SuiteScenario> = pool.install(|| {
@@ -629,7 +628,8 @@ fn cmd_bench(a: BenchArgs) -> Result<()> {
     let s = SimSettings::default();
     let mut times = Vec::with_capacity(a.runs);
     for i in 0..a.runs {
-        let mut strategy = StrategySpec::new(a.strategy).build(&Plant::new(&car, s.road)?)?;
+        let mut strategy =
+            StrategySpec::new(a.strategy).build(&brakeblend::vehicle_model::VehicleModel::new(&car, s.road)?)?;
         let t = std::time::Instant::now();
         let out = run_cycle(&car, &cycle, strategy.as_mut(), &s)?;
         let el = t.elapsed().as_secs_f64();
@@ -685,4 +685,20 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// A progress bar on stderr when it is a terminal; hidden otherwise (CI, pipes).
+pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
+    use std::io::IsTerminal;
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) =
+        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
+    {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar.set_prefix(label.to_string());
+    bar
 }

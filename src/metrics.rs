@@ -6,8 +6,10 @@
 //! [`StepOutputs`] (never from the decimated record), so they do not depend on the
 //! recording rate.
 
+use crate::fault::Fault;
 use crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
 use crate::plant::{Plant, PlantState, StepOutputs};
+use crate::strategy::{ControllerStats, SolveTimes};
 use crate::units::{j_to_kj, mps_to_kmh};
 use serde::Serialize;
 
@@ -116,15 +118,60 @@ pub struct Summary {
     pub stop: Option<StopMetrics>,
     /// Injected faults and what they did (empty without faults).
     #[serde(skip_serializing_if = "Vec::is_empty")]
-    pub faults: Vec<crate::sim::FaultReport>,
-    /// Controller statistics (NMPC).
+    pub faults: Vec<FaultReport>,
+    /// Controller statistics (optimisation-based strategies), deterministic.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub controller: Option<serde_json::Value>,
+    pub controller: Option<ControllerStats>,
     /// SAE J2951 drive quality and the speed tolerance band (cycle runs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive_quality: Option<crate::drive_quality::DriveQuality>,
-    /// Wall-clock time of the run, s (the only field that varies between identical runs).
+    /// Wall-clock figures: the only section that varies between identical runs.
+    pub timing: Timing,
+}
+
+/// Wall-clock figures of a run (`summary.json` `timing`): everything that is not
+/// deterministic, kept apart so that two runs can be compared field by field without it.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct Timing {
+    /// Wall-clock time of the run, s.
     pub wall_time_s: f64,
+    /// The controller's solve times, µs (optimisation-based strategies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solve_time_us: Option<SolveTimes>,
+}
+
+/// What one injected fault did (`summary.json` `faults` section).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultReport {
+    /// The fault as scheduled.
+    #[serde(flatten)]
+    pub fault: Fault,
+    /// When the brake ECU detected a fault at or after the onset, s (`None`: not detected).
+    pub detected_at_s: Option<f64>,
+    /// What it detected.
+    pub detection: Option<String>,
+    /// Largest braking shortfall after the onset: demand − (friction + motor braking torque at
+    /// the wheels), N·m.
+    pub max_shortfall_nm: f64,
+    /// Time after the onset with the delivered braking torque below 95 % of the demand, s.
+    pub shortfall_s: f64,
+    /// Time from the onset to the last moment (within 5 s) the delivered torque was below 95 %
+    /// of the demand, s: how long until braking was back within 5 % for good.
+    pub recovered_after_s: f64,
+}
+
+impl FaultReport {
+    /// The report of `fault` before the run: nothing detected, no shortfall.
+    pub fn new(fault: Fault) -> Self {
+        Self {
+            fault,
+            detected_at_s: None,
+            detection: None,
+            max_shortfall_nm: 0.0,
+            shortfall_s: 0.0,
+            recovered_after_s: 0.0,
+        }
+    }
 }
 
 /// Adhesion use f_i = |F_xi|/F_zi while braking at rates z = −v̇/g in [0.15, 0.8], the range
@@ -310,7 +357,7 @@ impl Metrics {
         }
     }
 
-    /// The summary at final state `s`. Names and `wall_time_s` are filled by the caller.
+    /// The summary at final state `s`. Names and `timing` are filled by the caller.
     pub fn finish(&self, plant: &Plant, s: &PlantState) -> Summary {
         let e = &self.e;
         let kin_change = plant.kinetic_energy(s) - self.kin_start;

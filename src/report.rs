@@ -5,34 +5,9 @@
 
 use crate::error::{Error, Result};
 use crate::metrics::Summary;
+use crate::output::{create_dir, write_atomic};
 use crate::sim::{RunOutput, Sample};
-use std::io::Write;
 use std::path::Path;
-
-/// Writes `bytes` to `path` atomically (temporary file + rename).
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
-    let write = || -> std::io::Result<()> {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    };
-    write().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
-}
-
-/// Creates `dir` (and parents), naming it in the error if that fails.
-pub fn create_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
-}
 
 /// `x` rounded to `digits` (1 ..= 17) significant digits (so the shortest round-trip text is
 /// short). Finite for every finite `x`: where the decimal scale 10^(digits − 1 − ⌊log₁₀|x|⌋)
@@ -140,19 +115,11 @@ pub fn human_summary(s: &Summary) -> String {
         ));
     }
     if let Some(c) = &s.controller {
-        if let (Some(n), Some(fb)) = (c.get("solves"), c.get("fallbacks")) {
-            let p50 = c
-                .pointer("/solve_time_us/p50")
-                .and_then(|x| x.as_f64())
-                .unwrap_or(f64::NAN);
-            let p99 = c
-                .pointer("/solve_time_us/p99")
-                .and_then(|x| x.as_f64())
-                .unwrap_or(f64::NAN);
-            lines.push(format!(
-                "  controller: {n} solves, median {p50:.1} us, p99 {p99:.1} us, {fb} fallbacks"
-            ));
-        }
+        let (p50, p99) = s.timing.solve_time_us.map_or((f64::NAN, f64::NAN), |t| (t.p50, t.p99));
+        lines.push(format!(
+            "  controller: {} solves, median {p50:.1} us, p99 {p99:.1} us, {} fallbacks",
+            c.solves, c.fallbacks
+        ));
     }
     lines.push(format!(
         "  energy audit residual {:.3e} kJ ({:.2e} of its largest term)",
@@ -254,22 +221,6 @@ mod tests {
             "{md}"
         );
     }
-}
-
-/// A progress bar on stderr when it is a terminal; hidden otherwise (CI, pipes).
-pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {
-    use std::io::IsTerminal;
-    if !std::io::stderr().is_terminal() {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    if let Ok(style) =
-        indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} runs, {elapsed} elapsed, ETA {eta}")
-    {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar.set_prefix(label.to_string());
-    bar
 }
 
 /// One scenario of a suite: each strategy's summary or its error, and the comparison figures.

@@ -5,9 +5,9 @@ use crate::config::{Road, VehicleConfig};
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
 use crate::fault::{Axle, Fault, FaultKind, Signal};
-use crate::plant::Plant;
 use crate::sim::{run_cycle, run_stop, RoadSwitch, RunOutput, SimSettings, StopSpec};
 use crate::strategy::Strategy;
+use crate::vehicle_model::VehicleModel;
 
 /// What a scenario runs.
 #[derive(Debug, Clone, PartialEq)]
@@ -248,11 +248,11 @@ impl Scenario {
         &self,
         base_car: &VehicleConfig,
         base: &SimSettings,
-        build: &dyn Fn(&Plant) -> Result<Box<dyn Strategy>>,
+        build: &dyn Fn(&VehicleModel) -> Result<Box<dyn Strategy>>,
     ) -> Result<RunOutput> {
         let car = self.vehicle(base_car);
         let settings = self.settings(base);
-        let mut strategy = build(&Plant::new(&car, settings.road)?)?;
+        let mut strategy = build(&VehicleModel::new(&car, settings.road)?)?;
         let mut out = match &self.kind {
             ScenarioKind::Cycle(name) => run_cycle(&car, &Cycle::embedded(name)?, strategy.as_mut(), &settings)?,
             ScenarioKind::Stop(spec) => run_stop(&car, spec, strategy.as_mut(), &settings)?,

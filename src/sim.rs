@@ -8,11 +8,12 @@ use crate::drive_quality::{DriveQualityMeter, RoadLoad};
 use crate::driver::{Driver, DriverGains};
 use crate::error::{Error, Result};
 use crate::fault::{Fault, FaultKind, Sensors};
-use crate::metrics::{Metrics, StopMetrics, Summary};
+use crate::metrics::{FaultReport, Metrics, StopMetrics, Summary};
 use crate::plant::{ActuatorCommand, Plant, PlantState, MAX_PLANT_STEP_S, MIN_PLANT_STEP_S};
-use crate::strategy::{Strategy, StrategyInput};
+use crate::strategy::{SensorFrame, Strategy};
 use crate::supervisor::Supervisor;
 use crate::units::{mps_to_kmh, G};
+use crate::vehicle_model::VehicleModel;
 use serde::Serialize;
 
 /// Step sizes, recording rate and initial conditions of a run.
@@ -240,7 +241,7 @@ pub fn run_cycle(
     let mut state = plant.rolling_state(cycle.speed_at(t0), settings.soc0);
     state.time_s = t0;
     let t_end = *cycle.time_s().last().unwrap_or(&t0);
-    let driver = Driver::new(&plant, settings.driver);
+    let driver = Driver::new(&VehicleModel::of(&plant), settings.driver);
     let road = RoadLoad::from_plant(&plant);
     let mut quality = DriveQualityMeter::new(road);
     let mut out = simulate(
@@ -353,25 +354,6 @@ pub fn run_stop(
     Ok(out)
 }
 
-/// What one injected fault did (`summary.json` `faults` section).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FaultReport {
-    #[serde(flatten)]
-    pub fault: Fault,
-    /// When the brake ECU detected a fault at or after the onset, s (`None`: not detected).
-    pub detected_at_s: Option<f64>,
-    /// What it detected.
-    pub detection: Option<String>,
-    /// Largest braking shortfall after the onset: demand − (friction + motor braking torque at
-    /// the wheels), N·m.
-    pub max_shortfall_nm: f64,
-    /// Time after the onset with the delivered braking torque below 95 % of the demand, s.
-    pub shortfall_s: f64,
-    /// Time from the onset to the last moment (within 5 s) the delivered torque was below 95 %
-    /// of the demand, s: how long until braking was back within 5 % for good.
-    pub recovered_after_s: f64,
-}
-
 /// Tracks the hard-stop figures.
 #[derive(Debug, Default)]
 struct StopTracker {
@@ -418,19 +400,8 @@ fn simulate(
     let mut step_count: usize = 0;
     let mut handover = 1.0_f64;
     let mut sensors = Sensors::new(&settings.faults);
-    let mut supervisor = Supervisor::new(plant);
-    let mut fault_reports: Vec<FaultReport> = settings
-        .faults
-        .iter()
-        .map(|f| FaultReport {
-            fault: *f,
-            detected_at_s: None,
-            detection: None,
-            max_shortfall_nm: 0.0,
-            shortfall_s: 0.0,
-            recovered_after_s: 0.0,
-        })
-        .collect();
+    let mut supervisor = Supervisor::new(&VehicleModel::of(plant));
+    let mut fault_reports: Vec<FaultReport> = settings.faults.iter().map(|f| FaultReport::new(*f)).collect();
     let mut fallbacks_seen = 0;
     let mut tcs = 1.0_f64;
     let mut road_switch = settings.road_switch;
@@ -478,33 +449,28 @@ fn simulate(
                 }
             }
         };
-        // Actuator and controller faults in force from their onset.
+        // Actuator faults and the ECU's compute overrun, in force from their onset.
         let run_t = t - t_start;
+        let mut compute_budget_us = f64::INFINITY;
         for f in &settings.faults {
             if run_t >= f.at_s {
                 match f.kind {
                     FaultKind::MotorUnavailable => plant.faults.motor_available = false,
                     FaultKind::MotorCapped { cap_nm } => plant.faults.motor_cap_nm = cap_nm,
                     FaultKind::ChargeRefused => plant.faults.charge_refused = true,
-                    FaultKind::NmpcBudgetExhausted => strategy.set_budget_exhausted(true),
+                    FaultKind::NmpcBudgetExhausted => compute_budget_us = 0.0,
                     _ => {}
                 }
             }
         }
         let measured = sensors.measure(run_t, state.v_mps, state.omega_front, state.omega_rear);
-        let input = StrategyInput {
+        let input = SensorFrame {
             time_s: t,
-            dt_s: control_dt,
             v_mps: measured.v_mps,
             omega_front: measured.omega_front,
             omega_rear: measured.omega_rear,
-            soc: state.soc,
-            charge_current_limit_a: plant.charge_current_limit(state.soc),
-            charge_power_limit_w: plant.charge_power_limit(state.soc),
-            battery_ocv_v: plant.battery.ocv(state.soc),
-            motor_torque_nm: state.motor_torque_nm,
-            slip_limit: plant.slip_limit(),
-            demand_nm: t_total,
+            compute_budget_us,
+            ..plant.measure(&state, control_dt, t_total)
         };
         // The brake ECU checks the measurements; once a fault is latched the strategy is no
         // longer consulted and friction takes over (supervisor docs).
@@ -676,6 +642,7 @@ fn simulate(
         None => settings.road.name().to_string(),
     };
     summary.controller = strategy.stats();
+    summary.timing.solve_time_us = strategy.solve_times();
     for r in &mut fault_reports {
         if let Some(d) = supervisor
             .detections
@@ -710,7 +677,7 @@ fn simulate(
             abs_active_s: tracker.abs_active_s,
         });
     }
-    summary.wall_time_s = wall.elapsed().as_secs_f64();
+    summary.timing.wall_time_s = wall.elapsed().as_secs_f64();
     Ok(RunOutput { summary, series })
 }
 
@@ -741,9 +708,9 @@ mod tests {
         let mut plant = Plant::new(&cfg, settings.road).unwrap();
         plant.phantom.force_n = force_n;
         plant.phantom.torque_nm = torque_nm;
-        let mut strategy = StrategyKind::Series.build(&plant);
+        let mut strategy = StrategyKind::Series.build(&VehicleModel::of(&plant));
         let state = plant.rolling_state(0.0, settings.soc0);
-        let driver = Driver::new(&plant, settings.driver);
+        let driver = Driver::new(&VehicleModel::of(&plant), settings.driver);
         let mut quality = DriveQualityMeter::new(RoadLoad::from_plant(&plant));
         let demand = Demand::Cycle {
             cycle: &cycle,

@@ -20,8 +20,8 @@
 //! friction brake's own time constant τ_h, so that with the brake's first-order response the
 //! sum stays at the demand during the handover.
 
-use crate::plant::Plant;
-use crate::strategy::{BrakeCommand, RegenLimits, StrategyInput};
+use crate::strategy::{BrakeCommand, SensorFrame};
+use crate::vehicle_model::VehicleModel;
 use serde::Serialize;
 
 /// One detection: when and why.
@@ -34,7 +34,7 @@ pub struct Detection {
 /// The supervisor's state.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
-    limits: RegenLimits,
+    model: VehicleModel,
     motor_tau_s: f64,
     brake_tau_s: f64,
     expected_motor_nm: f64,
@@ -61,12 +61,12 @@ const MOTOR_TOLERANCE_NM: f64 = 15.0;
 const MOTOR_TOLERANCE_REL: f64 = 0.15;
 
 impl Supervisor {
-    /// A supervisor for the car `plant` models (the ECU's healthy model of it).
-    pub fn new(plant: &Plant) -> Self {
+    /// A supervisor calibrated with `model` (the ECU's healthy model of the car).
+    pub fn new(model: &VehicleModel) -> Self {
         Self {
-            limits: RegenLimits::new(plant),
-            motor_tau_s: plant.motor.time_constant_s,
-            brake_tau_s: plant.brake.time_constant_s,
+            model: model.clone(),
+            motor_tau_s: model.motor.time_constant_s,
+            brake_tau_s: model.brake.time_constant_s,
             expected_motor_nm: 0.0,
             mismatch_periods: 0,
             implausible_s: [0.0; 2],
@@ -113,7 +113,7 @@ impl Supervisor {
     }
 
     /// Checks this period's measurements (`abs_active` from the hydraulic unit).
-    pub fn check(&mut self, input: &StrategyInput, abs_active: bool) {
+    pub fn check(&mut self, input: &SensorFrame, abs_active: bool) {
         let t = input.time_s;
         let dt = input.dt_s;
         let signals = [
@@ -139,7 +139,7 @@ impl Supervisor {
         if !input.v_mps.is_finite() {
             return;
         }
-        let r = self.limits.plant().tire_radius_m;
+        let r = self.model.tire_radius_m;
         let omegas = [input.omega_front, input.omega_rear];
         let names = ["front", "rear"];
         let mut deviating = [false; 2];
@@ -204,7 +204,7 @@ impl Supervisor {
 
     /// The command to send: the strategy's while healthy (`None` when it was not asked),
     /// else the degraded handover to friction for demand `input.demand_nm`.
-    pub fn arbitrate(&mut self, input: &StrategyInput, asked: Option<BrakeCommand>) -> BrakeCommand {
+    pub fn arbitrate(&mut self, input: &SensorFrame, asked: Option<BrakeCommand>) -> BrakeCommand {
         if !self.degraded {
             if let Some(c) = asked {
                 return c;
@@ -225,27 +225,23 @@ impl Supervisor {
         };
         BrakeCommand {
             motor_torque_nm: motor,
-            friction_front_nm: self.limits.friction_front(input.demand_nm, 0.0),
+            friction_front_nm: self.model.friction_front(input.demand_nm, 0.0),
         }
     }
 
     /// Advances the ECU's model of the motor's response to the command `motor_cmd_nm` sent for
     /// the coming period: clipped to the envelope at the measured motor speed i_t·ω₁ and to the
     /// BMS charge-power limit of `input`, then the first-order lag τ_m over one period.
-    pub fn expect(&mut self, motor_cmd_nm: f64, input: &StrategyInput) {
-        let p = self.limits.plant();
-        let w_m = p.gear_ratio * input.omega_front;
-        let lo = if w_m.is_finite() {
-            let env = p.motor.max_regen_torque(w_m);
-            p.motor
-                .regen_torque_for_power(env, w_m, -input.charge_power_limit_w.max(0.0))
-        } else {
-            -p.motor.regen_peak_torque_nm
-        };
+    pub fn expect(&mut self, motor_cmd_nm: f64, input: &SensorFrame) {
+        let m = &self.model;
+        let w_m = m.gear_ratio * input.omega_front;
+        let lo = -m
+            .motor
+            .regen_torque_limit(w_m, input.charge_power_limit_w, f64::INFINITY);
         let hi = if w_m.is_finite() {
-            p.motor.max_drive_torque(w_m)
+            m.motor.max_drive_torque(w_m)
         } else {
-            p.motor.peak_torque_nm
+            m.motor.peak_torque_nm
         };
         let target = motor_cmd_nm.clamp(lo.min(0.0), hi);
         let alpha = 1.0 - (-input.dt_s / self.motor_tau_s).exp();

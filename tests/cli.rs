@@ -167,7 +167,7 @@ fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
         "slip_rear_min",
         "slip_violation_s",
         "energy_balance_rel_error",
-        "wall_time_s",
+        "timing",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }

@@ -8,6 +8,7 @@ use brakeblend::plant::Plant;
 use brakeblend::scenario;
 use brakeblend::sim::{run_cycle, RunOutput, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn run(cycle: &str, kind: StrategyKind) -> Summary {
     let car = VehicleConfig::default();
@@ -16,7 +17,7 @@ fn run(cycle: &str, kind: StrategyKind) -> Summary {
         ..SimSettings::default()
     };
     let plant = Plant::new(&car, settings.road).unwrap();
-    let mut s = kind.build(&plant);
+    let mut s = kind.build(&VehicleModel::of(&plant));
     run_cycle(&car, &Cycle::embedded(cycle).unwrap(), s.as_mut(), &settings)
         .unwrap()
         .summary
@@ -104,7 +105,7 @@ fn recorded_series_does_not_grow_with_the_plant_step() {
             ..SimSettings::default()
         };
         let plant = Plant::new(&car, settings.road).unwrap();
-        let mut s = StrategyKind::Series.build(&plant);
+        let mut s = StrategyKind::Series.build(&VehicleModel::of(&plant));
         let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap();
         lens.push(out.series.len());
         regen.push(out.summary.energy_kj.regen_battery);

@@ -1,13 +1,13 @@
 //! Determinism (issue 5): identical inputs give a byte-identical `summary.json` apart from the
-//! wall-clock fields (`wall_time_s`, `controller.solve_time_us`), across runs and across the
+//! wall-clock section (`timing`: `wall_time_s`, `solve_time_us`), across runs and across the
 //! thread counts of `suite`; a golden test pins the WLTC 3b totals of each strategy so
 //! that a change in physics shows up as a failing test with a clear diff.
 
 use brakeblend::config::VehicleConfig;
 use brakeblend::cycle::Cycle;
-use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::{StrategyKind, StrategySpec};
+use brakeblend::vehicle_model::VehicleModel;
 use std::path::Path;
 use std::process::Command;
 
@@ -24,10 +24,8 @@ fn without_wall_clock(path: &Path) -> String {
     let text = std::fs::read_to_string(path).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let o = v.as_object_mut().unwrap();
-    o.remove("wall_time_s");
-    if let Some(c) = o.get_mut("controller").and_then(|c| c.as_object_mut()) {
-        c.remove("solve_time_us");
-    }
+    // Everything that is not deterministic lives in one section.
+    assert!(o.remove("timing").is_some(), "summary.json has a timing section");
     serde_json::to_string_pretty(&v).unwrap()
 }
 
@@ -162,7 +160,7 @@ fn golden_wltc3b_totals_of_each_strategy() {
         // The NMPC's wall-clock budget is a safety net that a loaded machine could trip; the
         // golden figures are those of the algorithm, so it is lifted here.
         spec.nmpc.time_budget_us = 1e9;
-        let mut s = spec.build(&Plant::new(&car, settings.road).unwrap()).unwrap();
+        let mut s = spec.build(&VehicleModel::new(&car, settings.road).unwrap()).unwrap();
         let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
         let n = kind.name();
         close(&format!("{n} E_reg"), out.energy_kj.regen_battery, e_reg);

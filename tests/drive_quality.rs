@@ -11,6 +11,7 @@ use brakeblend::metrics::Summary;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, run_stop, SimSettings, StopSpec};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn settings() -> SimSettings {
     SimSettings {
@@ -22,7 +23,7 @@ fn settings() -> SimSettings {
 fn series(cycle: &str) -> Summary {
     let car = VehicleConfig::default();
     let s = settings();
-    let mut strategy = StrategyKind::Series.build(&Plant::new(&car, s.road).unwrap());
+    let mut strategy = StrategyKind::Series.build(&VehicleModel::new(&car, s.road).unwrap());
     run_cycle(&car, &Cycle::embedded(cycle).unwrap(), strategy.as_mut(), &s)
         .unwrap()
         .summary
@@ -155,7 +156,7 @@ fn wltc3b_and_us06_figures() {
 fn stops_carry_no_drive_quality_and_the_json_names_it_for_cycles() {
     let car = VehicleConfig::default();
     let s = settings();
-    let mut strategy = StrategyKind::Series.build(&Plant::new(&car, s.road).unwrap());
+    let mut strategy = StrategyKind::Series.build(&VehicleModel::new(&car, s.road).unwrap());
     let stop = run_stop(&car, &StopSpec::default(), strategy.as_mut(), &s)
         .unwrap()
         .summary;

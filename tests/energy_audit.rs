@@ -12,6 +12,7 @@ use brakeblend::report::timeseries_csv;
 use brakeblend::sim::{run_stop, RunOutput, SimSettings, StopSpec};
 use brakeblend::strategy::StrategyKind;
 use brakeblend::units::{kmh_to_mps, G};
+use brakeblend::vehicle_model::VehicleModel;
 use proptest::prelude::*;
 
 fn stop_at(kind: StrategyKind, road: Road, intensity: f64, plant_dt_s: f64) -> RunOutput {
@@ -25,7 +26,7 @@ fn stop_at(kind: StrategyKind, road: Road, intensity: f64, plant_dt_s: f64) -> R
         intensity,
         ..StopSpec::default()
     };
-    let mut s = kind.build(&Plant::new(&car, road).unwrap());
+    let mut s = kind.build(&VehicleModel::new(&car, road).unwrap());
     run_stop(&car, &spec, s.as_mut(), &settings).unwrap()
 }
 

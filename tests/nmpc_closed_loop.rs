@@ -9,6 +9,7 @@ use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
 use brakeblend::strategy::series::Series;
+use brakeblend::vehicle_model::VehicleModel;
 
 #[test]
 fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
@@ -21,14 +22,14 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
         road: Road::Dry,
         ..SimSettings::default()
     };
-    let series = run_cycle(&cfg, &cycle, &mut Series::new(&plant), &sim).unwrap();
+    let series = run_cycle(&cfg, &cycle, &mut Series::new(&VehicleModel::of(&plant)), &sim).unwrap();
     // The wall-clock budget (10 ms a solve) is a safety net that a loaded machine can trip;
     // "no fallback" is a property of the algorithm, so it is lifted here.
     let settings = NmpcSettings {
         time_budget_us: 1e9,
         ..NmpcSettings::default()
     };
-    let mut nmpc = Nmpc::new(&plant, settings).unwrap();
+    let mut nmpc = Nmpc::new(&VehicleModel::of(&plant), settings).unwrap();
     let out = run_cycle(&cfg, &cycle, &mut nmpc, &sim).unwrap();
     out.check_energy_balance(0.005).unwrap();
     let (s, n) = (&series.summary, &out.summary);
@@ -46,9 +47,9 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
     );
     assert_eq!(n.slip_violation_s, 0.0);
     let c = n.controller.as_ref().expect("nmpc reports its statistics");
-    assert_eq!(c["fallbacks"], 0, "{c}");
-    assert!(c["solves"].as_u64().unwrap() > 10_000, "{c}");
-    assert!(c["max_current_violation_a"].as_f64().unwrap() < 0.5, "{c}");
+    assert_eq!(c.fallbacks, 0, "{c:?}");
+    assert!(c.solves > 10_000, "{c:?}");
+    assert!(c.max_current_violation_a < 0.5, "{c:?}");
 }
 
 /// Prints the tables of docs/nmpc.md §6 (`cargo test --release --test nmpc_closed_loop --
@@ -77,8 +78,8 @@ fn results_tables() {
     println!("| strategy | η_reg | E_reg kJ | Σ|ΔT_m| N·m | slip viol. s | SOC end | iter. mean | fallbacks | solve p50 µs | p99 µs | max µs | run s |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut rows: Vec<(String, Box<dyn Strategy>)> = vec![
-        ("series".into(), Box::new(Series::new(&plant))),
-        ("parallel".into(), Box::new(Parallel::new(&plant))),
+        ("series".into(), Box::new(Series::new(&VehicleModel::of(&plant)))),
+        ("parallel".into(), Box::new(Parallel::new(&VehicleModel::of(&plant)))),
     ];
     let variants: Vec<(&str, NmpcSettings)> = vec![
         ("nmpc (defaults)", NmpcSettings::default()),
@@ -150,12 +151,15 @@ fn results_tables() {
         ..s
     };
     for (l, s) in variants {
-        rows.push((l.into(), Box::new(Nmpc::new(&plant, lifted(s)).unwrap())));
+        rows.push((
+            l.into(),
+            Box::new(Nmpc::new(&VehicleModel::of(&plant), lifted(s)).unwrap()),
+        ));
     }
     for (l, s) in rows.iter_mut() {
         let o = run_cycle(&cfg, &cyc, s.as_mut(), &sim).unwrap().summary;
-        let c = o.controller.clone().unwrap_or_default();
-        let t = &c["solve_time_us"];
+        let c = serde_json::to_value(&o.controller).unwrap();
+        let t = serde_json::to_value(o.timing.solve_time_us).unwrap();
         println!(
             "| {l} | {:.2} % | {:.0} | {:.0} | {:.3} | {:.4} | {} | {} | {} | {} | {} | {:.2} |",
             100.0 * o.recovery_rate,
@@ -168,7 +172,7 @@ fn results_tables() {
             num(&t["p50"], 1),
             num(&t["p99"], 1),
             num(&t["max"], 0),
-            o.wall_time_s
+            o.timing.wall_time_s
         );
     }
     println!();
@@ -182,16 +186,16 @@ fn results_tables() {
             ..SimSettings::default()
         };
         let mut v: Vec<(&str, Box<dyn Strategy>)> = vec![
-            ("series", Box::new(Series::new(&plant))),
+            ("series", Box::new(Series::new(&VehicleModel::of(&plant)))),
             (
                 "nmpc",
-                Box::new(Nmpc::new(&plant, lifted(NmpcSettings::default())).unwrap()),
+                Box::new(Nmpc::new(&VehicleModel::of(&plant), lifted(NmpcSettings::default())).unwrap()),
             ),
             (
                 "nmpc, gauss_newton",
                 Box::new(
                     Nmpc::new(
-                        &plant,
+                        &VehicleModel::of(&plant),
                         lifted(NmpcSettings {
                             hessian: HessianKind::GaussNewton,
                             ..NmpcSettings::default()
@@ -204,7 +208,7 @@ fn results_tables() {
                 "nmpc, panoc",
                 Box::new(
                     Nmpc::new(
-                        &plant,
+                        &VehicleModel::of(&plant),
                         lifted(NmpcSettings {
                             solver: SolverKind::Panoc,
                             ..NmpcSettings::default()
@@ -217,8 +221,8 @@ fn results_tables() {
         for (l, s) in v.iter_mut() {
             let o = run_stop(&cfg, &StopSpec::default(), s.as_mut(), &sim).unwrap().summary;
             let st = o.stop.clone().unwrap();
-            let c = o.controller.clone().unwrap_or_default();
-            let t = &c["solve_time_us"];
+            let c = serde_json::to_value(&o.controller).unwrap();
+            let t = serde_json::to_value(o.timing.solve_time_us).unwrap();
             println!(
                 "| {road} | {l} | {:.2} % | {:.2} | {:.2} | {:.3} | {:.3} | {:.0} | {} | {} | {} | {} | {} |",
                 100.0 * o.recovery_rate,

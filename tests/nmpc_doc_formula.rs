@@ -9,6 +9,7 @@
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
 use brakeblend::plant::Plant;
+use brakeblend::vehicle_model::VehicleModel;
 
 const G: f64 = 9.81;
 
@@ -139,7 +140,7 @@ fn the_cost_on_the_doc_page_is_the_cost_in_the_code() {
     let s = NmpcSettings::default();
     let n = 6;
     let ocp = Ocp {
-        model: PredictionModel::new(&plant),
+        model: PredictionModel::new(&VehicleModel::of(&plant)),
         cost: s.cost_config(),
         horizon: n,
         dt_s: s.dt_s,

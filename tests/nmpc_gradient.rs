@@ -14,6 +14,7 @@
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
 use brakeblend::plant::Plant;
+use brakeblend::vehicle_model::VehicleModel;
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -24,7 +25,7 @@ fn ocp(road: Road, horizon: usize) -> Ocp {
         ..NmpcSettings::default()
     };
     Ocp {
-        model: PredictionModel::new(&plant),
+        model: PredictionModel::new(&VehicleModel::of(&plant)),
         cost: s.cost_config(),
         horizon,
         dt_s: s.dt_s,

@@ -13,12 +13,13 @@ use brakeblend::optimizer::{
     HessianKind, NmpcSettings, Ocp, OcpParams, PredictionModel, Solver, SolverKind, SolverOptions, Workspace,
 };
 use brakeblend::plant::Plant;
+use brakeblend::vehicle_model::VehicleModel;
 
 fn ocp(road: Road, n: usize) -> Ocp {
     let plant = Plant::new(&VehicleConfig::default(), road).unwrap();
     let s = NmpcSettings::default();
     Ocp {
-        model: PredictionModel::new(&plant),
+        model: PredictionModel::new(&VehicleModel::of(&plant)),
         cost: s.cost_config(),
         horizon: n,
         dt_s: s.dt_s,
@@ -28,7 +29,7 @@ fn ocp(road: Road, n: usize) -> Ocp {
 fn params(v: f64, s1: f64, s2: f64, demand: f64, imax: f64, smax: f64, prev: f64) -> OcpParams {
     let r = 0.308;
     let plant = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
-    let m = PredictionModel::new(&plant);
+    let m = PredictionModel::new(&VehicleModel::of(&plant));
     let w1 = v * (1.0 + s1) / r;
     OcpParams {
         x0: [v, w1, v * (1.0 + s2) / r],

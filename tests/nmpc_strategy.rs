@@ -5,7 +5,8 @@ use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::optimizer::{NmpcSettings, SolveStatus};
 use brakeblend::plant::{ActuatorCommand, Plant, PlantState, StepOutputs};
 use brakeblend::strategy::nmpc::Nmpc;
-use brakeblend::strategy::{BrakeCommand, Strategy, StrategyInput};
+use brakeblend::strategy::{BrakeCommand, SensorFrame, Strategy};
+use brakeblend::vehicle_model::VehicleModel;
 
 fn plant(road: Road) -> Plant {
     Plant::new(&VehicleConfig::default(), road).unwrap()
@@ -21,21 +22,8 @@ fn settings() -> NmpcSettings {
     }
 }
 
-fn input(p: &Plant, s: &PlantState, demand: f64) -> StrategyInput {
-    StrategyInput {
-        time_s: s.time_s,
-        dt_s: 0.01,
-        v_mps: s.v_mps,
-        omega_front: s.omega_front,
-        omega_rear: s.omega_rear,
-        soc: s.soc,
-        charge_current_limit_a: p.battery.max_charge_current(s.soc),
-        charge_power_limit_w: p.battery.max_charge_power(s.soc),
-        battery_ocv_v: p.battery.ocv(s.soc),
-        motor_torque_nm: s.motor_torque_nm,
-        slip_limit: p.slip_limit(),
-        demand_nm: demand,
-    }
+fn input(p: &Plant, s: &PlantState, demand: f64) -> SensorFrame {
+    p.measure(&s, 0.01, demand)
 }
 
 /// Holds `cmd` for one 10 ms period of 1 ms plant steps; returns the last step's outputs.
@@ -73,7 +61,7 @@ fn a_state_near_the_slip_limit_makes_the_controller_withdraw_motor_torque() {
     calm.friction_front_nm = p.brake.front_share * (demand - 250.0 * 8.28 / 0.97);
     let mut near = calm;
     near.omega_front = 12.0 * 0.86 / p.tire_radius_m;
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     let cmd_calm = c.command(&input(&p, &calm, demand));
     c.reset();
     let cmd_near = c.command(&input(&p, &near, demand));
@@ -130,7 +118,7 @@ fn with_a_binding_charge_limit_the_battery_current_stays_under_it() {
     let p = plant(Road::Dry);
     let mut s = p.rolling_state(20.0, 0.5);
     let demand = 0.3 * p.body.mass_kg * 9.81 * p.tire_radius_m;
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     let mut peak_charge: f64 = 0.0;
     for _ in 0..300 {
         let mut inp = input(&p, &s, demand);
@@ -147,8 +135,8 @@ fn with_a_binding_charge_limit_the_battery_current_stays_under_it() {
     assert!(peak_charge <= 60.0 + 1e-6, "peak charge current {peak_charge} A");
     assert!(peak_charge > 55.0, "the limit binds: peak {peak_charge} A");
     let stats = c.stats().unwrap();
-    assert_eq!(stats["fallbacks"], 0, "{stats}");
-    assert!(stats["max_current_violation_a"].as_f64().unwrap() < 0.1, "{stats}");
+    assert_eq!(stats.fallbacks, 0, "{stats:?}");
+    assert!(stats.max_current_violation_a < 0.1, "{stats:?}");
 }
 
 #[test]
@@ -156,7 +144,7 @@ fn failed_solves_fall_back_to_the_shifted_plan_then_friction_and_are_counted() {
     let p = plant(Road::Dry);
     let mut s = p.rolling_state(20.0, 0.8);
     let demand = 2500.0;
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     // A few good periods build a plan. At SOC 0.8 the pack's V_max binds:
     // I_max = (96·4.2 − OCV)/R = (403.2 − 386.98)/0.1 = 162.2 A, so the OCP's current limit
     // I = P_reg/OCV ≤ I_max caps P_reg at 386.98·162.2 = 62.8 kW, |T_m| ≈ 124 N·m at 20 m/s:
@@ -197,9 +185,9 @@ fn failed_solves_fall_back_to_the_shifted_plan_then_friction_and_are_counted() {
     assert_eq!(f.fallbacks as usize, n + 2);
     assert_eq!(f.fallbacks_friction_only as usize, n);
     let stats = c.stats().unwrap();
-    assert_eq!(stats["fallbacks"].as_u64().unwrap() as usize, n + 2);
-    assert_eq!(stats["fallbacks_friction_only"].as_u64().unwrap() as usize, n);
-    assert_eq!(stats["status_counts"]["out_of_time"].as_u64().unwrap() as usize, n + 2);
+    assert_eq!(stats.fallbacks as usize, n + 2);
+    assert_eq!(stats.fallbacks_friction_only as usize, n);
+    assert_eq!(stats.status_counts.out_of_time as usize, n + 2);
 }
 
 #[test]
@@ -211,7 +199,7 @@ fn error_feedback_is_the_one_step_prediction_error_and_can_be_switched_off() {
             error_feedback: feedback,
             ..settings()
         };
-        let mut c = Nmpc::new(&p, settings).unwrap();
+        let mut c = Nmpc::new(&VehicleModel::of(&p), settings).unwrap();
         let demand = 1800.0;
         let inp0 = input(&p, &s, demand);
         let cmd0 = c.command(&inp0);
@@ -253,7 +241,7 @@ fn error_feedback_is_the_one_step_prediction_error_and_can_be_switched_off() {
 fn stats_have_the_summary_keys_and_count_period_mismatches() {
     let p = plant(Road::Dry);
     let mut s = p.rolling_state(18.0, 0.8);
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     for k in 0..50 {
         let mut inp = input(&p, &s, 2000.0);
         if k == 10 {
@@ -263,25 +251,24 @@ fn stats_have_the_summary_keys_and_count_period_mismatches() {
         hold(&p, &mut s, &cmd);
     }
     let st = c.stats().unwrap();
-    assert_eq!(st["solves"], 50);
-    for key in ["mean", "p50", "p99", "max"] {
-        let v = st["solve_time_us"][key].as_f64().unwrap();
+    assert_eq!(st.solves, 50);
+    let t = c.solve_times().unwrap();
+    for (key, v) in [("mean", t.mean), ("p50", t.p50), ("p99", t.p99), ("max", t.max)] {
         assert!(v > 0.0 && v < 1e6, "{key} = {v}");
     }
-    let t = &st["solve_time_us"];
-    assert!(t["p50"].as_f64() <= t["p99"].as_f64() && t["p99"].as_f64() <= t["max"].as_f64());
+    assert!(t.p50 <= t.p99 && t.p99 <= t.max);
     // The first solve starts cold (full regen at the box bound) against the binding current
     // limit of SOC 0.8, so it iterates; none may reach the default budget of 30.
-    let it = st["iterations_mean"].as_f64().unwrap();
+    let it = st.iterations_mean;
     assert!(it > 0.0 && it < 30.0, "iterations_mean {it}");
-    assert_eq!(st["fallbacks"], 0);
+    assert_eq!(st.fallbacks, 0);
     // 2000 N·m is 0.34 g on a dry road: the predicted front slip stays far inside s_max.
-    assert_eq!(st["max_slip_violation"].as_f64().unwrap(), 0.0);
+    assert_eq!(st.max_slip_violation, 0.0);
     // The current limit binds (162 A, V_max at SOC 0.8) and is soft: the plans exceed it by the
     // penalty's residual only, under 0.5 % of I_max (docs/nmpc.md).
-    let iv = st["max_current_violation_a"].as_f64().unwrap();
+    let iv = st.max_current_violation_a;
     assert!(iv < 0.005 * 162.2, "current violation {iv} A");
-    assert_eq!(st["period_mismatches"], 1);
+    assert_eq!(st.period_mismatches, 1);
     assert_eq!(c.name(), "nmpc");
 }
 
@@ -311,7 +298,7 @@ fn settings_are_validated_at_construction() {
             "dt_s",
         ),
     ] {
-        let e = Nmpc::new(&p, bad).unwrap_err().to_string();
+        let e = Nmpc::new(&VehicleModel::of(&p), bad).unwrap_err().to_string();
         assert!(e.contains(key), "{key}: {e}");
     }
 }
@@ -320,7 +307,7 @@ fn settings_are_validated_at_construction() {
 fn standstill_and_fade_need_no_solve() {
     let p = plant(Road::Dry);
     let s = p.rolling_state(0.3, 0.5);
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     let cmd = c.command(&input(&p, &s, 1500.0));
     assert_eq!(cmd.motor_torque_nm, 0.0);
     assert!((cmd.friction_front_nm - 0.7 * 1500.0).abs() < 1e-9);
@@ -330,9 +317,15 @@ fn standstill_and_fade_need_no_solve() {
 
 #[test]
 fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
+    // The ECU grants no compute time (the frame's budget is 0), as the `nmpc_budget_exhausted`
+    // fault does in the closed loop.
+    let starved = |p: &Plant, s: &PlantState, demand: f64| SensorFrame {
+        compute_budget_us: 0.0,
+        ..input(p, s, demand)
+    };
     let p = plant(Road::Dry);
     let mut s = p.rolling_state(20.0, 0.8);
-    let mut c = Nmpc::new(&p, settings()).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&p), settings()).unwrap();
     let demand = 2000.0;
     for _ in 0..3 {
         let cmd = c.command(&input(&p, &s, demand));
@@ -343,8 +336,7 @@ fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
     // As in the test above, the plan sits at the OCP's current limit (≈ 123 N·m at 20 m/s,
     // SOC 0.8), inside the ECU's hard limit (≈ 128 N·m): the clamp leaves its moves as they are.
     assert!(plan.iter().all(|t| (-126.0..-120.0).contains(t)), "{plan:?}");
-    c.set_budget_exhausted(true);
-    let cmd = c.command(&input(&p, &s, demand));
+    let cmd = c.command(&starved(&p, &s, demand));
     assert_demand_met(&p, demand, &cmd);
     assert_eq!(Strategy::fallbacks(&c), 1);
     assert_eq!(c.last_report().unwrap().status, SolveStatus::OutOfTime);
@@ -352,7 +344,7 @@ fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
     assert_eq!(cmd.motor_torque_nm, plan[1], "{plan:?}");
     let mut applied = Vec::new();
     for _ in 0..15 {
-        let cmd = c.command(&input(&p, &s, demand));
+        let cmd = c.command(&starved(&p, &s, demand));
         assert_demand_met(&p, demand, &cmd);
         applied.push(cmd.motor_torque_nm);
         hold(&p, &mut s, &cmd);
@@ -366,10 +358,9 @@ fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
     assert_eq!(Strategy::fallbacks(&c), 16);
     assert_eq!(c.counters().fallbacks_friction_only, 14);
     // The budget back: the next solve succeeds, and no fallback is added.
-    c.set_budget_exhausted(false);
     let cmd = c.command(&input(&p, &s, demand));
     assert!(c.last_report().unwrap().status.is_success(), "{:?}", c.last_report());
     assert!(cmd.motor_torque_nm < -100.0, "regeneration is back: {cmd:?}");
     assert_eq!(Strategy::fallbacks(&c), 16);
-    assert_eq!(c.stats().unwrap()["status_counts"]["out_of_time"], 16);
+    assert_eq!(c.stats().unwrap().status_counts.out_of_time, 16);
 }

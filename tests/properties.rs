@@ -49,6 +49,7 @@ use brakeblend::optimizer::problem_file::solve_str;
 use brakeblend::plant::{ActuatorCommand, Plant};
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 use proptest::prelude::*;
 use proptest::test_runner::FileFailurePersistence;
 use serde_json::{json, Value};
@@ -182,7 +183,7 @@ proptest! {
         let t_reg = car.motor.regen_peak_torque_nm;
         let p_reg = car.motor.regen_peak_power_w;
         for kind in StrategyKind::BASELINES {
-            let mut strategy = kind.build(&plant);
+            let mut strategy = kind.build(&VehicleModel::of(&plant));
             let out = run_cycle(&car, &cycle, strategy.as_mut(), &settings)
                 .map_err(|e| TestCaseError::fail(format!("{kind}: {e}")))?;
             let summary = serde_json::to_value(&out.summary).unwrap();
@@ -645,7 +646,7 @@ fn soc_stays_at_or_above_zero_when_the_battery_runs_empty() {
     };
     let plant = Plant::new(&car, settings.road).unwrap();
     for kind in StrategyKind::BASELINES {
-        let mut strategy = kind.build(&plant);
+        let mut strategy = kind.build(&VehicleModel::of(&plant));
         let out = run_cycle(&car, &cycle, strategy.as_mut(), &settings).unwrap();
         assert!(out.summary.soc_end >= 0.0, "{kind}: SOC end {}", out.summary.soc_end);
     }

@@ -12,6 +12,7 @@ use brakeblend::error::Error;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, SimSettings, MAX_RECORDED_SAMPLES};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 
 /// A day recorded at 100 Hz still fits.
 const _: () = assert!(MAX_RECORDED_SAMPLES >= 100 * 3600 * 24);
@@ -23,7 +24,7 @@ fn run(text: &str) -> brakeblend::Result<usize> {
     let car = VehicleConfig::default();
     let settings = SimSettings::default();
     let plant = Plant::new(&car, settings.road).unwrap();
-    let mut s = StrategyKind::Series.build(&plant);
+    let mut s = StrategyKind::Series.build(&VehicleModel::of(&plant));
     let cycle = Cycle::from_csv_str(text, "long.csv").unwrap();
     run_cycle(&car, &cycle, s.as_mut(), &settings).map(|o| o.series.len())
 }

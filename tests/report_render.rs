@@ -12,6 +12,7 @@ use brakeblend::html::write_report;
 use brakeblend::plant::Plant;
 use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
 use brakeblend::strategy::StrategyKind;
+use brakeblend::vehicle_model::VehicleModel;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
@@ -32,7 +33,7 @@ fn cycle_run(kind: StrategyKind) -> RunOutput {
     let car = VehicleConfig::default();
     let settings = SimSettings::default();
     let plant = Plant::new(&car, settings.road).unwrap();
-    let mut s = kind.build(&plant);
+    let mut s = kind.build(&VehicleModel::of(&plant));
     run_cycle(&car, &Cycle::embedded("us06").unwrap(), s.as_mut(), &settings).unwrap()
 }
 
@@ -40,7 +41,7 @@ fn stop_run(kind: StrategyKind) -> RunOutput {
     let car = VehicleConfig::default();
     let settings = SimSettings::default();
     let plant = Plant::new(&car, settings.road).unwrap();
-    let mut s = kind.build(&plant);
+    let mut s = kind.build(&VehicleModel::of(&plant));
     run_stop(&car, &StopSpec::default(), s.as_mut(), &settings).unwrap()
 }
 
@@ -176,7 +177,7 @@ fn figures_of_a_long_run_render_fast() {
     let car = VehicleConfig::default();
     let settings = SimSettings::default();
     let plant = Plant::new(&car, settings.road).unwrap();
-    let mut s = StrategyKind::Series.build(&plant);
+    let mut s = StrategyKind::Series.build(&VehicleModel::of(&plant));
     let out = run_cycle(&car, &Cycle::embedded("wltc3b").unwrap(), s.as_mut(), &settings).unwrap();
     assert!(out.series.len() > 170_000);
     let (_keep, dir) = out_dir("run_wltc3b");

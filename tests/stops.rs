@@ -6,6 +6,7 @@ use brakeblend::scenario;
 use brakeblend::sim::{run_stop, RunOutput, SimSettings, StopSpec};
 use brakeblend::strategy::StrategyKind;
 use brakeblend::units::{kmh_to_mps, G};
+use brakeblend::vehicle_model::VehicleModel;
 
 fn stop(road: Road, kind: StrategyKind) -> RunOutput {
     let car = VehicleConfig::default();
@@ -13,7 +14,7 @@ fn stop(road: Road, kind: StrategyKind) -> RunOutput {
         road,
         ..SimSettings::default()
     };
-    let mut s = kind.build(&Plant::new(&car, road).unwrap());
+    let mut s = kind.build(&VehicleModel::new(&car, road).unwrap());
     run_stop(&car, &StopSpec::default(), s.as_mut(), &settings).unwrap()
 }
 
@@ -158,7 +159,7 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
         road: Road::Ice,
         ..SimSettings::default()
     };
-    let mut s = StrategyKind::Friction.build(&Plant::new(&car, Road::Ice).unwrap());
+    let mut s = StrategyKind::Friction.build(&VehicleModel::new(&car, Road::Ice).unwrap());
     let locked = run_stop(&car, &StopSpec::default(), s.as_mut(), &settings).unwrap();
     assert!(locked.summary.wheel_lock_s > 10.0);
     let with_abs = stop(Road::Ice, StrategyKind::Friction);
@@ -220,7 +221,7 @@ fn hold_deceleration_test_driver_is_named_and_changes_the_parallel_stop() {
         hold_deceleration: true,
         ..StopSpec::default()
     };
-    let mut s = StrategyKind::Parallel.build(&Plant::new(&car, Road::Dry).unwrap());
+    let mut s = StrategyKind::Parallel.build(&VehicleModel::new(&car, Road::Dry).unwrap());
     let held = run_stop(&car, &spec, s.as_mut(), &settings).unwrap();
     let m = held.summary.stop.as_ref().unwrap();
     assert_eq!(m.demand, "hold_deceleration_test_driver");

@@ -275,6 +275,14 @@ pub struct Calibration {
     pub series_recovery_rate_per_s: f64,
 }
 
+impl Calibration {
+    /// Low-speed regen fade at `v_mps` (SPEC §8: 0.5 → 3 m/s), fraction: 0 below
+    /// `regen_fade_low_mps`, 1 above `regen_fade_high_mps`, linear between.
+    pub fn regen_fade(&self, v_mps: f64) -> f64 {
+        ((v_mps - self.regen_fade_low_mps) / (self.regen_fade_high_mps - self.regen_fade_low_mps)).clamp(0.0, 1.0)
+    }
+}
+
 impl Default for Calibration {
     fn default() -> Self {
         Self {
@@ -349,7 +357,8 @@ impl Default for Roads {
 }
 
 /// Road surface preset (`--road`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Road {
     Dry,

@@ -37,8 +37,8 @@ use crate::config::Calibration;
 use crate::plant::motor::Motor;
 use crate::plant::tire::{Pacejka, SLIP_SPEED_FLOOR_MPS};
 use crate::plant::vehicle::Body;
-use crate::plant::Plant;
 use crate::units::G;
+use crate::vehicle_model::VehicleModel;
 
 /// δ of the smooth max pos(μ') = ½(μ' + √(μ'² + δ²)) in the implicit tyre stiffness, 1/slip.
 /// Small against the small-slip stiffness B·C·D (19 on the dry set).
@@ -222,25 +222,26 @@ pub struct PredictionModel {
 }
 
 impl PredictionModel {
-    /// The model of the car `plant` simulates, with the tyre of the plant's current road.
-    pub fn new(plant: &Plant) -> Self {
+    /// The prediction model of the vehicle model `m` (the controller's calibration), with the
+    /// tyre of the road it believes.
+    pub fn new(m: &VehicleModel) -> Self {
         Self {
-            body: plant.body.clone(),
-            tire: plant.tire,
-            motor: plant.motor.clone(),
-            calibration: plant.config().calibration.clone(),
-            tire_radius_m: plant.tire_radius_m,
-            gear_ratio: plant.gear_ratio,
-            gear_efficiency: plant.gear_efficiency,
-            front_share: plant.brake.front_share,
-            inertia_front: plant.inertia_front,
-            inertia_rear: plant.inertia_rear,
+            body: m.body.clone(),
+            tire: m.tire,
+            motor: m.motor.clone(),
+            calibration: m.calibration.clone(),
+            tire_radius_m: m.tire_radius_m,
+            gear_ratio: m.gear_ratio,
+            gear_efficiency: m.gear_efficiency,
+            front_share: m.brake.front_share,
+            inertia_front: m.inertia_front,
+            inertia_rear: m.inertia_rear,
             stiffness_smoothing: STIFFNESS_SMOOTHING,
-            loss: SmoothLoss::new(&plant.motor.map),
-            cos_grade: plant.body.grade_rad.cos(),
-            sin_grade: plant.body.grade_rad.sin(),
-            rolling_n: plant.body.rolling_force(1.0),
-            grade_n: plant.body.grade_force(),
+            loss: SmoothLoss::new(&m.motor.map),
+            cos_grade: m.body.grade_rad.cos(),
+            sin_grade: m.body.grade_rad.sin(),
+            rolling_n: m.body.rolling_force(1.0),
+            grade_n: m.body.grade_force(),
         }
     }
 
@@ -375,12 +376,15 @@ impl PredictionModel {
     /// Lower bound of the motor torque box (≤ 0), N·m, from the measured state:
     /// −min(fade(v)·T_env(ω_m), T_total·η_g/i_t), with the envelope T_env at ω_m = i_t·ω₁
     /// ([`Motor::max_regen_torque`], eq. 26) scaled by the low-speed fade
-    /// ([`crate::strategy::regen_fade`], SPEC §8) and the demand (|T_m,wheel| ≤ T_total, SPEC
+    /// ([`Calibration::regen_fade`], SPEC §8) and the demand (|T_m,wheel| ≤ T_total, SPEC
     /// §5.1). The fade limits what the motor may brake with, not the demand: the same bound as
     /// the ECU's hard limit and `series` (battery aside, which is the soft current limit here).
     pub fn torque_lower_bound(&self, v_mps: f64, omega_front: f64, demand_nm: f64) -> f64 {
-        let env = self.motor.max_regen_torque(self.gear_ratio * omega_front);
-        let fade = crate::strategy::regen_fade(&self.calibration, v_mps);
+        // The envelope only: the battery is the OCP's soft current limit.
+        let env = self
+            .motor
+            .regen_torque_limit(self.gear_ratio * omega_front, f64::INFINITY, f64::INFINITY);
+        let fade = self.calibration.regen_fade(v_mps);
         let demand = demand_nm.max(0.0) * self.gear_efficiency / self.gear_ratio;
         -(env * fade).min(demand)
     }
@@ -408,7 +412,7 @@ mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
     use crate::optimizer::dual::D4;
-    use crate::plant::{ActuatorCommand, PlantState};
+    use crate::plant::{ActuatorCommand, Plant, PlantState};
 
     fn plant() -> Plant {
         Plant::new(&VehicleConfig::default(), Road::Dry).unwrap()
@@ -417,7 +421,7 @@ mod tests {
     #[test]
     fn generic_helpers_equal_the_plant_functions() {
         let p = plant();
-        let m = PredictionModel::new(&p);
+        let m = PredictionModel::new(&VehicleModel::of(&p));
         for s in [-0.9, -0.2, -0.05, 0.0, 0.03] {
             let (mu, d) = m.mu_and_slope(s);
             let (mu_p, d_p) = p.tire.mu_and_slope(s);
@@ -447,9 +451,9 @@ mod tests {
         // In the fade band (0.5 → 3 m/s) a demand below the faded envelope is the bound, as in
         // `series` and the ECU's hard limit; a larger one is cut to fade·T_env.
         let p = plant();
-        let m = PredictionModel::new(&p);
+        let m = PredictionModel::new(&VehicleModel::of(&p));
         let (v, w) = (1.5, 1.5 / p.tire_radius_m);
-        let fade = crate::strategy::regen_fade(&m.calibration, v);
+        let fade = m.calibration.regen_fade(v);
         let env = m.motor.max_regen_torque(m.gear_ratio * w);
         assert!(
             (fade - 0.4).abs() < 1e-12 && env * fade > 40.0,
@@ -487,7 +491,7 @@ mod tests {
         // step of 10 ms equals one model step (same linearly implicit scheme, the same Δv factor
         // k_j = 1 + s_j: `plant::slip_speed_factor`), from free rolling and from a braking slip.
         let p = plant();
-        let mut m = PredictionModel::new(&p);
+        let mut m = PredictionModel::new(&VehicleModel::of(&p));
         m.stiffness_smoothing = 0.0; // the plant's sharp max(μ', 0)
         let (v, t_m, demand) = (15.0, -60.0, 1500.0);
         let t_f1 = m.friction_front(demand, t_m);
@@ -513,7 +517,7 @@ mod tests {
             if k1 < 0.98 {
                 continue;
             }
-            let x1d = PredictionModel::new(&p).step(x0, t_m, demand, 0.01);
+            let x1d = PredictionModel::new(&VehicleModel::of(&p)).step(x0, t_m, demand, 0.01);
             assert!(
                 (x1d[0] - s.v_mps).abs() < 1e-5 && (x1d[1] - s.omega_front).abs() < 1e-3,
                 "ω/ω₀ {k1}: δ = 1 gives {x1d:?}, plant ({}, {})",
@@ -566,7 +570,7 @@ mod tests {
         // the slip-speed floor (∂s/∂v = −(1 + s)/v) and 1 below it (∂s/∂v = −1/v_ε). Reference:
         // central differences of the exact force μ(s(v, ω_j))·F_zj at the step's axle loads.
         let p = plant();
-        let mut m = PredictionModel::new(&p);
+        let mut m = PredictionModel::new(&VehicleModel::of(&p));
         m.stiffness_smoothing = 0.0; // c_j with the exact μ'
         let r = p.tire_radius_m;
         // (v, front slip, rear slip): braking at 10 m/s with s₁ = −0.08, and below the floor.
@@ -607,7 +611,7 @@ mod tests {
         // Without the (1 + s) factor of the Δv term the 10 ms prediction keeps σ = R·ω − v rather
         // than s, and the predicted front slip drifts by 2·10⁻⁴ (25 m/s) to 3·10⁻³ (1.5 m/s).
         let p = plant();
-        let m = PredictionModel::new(&p);
+        let m = PredictionModel::new(&VehicleModel::of(&p));
         let r = p.tire_radius_m;
         for (v, t_m) in [(25.0, -100.0), (10.0, -80.0), (3.0, -30.0), (1.5, -10.0)] {
             let x0 = [v, v * 0.92 / r, v * 0.96 / r];
@@ -637,7 +641,7 @@ mod tests {
         // Explicit Euler diverges below a few m/s at 10 ms; the linearly implicit step settles
         // the slip at its quasi-static value without oscillating sign.
         let p = plant();
-        let m = PredictionModel::new(&p);
+        let m = PredictionModel::new(&VehicleModel::of(&p));
         let mut x = [3.0, 3.0 / p.tire_radius_m, 3.0 / p.tire_radius_m];
         let demand = 1200.0;
         let mut prev_s1 = 0.0;
@@ -660,7 +664,7 @@ mod tests {
     #[test]
     fn dual_step_gives_the_jacobian() {
         let p = plant();
-        let m = PredictionModel::new(&p);
+        let m = PredictionModel::new(&VehicleModel::of(&p));
         let x = [12.0, 11.5 / p.tire_radius_m, 11.9 / p.tire_radius_m];
         let t = -70.0;
         let xd = [D4::var(x[0], 0), D4::var(x[1], 1), D4::var(x[2], 2)];

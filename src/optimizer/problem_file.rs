@@ -11,7 +11,7 @@ use super::solver::{Solver, SolverOptions};
 use super::PredictionModel;
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
-use crate::plant::Plant;
+use crate::vehicle_model::VehicleModel;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -298,20 +298,20 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<Value> {
         };
         VehicleConfig::from_file(&p)?
     };
-    let plant = Plant::new(&cfg, pf.road)?;
+    let vehicle = VehicleModel::new(&cfg, pf.road)?;
     let settings = pf.settings();
-    let model = PredictionModel::new(&plant);
+    let model = PredictionModel::new(&vehicle);
     let st = &pf.state;
     let charge_limit = pf
         .charge_current_limit_a
-        .unwrap_or_else(|| plant.battery.max_charge_current(pf.soc));
-    let slip_limit = pf.slip_limit.unwrap_or_else(|| plant.slip_limit());
+        .unwrap_or_else(|| vehicle.battery.max_charge_current(pf.soc));
+    let slip_limit = pf.slip_limit.unwrap_or(vehicle.slip_limit);
     let lo = model.torque_lower_bound(st.v_mps, st.omega_front_radps, pf.demand_nm);
     let params = OcpParams {
         x0: [st.v_mps, st.omega_front_radps, st.omega_rear_radps],
         prev_torque_nm: st.motor_torque_prev_nm,
         demand_nm: pf.demand_nm,
-        ocv_v: plant.battery.ocv(pf.soc),
+        ocv_v: vehicle.battery.ocv(pf.soc),
         charge_limit_a: charge_limit,
         slip_limit: slip_limit * (1.0 - settings.slip_backoff),
         correction: pf.output_correction,

@@ -33,12 +33,14 @@
 pub mod abs;
 pub mod battery;
 pub mod brake;
+pub mod driveline;
 pub mod motor;
 pub mod tire;
 pub mod vehicle;
 
 use crate::config::{Road, VehicleConfig};
 use crate::error::Result;
+use crate::sensor_frame::SensorFrame;
 use abs::{Abs, AbsAxle};
 use battery::Battery;
 use brake::FrictionBrake;
@@ -244,6 +246,30 @@ impl Plant {
         self.config.roads.get(self.road).slip_limit
     }
 
+    /// What ideal sensors and the BMS report of state `s` with braking demand `demand_nm`
+    /// (N·m at the wheels) for a control period `dt_s`: the true speeds, SOC and motor
+    /// torque, the BMS limits, the current road's slip limit (an ideal friction estimate), the
+    /// ABS flags, and no compute limit. The closed loop then applies the sensor faults.
+    pub fn measure(&self, s: &PlantState, dt_s: f64, demand_nm: f64) -> SensorFrame {
+        SensorFrame {
+            time_s: s.time_s,
+            dt_s,
+            v_mps: s.v_mps,
+            omega_front: s.omega_front,
+            omega_rear: s.omega_rear,
+            soc: s.soc,
+            charge_current_limit_a: self.charge_current_limit(s.soc),
+            charge_power_limit_w: self.charge_power_limit(s.soc),
+            battery_ocv_v: self.battery.ocv(s.soc),
+            battery_temperature_c: self.config.battery.temperature_c,
+            motor_torque_nm: s.motor_torque_nm,
+            slip_limit: self.slip_limit(),
+            abs_active: [s.abs[0].active, s.abs[1].active],
+            demand_nm,
+            compute_budget_us: f64::INFINITY,
+        }
+    }
+
     /// A state rolling freely at `v_mps` with no torques.
     pub fn rolling_state(&self, v_mps: f64, soc: f64) -> PlantState {
         PlantState {
@@ -261,20 +287,12 @@ impl Plant {
 
     /// Motor torque at the wheels (SPEC §3): i_t·T_m·η_g driving, i_t·T_m/η_g generating, N·m.
     pub fn motor_wheel_torque(&self, motor_torque_nm: f64) -> f64 {
-        if motor_torque_nm >= 0.0 {
-            self.gear_ratio * motor_torque_nm * self.gear_efficiency
-        } else {
-            self.gear_ratio * motor_torque_nm / self.gear_efficiency
-        }
+        driveline::wheel_torque(self.gear_ratio, self.gear_efficiency, motor_torque_nm)
     }
 
     /// Motor torque for a wheel torque (inverse of [`Plant::motor_wheel_torque`]), N·m.
     pub fn motor_torque_for_wheel(&self, wheel_torque_nm: f64) -> f64 {
-        if wheel_torque_nm >= 0.0 {
-            wheel_torque_nm / (self.gear_ratio * self.gear_efficiency)
-        } else {
-            wheel_torque_nm * self.gear_efficiency / self.gear_ratio
-        }
+        driveline::motor_torque_for_wheel(self.gear_ratio, self.gear_efficiency, wheel_torque_nm)
     }
 
     /// The BMS charge-current limit I_max at `soc`, A (0 while the battery refuses charge).
@@ -312,15 +330,7 @@ impl Plant {
         probe_lo: f64,
         probe_hi: f64,
     ) -> (f64, f64) {
-        let env_lo = self.motor.max_regen_torque(w_m);
-        let mut lo = -env_lo;
-        if probe_lo < 0.0 {
-            let p_min = -charge_power_w;
-            let t = probe_lo.max(lo);
-            if self.motor.electrical_power(t, w_m) < p_min {
-                lo = self.motor.regen_torque_for_power(-t, w_m, p_min);
-            }
-        }
+        let lo = -self.motor.regen_torque_limit(w_m, charge_power_w, (-probe_lo).max(0.0));
         let mut hi = self.motor.max_drive_torque(w_m);
         if probe_hi > 0.0 {
             let p_max = self.battery.max_discharge_power_at(soc, ocv);

@@ -300,6 +300,33 @@ impl Motor {
         torque_nm * speed_radps + self.map.loss(torque_nm, speed_radps)
     }
 
+    /// Largest regenerative torque magnitude the motor may brake with, N·m ≥ 0, at motor speed
+    /// `speed_radps` under the BMS charge-power limit `charge_power_w` ≥ 0 at the terminals:
+    /// min(T_env(ω_m) (eq. 26), the |T_m| whose P_e = −P_chg (eq. 28)). The one regen bound
+    /// of the crate: the plant's torque limit, the ECU's hard limit, the supervisor's motor
+    /// model and the NMPC's box all come from it.
+    ///
+    /// `wanted_nm` ≥ 0 is the magnitude the caller would apply: the battery limit is solved
+    /// for only when that magnitude would exceed it (a root search per call otherwise), so the
+    /// result is exact wherever it binds (≤ `wanted_nm`) and may be the envelope where it does
+    /// not. Pass `f64::INFINITY` for the bound itself. Non-finite speeds give the peak torque.
+    pub fn regen_torque_limit(&self, speed_radps: f64, charge_power_w: f64, wanted_nm: f64) -> f64 {
+        if !speed_radps.is_finite() {
+            return self.regen_peak_torque_nm;
+        }
+        let env = self.max_regen_torque(speed_radps);
+        let probe = wanted_nm.min(env);
+        if !(probe > 0.0) {
+            return env;
+        }
+        let p_min = -charge_power_w.max(0.0);
+        if self.electrical_power(-probe, speed_radps) < p_min {
+            (-self.regen_torque_for_power(probe, speed_radps, p_min)).clamp(0.0, env)
+        } else {
+            env
+        }
+    }
+
     /// The regenerative torque (≤ 0) whose electrical power is no lower than `p_min_w`
     /// (< 0, the most the battery accepts), in [−`t_env`, 0]; returns −`t_env` if that already
     /// satisfies the limit. Safeguarded Newton on P_e(T) − p_min, which is piecewise linear in

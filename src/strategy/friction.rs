@@ -1,19 +1,16 @@
 //! `friction`: no regeneration, a conventional car. T_f1 = β·T_total (eq. 11 with T_m = 0).
 
-use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
-use crate::plant::Plant;
+use super::{BrakeCommand, SensorFrame, Strategy, VehicleModel};
 
 /// Friction-only braking.
 #[derive(Debug, Clone)]
 pub struct Friction {
-    limits: RegenLimits,
+    model: VehicleModel,
 }
 
 impl Friction {
-    pub fn new(plant: &Plant) -> Self {
-        Self {
-            limits: RegenLimits::new(plant),
-        }
+    pub fn new(model: &VehicleModel) -> Self {
+        Self { model: model.clone() }
     }
 }
 
@@ -22,10 +19,10 @@ impl Strategy for Friction {
         "friction"
     }
 
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         BrakeCommand {
             motor_torque_nm: 0.0,
-            friction_front_nm: self.limits.friction_front(input.demand_nm, 0.0),
+            friction_front_nm: self.model.friction_front(input.demand_nm, 0.0),
         }
     }
 }
@@ -33,7 +30,7 @@ impl Strategy for Friction {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, plant};
+    use crate::strategy::test_support::{input, model as plant};
 
     #[test]
     fn all_demand_goes_to_friction_split_by_beta() {

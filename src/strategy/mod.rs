@@ -1,48 +1,25 @@
 //! Brake-blending strategies behind one trait (SPEC §5).
 //!
-//! Every control period Δt a strategy gets the measured state and the driver's total braking
-//! demand T_total (a wheel torque magnitude, N·m) and returns the motor command T_m ≤ 0 and
-//! the front friction command T_f1 ≥ 0; the rear follows by β (eq. 9). In wheel-torque terms
+//! Every control period Δt a strategy gets what the brake ECU measures, a [`SensorFrame`]
+//! (speeds, wheel speeds, battery and BMS figures, the driver's total braking demand T_total
+//! as a wheel-torque magnitude, N·m), and returns the motor command T_m ≤ 0 and the front
+//! friction command T_f1 ≥ 0; the rear follows by β (eq. 9). In wheel-torque terms
 //! (eq. 10–11): T_f1 = β·(T_total − |T_m,wheel|).
+//!
+//! A strategy is built from a [`VehicleModel`] — the parameters it is calibrated with, which
+//! may differ from the simulated car — and never sees the plant: what it could not measure on
+//! a real car it cannot read here either. Faults act on the sensors and actuators (and on the
+//! compute budget the ECU grants, [`SensorFrame::compute_budget_us`]), not through the trait.
 
 pub mod friction;
 pub mod nmpc;
 pub mod parallel;
 pub mod series;
 
-use crate::config::Calibration;
 use crate::error::{Error, Result};
-use crate::plant::Plant;
+pub use crate::sensor_frame::SensorFrame;
+pub use crate::vehicle_model::VehicleModel;
 use serde::{Deserialize, Serialize};
-
-/// What a strategy knows each control period: measurements, BMS limits and the demand.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct StrategyInput {
-    /// Time, s.
-    pub time_s: f64,
-    /// Control period Δt, s.
-    pub dt_s: f64,
-    /// Vehicle speed estimate v, m/s.
-    pub v_mps: f64,
-    /// Measured front wheel speed ω₁, rad/s.
-    pub omega_front: f64,
-    /// Measured rear wheel speed ω₂, rad/s.
-    pub omega_rear: f64,
-    /// Battery state of charge, fraction.
-    pub soc: f64,
-    /// BMS charge-current limit I_max (table and V_max), A ≥ 0.
-    pub charge_current_limit_a: f64,
-    /// BMS charge-power limit at the terminals, W ≥ 0.
-    pub charge_power_limit_w: f64,
-    /// Battery open-circuit voltage, V.
-    pub battery_ocv_v: f64,
-    /// Measured (actual) motor torque, N·m.
-    pub motor_torque_nm: f64,
-    /// Slip limit s_max of the road (magnitude).
-    pub slip_limit: f64,
-    /// Total braking demand T_total ≥ 0 at the wheels, N·m (0 when not braking).
-    pub demand_nm: f64,
-}
 
 /// A strategy's answer: the blending of T_total between motor and friction.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -53,14 +30,84 @@ pub struct BrakeCommand {
     pub friction_front_nm: f64,
 }
 
+/// How an optimisation-based controller's solves ended over a run (`summary.json`
+/// `controller.status_counts`), counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct StatusCounts {
+    /// Converged to the tolerance.
+    pub converged: u64,
+    /// Stopped making progress (accepted).
+    pub stalled: u64,
+    /// The line search found no decrease (a failure: fallback).
+    pub line_search_failed: u64,
+    /// Iteration budget spent (a failure: fallback).
+    pub max_iterations: u64,
+    /// Time budget spent (a failure: fallback).
+    pub out_of_time: u64,
+    /// A non-finite cost or iterate (a failure: fallback).
+    pub not_finite: u64,
+}
+
+/// An optimisation-based controller's statistics over a run (`summary.json` `controller`).
+/// Deterministic: wall-clock solve times are apart, in [`SolveTimes`].
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ControllerStats {
+    /// Solves attempted.
+    pub solves: u64,
+    /// Mean iterations per solve.
+    pub iterations_mean: f64,
+    /// Periods the controller fell back to a safe command (a failed solve).
+    pub fallbacks: u64,
+    /// Fallbacks with no plan left, braking with friction only.
+    pub fallbacks_friction_only: u64,
+    /// Largest predicted violation of the road's slip limit by an applied plan, slip units.
+    pub max_slip_violation: f64,
+    /// Largest predicted charge-current violation of an applied plan, A.
+    pub max_current_violation_a: f64,
+    /// How the solves ended.
+    pub status_counts: StatusCounts,
+    /// Braking periods with no regen possible (fade, zero envelope): no solve.
+    pub no_regen_periods: u64,
+    /// Periods whose Δt differed from the controller's own.
+    pub period_mismatches: u64,
+    /// Solver name (`pgn`, `panoc`, ...).
+    pub solver: String,
+    /// Hessian approximation name.
+    pub hessian: String,
+    /// Prediction horizon N, periods.
+    pub horizon: usize,
+    /// Prediction step, s.
+    pub dt_s: f64,
+    /// Whether the one-step prediction-error feedback (b) is on.
+    pub error_feedback: bool,
+}
+
+/// Wall-clock solve times of a run, µs (`summary.json` `timing.solve_time_us`): not
+/// deterministic, kept apart from every simulated figure.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct SolveTimes {
+    /// Mean, µs.
+    pub mean: f64,
+    /// Median, µs (to the histogram's 1 % bins).
+    pub p50: f64,
+    /// 99th percentile, µs.
+    pub p99: f64,
+    /// Largest, µs.
+    pub max: f64,
+}
+
 /// A brake-blending strategy. Implementations keep their own workspace (allocated once).
 pub trait Strategy: Send {
     /// Name as on the command line.
     fn name(&self) -> &'static str;
-    /// The blending for this control period.
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand;
+    /// The blending for this control period, from what the ECU measures.
+    fn command(&mut self, frame: &SensorFrame) -> BrakeCommand;
     /// Controller statistics for `summary.json` (`controller` section), if any.
-    fn stats(&self) -> Option<serde_json::Value> {
+    fn stats(&self) -> Option<ControllerStats> {
+        None
+    }
+    /// Wall-clock solve times for `summary.json` (`timing` section), if any.
+    fn solve_times(&self) -> Option<SolveTimes> {
         None
     }
     /// How many times the strategy fell back to a safe command (an optimiser that failed or
@@ -68,12 +115,11 @@ pub trait Strategy: Send {
     fn fallbacks(&self) -> u64 {
         0
     }
-    /// Fault injection: from now on every solve runs out of its budget (optimisers only).
-    fn set_budget_exhausted(&mut self, _exhausted: bool) {}
 }
 
 /// The strategies the CLI knows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum StrategyKind {
     /// No regeneration: a conventional car.
@@ -87,6 +133,7 @@ pub enum StrategyKind {
 }
 
 impl StrategyKind {
+    /// Every strategy, in the order of the comparison table.
     pub const ALL: [StrategyKind; 4] = [
         StrategyKind::Friction,
         StrategyKind::Parallel,
@@ -96,6 +143,7 @@ impl StrategyKind {
     /// The rule-based baselines.
     pub const BASELINES: [StrategyKind; 3] = [StrategyKind::Friction, StrategyKind::Parallel, StrategyKind::Series];
 
+    /// Name as on the command line.
     pub fn name(self) -> &'static str {
         match self {
             StrategyKind::Friction => "friction",
@@ -118,13 +166,13 @@ impl StrategyKind {
             })
     }
 
-    /// Builds the strategy for the car `plant` models (the NMPC with default settings).
+    /// Builds the strategy calibrated with `model` (the NMPC with default settings).
     ///
     /// # Panics
     /// Never: the default NMPC settings are valid (a unit test checks it).
-    pub fn build(self, plant: &Plant) -> Box<dyn Strategy> {
+    pub fn build(self, model: &VehicleModel) -> Box<dyn Strategy> {
         StrategySpec::new(self)
-            .build(plant)
+            .build(model)
             .expect("default strategy settings are valid")
     }
 }
@@ -132,6 +180,7 @@ impl StrategyKind {
 /// A strategy and its settings (the NMPC's horizon, weights, ...).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StrategySpec {
+    /// Which strategy.
     pub kind: StrategyKind,
     /// Used by `nmpc` only.
     pub nmpc: crate::optimizer::NmpcSettings,
@@ -146,13 +195,13 @@ impl StrategySpec {
         }
     }
 
-    /// Builds the strategy for the car `plant` models; invalid settings are an error.
-    pub fn build(&self, plant: &Plant) -> Result<Box<dyn Strategy>> {
+    /// Builds the strategy calibrated with `model`; invalid settings are an error.
+    pub fn build(&self, model: &VehicleModel) -> Result<Box<dyn Strategy>> {
         Ok(match self.kind {
-            StrategyKind::Friction => Box::new(friction::Friction::new(plant)),
-            StrategyKind::Parallel => Box::new(parallel::Parallel::new(plant)),
-            StrategyKind::Series => Box::new(series::Series::new(plant)),
-            StrategyKind::Nmpc => Box::new(nmpc::Nmpc::new(plant, self.nmpc.clone())?),
+            StrategyKind::Friction => Box::new(friction::Friction::new(model)),
+            StrategyKind::Parallel => Box::new(parallel::Parallel::new(model)),
+            StrategyKind::Series => Box::new(series::Series::new(model)),
+            StrategyKind::Nmpc => Box::new(nmpc::Nmpc::new(model, self.nmpc.clone())?),
         })
     }
 }
@@ -163,111 +212,25 @@ impl std::fmt::Display for StrategyKind {
     }
 }
 
-/// Low-speed regen fade shared by all strategies: 0 below `regen_fade_low_mps`, 1 above
-/// `regen_fade_high_mps`, linear between (SPEC §8: 0.5 → 3 m/s).
-pub fn regen_fade(cal: &Calibration, v_mps: f64) -> f64 {
-    ((v_mps - cal.regen_fade_low_mps) / (cal.regen_fade_high_mps - cal.regen_fade_low_mps)).clamp(0.0, 1.0)
-}
-
-/// The ECU's model of what the motor can brake with now, shared by the rule-based strategies.
-#[derive(Debug, Clone)]
-pub struct RegenLimits {
-    plant: Plant,
-}
-
-impl RegenLimits {
-    pub fn new(plant: &Plant) -> Self {
-        Self { plant: plant.clone() }
-    }
-
-    /// The car model.
-    pub fn plant(&self) -> &Plant {
-        &self.plant
-    }
-
-    /// Largest regenerative motor torque magnitude, N·m: envelope at ω_m = i_t·ω₁ (eq. 26),
-    /// battery charge-power limit (eq. 28), times the low-speed fade.
-    pub fn max_regen_motor_torque(&self, input: &StrategyInput) -> f64 {
-        let p = &self.plant;
-        let w_m = p.gear_ratio * input.omega_front;
-        let env = p.motor.max_regen_torque(w_m);
-        let battery = -p.motor.regen_torque_for_power(env, w_m, -input.charge_power_limit_w);
-        env.min(battery).max(0.0) * regen_fade(&p.config().calibration, input.v_mps)
-    }
-
-    /// Motor torque magnitude whose wheel torque is `wheel_nm` (generating: i_t·|T_m|/η_g).
-    pub fn motor_for_wheel(&self, wheel_nm: f64) -> f64 {
-        -self.plant.motor_torque_for_wheel(-wheel_nm)
-    }
-
-    /// Wheel torque magnitude of a regenerative motor torque magnitude.
-    pub fn wheel_for_motor(&self, motor_nm: f64) -> f64 {
-        -self.plant.motor_wheel_torque(-motor_nm)
-    }
-
-    /// Front friction for the rest of the demand (eq. 11): β·(T_total − |T_m,wheel|), ≥ 0.
-    pub fn friction_front(&self, demand_nm: f64, regen_wheel_nm: f64) -> f64 {
-        self.plant.brake.front_share * (demand_nm - regen_wheel_nm).max(0.0)
-    }
-}
-
 #[cfg(test)]
 pub(crate) mod test_support {
     use super::*;
     use crate::config::{Road, VehicleConfig};
 
-    pub fn plant() -> Plant {
-        Plant::new(&VehicleConfig::default(), Road::Dry).unwrap()
+    /// The default car's nominal model on a dry road.
+    pub fn model() -> VehicleModel {
+        VehicleModel::new(&VehicleConfig::default(), Road::Dry).unwrap()
     }
 
-    /// A braking input at `v` (free rolling), SOC 0.5, with `demand` N·m.
-    pub fn input(p: &Plant, v: f64, demand: f64) -> StrategyInput {
-        StrategyInput {
-            time_s: 0.0,
-            dt_s: 0.01,
-            v_mps: v,
-            omega_front: v / p.tire_radius_m,
-            omega_rear: v / p.tire_radius_m,
-            soc: 0.5,
-            charge_current_limit_a: p.battery.max_charge_current(0.5),
-            charge_power_limit_w: p.battery.max_charge_power(0.5),
-            battery_ocv_v: p.battery.ocv(0.5),
-            motor_torque_nm: 0.0,
-            slip_limit: p.slip_limit(),
-            demand_nm: demand,
-        }
+    /// A braking frame at `v` (free rolling), SOC 0.5, with `demand` N·m.
+    pub fn input(m: &VehicleModel, v: f64, demand: f64) -> SensorFrame {
+        m.rolling_frame(v, 0.5, demand)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn fade_is_linear_between_its_speeds() {
-        let cal = Calibration::default();
-        assert_eq!(regen_fade(&cal, 0.2), 0.0);
-        assert!((regen_fade(&cal, 1.75) - 0.5).abs() < 1e-12);
-        assert_eq!(regen_fade(&cal, 10.0), 1.0);
-    }
-
-    #[test]
-    fn regen_limit_is_the_envelope_at_speed_and_the_battery_at_high_power() {
-        let p = test_support::plant();
-        let lim = RegenLimits::new(&p);
-        // 20 m/s → ω_m = 20/0.308·8.28 = 537.7 rad/s: envelope 150 kW/537.7 = 279.0 N·m,
-        // but the battery at SOC 0.5 takes at most (OCV + I·R)·I ≈ 360 A × 398 V ≈ 143 kW.
-        let mut inp = test_support::input(&p, 20.0, 3000.0);
-        let t = lim.max_regen_motor_torque(&inp);
-        let w_m = 20.0 / 0.308 * 8.28;
-        let p_e = p.motor.electrical_power(-t, w_m);
-        assert!((p_e + inp.charge_power_limit_w).abs() < 1.0, "{p_e}");
-        inp.charge_power_limit_w = 1e9;
-        assert!((lim.max_regen_motor_torque(&inp) - 150000.0 / w_m).abs() < 1e-9);
-        inp.v_mps = 1.75;
-        inp.omega_front = 1.75 / 0.308;
-        assert!((lim.max_regen_motor_torque(&inp) - 0.5 * 300.0).abs() < 1e-9);
-    }
 
     #[test]
     fn kinds_parse_and_unknown_is_an_error() {
@@ -281,7 +244,7 @@ mod tests {
 
     #[test]
     fn every_kind_builds_with_default_settings() {
-        let p = test_support::plant();
+        let p = test_support::model();
         for k in StrategyKind::ALL {
             assert_eq!(StrategySpec::new(k).build(&p).unwrap().name(), k.name());
         }

@@ -14,22 +14,20 @@
 //!    `fallback_periods` periods (a hiccup), then to friction only (a persistent failure is
 //!    handed to the friction brakes at once, which lag by τ_h); every fallback is counted in
 //!    [`Strategy::stats`] and [`Strategy::fallbacks`];
-//! 5. clamps the move to the ECU's hard limits ([`RegenLimits::max_regen_motor_torque`]:
+//! 5. clamps the move to the ECU's hard limits ([`VehicleModel::max_regen_motor_torque`]:
 //!    envelope, battery charge power, fade) and the demand, and commands the friction for the
 //!    rest, T_f1 = β·(T_total − |T_m,wheel|) with the T_m actually commanded, so the demand
 //!    is met whatever the solver did.
 //!
 //! With no demand it returns a zero command and forgets its plan and prediction.
 
-use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
+use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, StatusCounts, Strategy, VehicleModel};
 use crate::error::Result;
 use crate::optimizer::ocp::{Ocp, OcpParams};
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{SolveReport, SolveStatus, Solver, SolverOptions};
 use crate::optimizer::PredictionModel;
 use crate::plant::tire::Pacejka;
-use crate::plant::Plant;
-use serde_json::json;
 
 /// Log-spaced histogram of solve times: bins 1 % wide from 0.1 µs to 10 s; exact mean and max.
 #[derive(Debug, Clone)]
@@ -131,7 +129,7 @@ pub struct Nmpc {
     ocp: Ocp,
     solver: Solver,
     options: SolverOptions,
-    limits: RegenLimits,
+    model: VehicleModel,
     plan: Vec<f64>,
     plan_valid: bool,
     plan_offset: usize,
@@ -144,19 +142,17 @@ pub struct Nmpc {
     /// The last instance solved and its initial guess (for replay, benchmarks, debugging).
     last_instance: Option<OcpParams>,
     last_guess: Vec<f64>,
-    /// Fault injection ([`Strategy::set_budget_exhausted`]): every solve runs out of budget.
-    budget_exhausted: bool,
     stats: NmpcStats,
 }
 
 impl Nmpc {
-    /// The controller for the car `plant` simulates (its tyre model is the plant's current
-    /// road: see [`Nmpc::set_tire`]).
-    pub fn new(plant: &Plant, settings: NmpcSettings) -> Result<Self> {
+    /// The controller calibrated with `model` (its tyre is the model's road: see
+    /// [`Nmpc::set_tire`]).
+    pub fn new(model: &VehicleModel, settings: NmpcSettings) -> Result<Self> {
         settings.validate()?;
         let n = settings.horizon;
         let ocp = Ocp {
-            model: PredictionModel::new(plant),
+            model: PredictionModel::new(model),
             cost: settings.cost_config(),
             horizon: n,
             dt_s: settings.dt_s,
@@ -173,7 +169,7 @@ impl Nmpc {
             ocp,
             solver: Solver::new(n),
             options,
-            limits: RegenLimits::new(plant),
+            model: model.clone(),
             plan: vec![0.0; n],
             plan_valid: false,
             plan_offset: 0,
@@ -184,7 +180,6 @@ impl Nmpc {
             last_report: None,
             last_instance: None,
             last_guess: vec![0.0; n],
-            budget_exhausted: false,
             stats: NmpcStats::default(),
         })
     }
@@ -267,7 +262,8 @@ impl Nmpc {
 
     /// The next move from a solve, or None if the solve failed. `slip_limit` is the road's
     /// s_max (the OCP gets the backed-off one), for the violation statistics.
-    fn solve(&mut self, params: &OcpParams, slip_limit: f64) -> Option<f64> {
+    /// `compute_budget_us` is the CPU time the ECU grants this period (0: none at all).
+    fn solve(&mut self, params: &OcpParams, slip_limit: f64, compute_budget_us: f64) -> Option<f64> {
         let n = self.settings.horizon;
         if self.plan_valid {
             for i in 0..n {
@@ -278,8 +274,9 @@ impl Nmpc {
         }
         self.last_instance = Some(*params);
         self.last_guess.copy_from_slice(&self.guess);
-        if self.budget_exhausted {
-            // Injected fault: the budget is gone before the first iteration.
+        if !(compute_budget_us > 0.0) {
+            // The ECU granted no time (an overrun): the budget is gone before the first
+            // iteration.
             let rep = SolveReport {
                 status: SolveStatus::OutOfTime,
                 iterations: 0,
@@ -292,7 +289,15 @@ impl Nmpc {
             self.last_report = Some(rep);
             return None;
         }
-        let rep = self.solver.solve(&self.ocp, params, &mut self.guess, &self.options);
+        let rep = if compute_budget_us < self.options.time_budget_us {
+            let granted = SolverOptions {
+                time_budget_us: compute_budget_us,
+                ..self.options
+            };
+            self.solver.solve(&self.ocp, params, &mut self.guess, &granted)
+        } else {
+            self.solver.solve(&self.ocp, params, &mut self.guess, &self.options)
+        };
         self.record(&rep);
         self.last_report = Some(rep);
         if !rep.status.is_success() || !rep.cost.is_finite() || self.guess.iter().any(|u| !u.is_finite()) {
@@ -324,7 +329,7 @@ impl Strategy for Nmpc {
         "nmpc"
     }
 
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let demand = if input.demand_nm.is_finite() {
             input.demand_nm.max(0.0)
         } else {
@@ -360,13 +365,14 @@ impl Strategy for Nmpc {
         let lo = model.torque_lower_bound(input.v_mps, input.omega_front, demand);
         // The ECU's hard limit (envelope, battery charge power, fade) and the demand.
         let hard = self
-            .limits
+            .model
             .max_regen_motor_torque(input)
-            .min(self.limits.motor_for_wheel(demand));
+            .min(self.model.motor_for_wheel(demand));
+        // A frame without a usable slip limit falls back to the calibrated road's.
         let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
             input.slip_limit
         } else {
-            0.15
+            self.model.slip_limit
         };
         let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
             // Nothing to optimise: no regen possible.
@@ -388,7 +394,7 @@ impl Strategy for Nmpc {
                 correction: self.correction,
                 torque_min_nm: lo,
             };
-            match self.solve(&params, slip_limit) {
+            match self.solve(&params, slip_limit, input.compute_budget_us) {
                 Some(t) => t,
                 None => {
                     self.stats.fallbacks += 1;
@@ -405,12 +411,12 @@ impl Strategy for Nmpc {
             }
         };
         cmd = cmd.clamp(-hard.max(0.0), 0.0);
-        let regen_wheel = self.limits.wheel_for_motor(-cmd);
+        let regen_wheel = self.model.wheel_for_motor(-cmd);
         self.prev_command = Some(cmd);
         self.last = Some((x0, cmd, demand));
         BrakeCommand {
             motor_torque_nm: cmd,
-            friction_front_nm: self.limits.friction_front(demand, regen_wheel),
+            friction_front_nm: self.model.friction_front(demand, regen_wheel),
         }
     }
 
@@ -418,48 +424,52 @@ impl Strategy for Nmpc {
         self.stats.fallbacks
     }
 
-    fn set_budget_exhausted(&mut self, exhausted: bool) {
-        self.budget_exhausted = exhausted;
+    fn stats(&self) -> Option<ControllerStats> {
+        let s = &self.stats;
+        Some(ControllerStats {
+            solves: s.solves,
+            iterations_mean: if s.solves > 0 {
+                s.iterations as f64 / s.solves as f64
+            } else {
+                0.0
+            },
+            fallbacks: s.fallbacks,
+            fallbacks_friction_only: s.fallbacks_friction_only,
+            max_slip_violation: s.max_slip_violation.max(0.0),
+            max_current_violation_a: s.max_current_violation_a.max(0.0),
+            status_counts: StatusCounts {
+                converged: s.converged,
+                stalled: s.stalled,
+                line_search_failed: s.line_search_failed,
+                max_iterations: s.max_iterations,
+                out_of_time: s.out_of_time,
+                not_finite: s.not_finite,
+            },
+            no_regen_periods: s.no_regen_periods,
+            period_mismatches: s.period_mismatches,
+            solver: self.settings.solver.name().to_string(),
+            hessian: self.settings.hessian.name().to_string(),
+            horizon: self.settings.horizon,
+            dt_s: self.settings.dt_s,
+            error_feedback: self.settings.error_feedback,
+        })
     }
 
-    fn stats(&self) -> Option<serde_json::Value> {
-        let s = &self.stats;
-        Some(json!({
-            "solves": s.solves,
-            "solve_time_us": {
-                "mean": s.times.mean(),
-                "p50": s.times.quantile(0.5),
-                "p99": s.times.quantile(0.99),
-                "max": s.times.max(),
-            },
-            "iterations_mean": if s.solves > 0 { s.iterations as f64 / s.solves as f64 } else { 0.0 },
-            "fallbacks": s.fallbacks,
-            "fallbacks_friction_only": s.fallbacks_friction_only,
-            "max_slip_violation": s.max_slip_violation.max(0.0),
-            "max_current_violation_a": s.max_current_violation_a.max(0.0),
-            "status_counts": {
-                "converged": s.converged,
-                "stalled": s.stalled,
-                "line_search_failed": s.line_search_failed,
-                "max_iterations": s.max_iterations,
-                "out_of_time": s.out_of_time,
-                "not_finite": s.not_finite,
-            },
-            "no_regen_periods": s.no_regen_periods,
-            "period_mismatches": s.period_mismatches,
-            "solver": self.settings.solver.name(),
-            "hessian": self.settings.hessian.name(),
-            "horizon": self.settings.horizon,
-            "dt_s": self.settings.dt_s,
-            "error_feedback": self.settings.error_feedback,
-        }))
+    fn solve_times(&self) -> Option<SolveTimes> {
+        let t = &self.stats.times;
+        Some(SolveTimes {
+            mean: t.mean(),
+            p50: t.quantile(0.5),
+            p99: t.quantile(0.99),
+            max: t.max(),
+        })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, plant};
+    use crate::strategy::test_support::{input, model as plant};
 
     /// Default settings without the wall-clock budget (a preempted solve on a loaded machine
     /// would otherwise fall back and fail tests about the algorithm).

@@ -11,21 +11,20 @@
 //! the motor's limits on WLTC, so the baseline's loss against `series` comes from the
 //! blending itself, not from saturation. Change it in the vehicle file to study others.
 
-use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
-use crate::plant::Plant;
+use super::{BrakeCommand, SensorFrame, Strategy, VehicleModel};
 
 /// Fixed-share parallel blending.
 #[derive(Debug, Clone)]
 pub struct Parallel {
-    limits: RegenLimits,
+    model: VehicleModel,
     share: f64,
 }
 
 impl Parallel {
-    pub fn new(plant: &Plant) -> Self {
+    pub fn new(model: &VehicleModel) -> Self {
         Self {
-            limits: RegenLimits::new(plant),
-            share: plant.config().calibration.parallel_regen_share,
+            model: model.clone(),
+            share: model.calibration.parallel_regen_share,
         }
     }
 }
@@ -35,13 +34,13 @@ impl Strategy for Parallel {
         "parallel"
     }
 
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let demand = input.demand_nm.max(0.0);
-        let wanted = self.limits.motor_for_wheel(self.share * demand);
-        let motor = wanted.min(self.limits.max_regen_motor_torque(input));
+        let wanted = self.model.motor_for_wheel(self.share * demand);
+        let motor = wanted.min(self.model.max_regen_motor_torque(input));
         BrakeCommand {
             motor_torque_nm: -motor,
-            friction_front_nm: self.limits.friction_front((1.0 - self.share) * demand, 0.0),
+            friction_front_nm: self.model.friction_front((1.0 - self.share) * demand, 0.0),
         }
     }
 }
@@ -49,7 +48,7 @@ impl Strategy for Parallel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, plant};
+    use crate::strategy::test_support::{input, model as plant};
 
     #[test]
     fn half_the_demand_to_the_motor_the_rest_by_beta() {

@@ -5,14 +5,13 @@
 //! × s_max, the target of k falls linearly to 0 at s_max; k drops at once and recovers at
 //! `series_recovery_rate_per_s`. Friction takes the rest, T_f1 = β·(T_total − |T_m,wheel|).
 
-use super::{BrakeCommand, RegenLimits, Strategy, StrategyInput};
+use super::{BrakeCommand, SensorFrame, Strategy, VehicleModel};
 use crate::plant::tire::slip;
-use crate::plant::Plant;
 
 /// Regen-first series blending.
 #[derive(Debug, Clone)]
 pub struct Series {
-    limits: RegenLimits,
+    model: VehicleModel,
     threshold_fraction: f64,
     recovery_rate: f64,
     /// Slip cut-back factor k ∈ [0, 1].
@@ -20,10 +19,10 @@ pub struct Series {
 }
 
 impl Series {
-    pub fn new(plant: &Plant) -> Self {
-        let cal = &plant.config().calibration;
+    pub fn new(model: &VehicleModel) -> Self {
+        let cal = &model.calibration;
         Self {
-            limits: RegenLimits::new(plant),
+            model: model.clone(),
             threshold_fraction: cal.series_slip_threshold_fraction,
             recovery_rate: cal.series_recovery_rate_per_s,
             cutback: 1.0,
@@ -36,21 +35,21 @@ impl Strategy for Series {
         "series"
     }
 
-    fn command(&mut self, input: &StrategyInput) -> BrakeCommand {
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let demand = input.demand_nm.max(0.0);
-        let s1 = slip(input.omega_front, self.limits.plant().tire_radius_m, input.v_mps);
+        let s1 = slip(input.omega_front, self.model.tire_radius_m, input.v_mps);
         let s_max = input.slip_limit;
         let thr = self.threshold_fraction * s_max;
         // 1 while s₁ ≥ −thr, falling linearly to 0 at s₁ = −s_max (thr < s_max: the calibration
         // keeps the fraction in (0, 1)).
         let target = ((s_max + s1) / (s_max - thr)).clamp(0.0, 1.0);
         self.cutback = target.min(self.cutback + self.recovery_rate * input.dt_s);
-        let wanted = self.limits.motor_for_wheel(demand);
-        let motor = wanted.min(self.limits.max_regen_motor_torque(input)) * self.cutback;
-        let regen_wheel = self.limits.wheel_for_motor(motor);
+        let wanted = self.model.motor_for_wheel(demand);
+        let motor = wanted.min(self.model.max_regen_motor_torque(input)) * self.cutback;
+        let regen_wheel = self.model.wheel_for_motor(motor);
         BrakeCommand {
             motor_torque_nm: -motor,
-            friction_front_nm: self.limits.friction_front(demand, regen_wheel),
+            friction_front_nm: self.model.friction_front(demand, regen_wheel),
         }
     }
 }
@@ -58,7 +57,7 @@ impl Strategy for Series {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, plant};
+    use crate::strategy::test_support::{input, model as plant};
 
     #[test]
     fn motor_takes_all_it_can_and_friction_the_rest() {
