@@ -34,7 +34,9 @@ use std::path::Path;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Axle {
+    /// The front-axle wheel-speed sensor (ω₁).
     Front,
+    /// The rear-axle wheel-speed sensor (ω₂).
     Rear,
 }
 
@@ -42,8 +44,11 @@ pub enum Axle {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Signal {
+    /// The vehicle-speed estimate v, m/s.
     VehicleSpeed,
+    /// The front wheel speed ω₁, rad/s.
     WheelFront,
+    /// The rear wheel speed ω₂, rad/s.
     WheelRear,
 }
 
@@ -51,15 +56,49 @@ pub enum Signal {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum FaultKind {
+    /// The motor gives no torque at all, driving or generating.
     MotorUnavailable,
-    MotorCapped { cap_nm: f64 },
+    /// The motor's torque magnitude is capped.
+    MotorCapped {
+        /// Largest motor-shaft torque magnitude |T_m| the motor still gives, N·m, ≥ 0.
+        cap_nm: f64,
+    },
+    /// The battery accepts no charge: charge-current limit I_max = 0.
     ChargeRefused,
-    WheelSpeedStuck { axle: Axle },
-    WheelSpeedBias { axle: Axle, factor: f64 },
-    WheelSpeedNoise { axle: Axle, std_radps: f64, seed: u64 },
-    SpeedEstimateFactor { factor: f64 },
+    /// A wheel-speed sensor keeps the value it read at the fault's onset.
+    WheelSpeedStuck {
+        /// The sensor's axle.
+        axle: Axle,
+    },
+    /// A wheel-speed sensor reads a multiple of the true speed.
+    WheelSpeedBias {
+        /// The sensor's axle.
+        axle: Axle,
+        /// Reading ÷ true wheel speed, dimensionless, ≥ 0.
+        factor: f64,
+    },
+    /// Gaussian noise on a wheel-speed sensor (the reading is floored at 0).
+    WheelSpeedNoise {
+        /// The sensor's axle.
+        axle: Axle,
+        /// Standard deviation of the noise, rad/s, ≥ 0.
+        std_radps: f64,
+        /// Seed of the noise generator [`Noise`] (1 when the file gives none).
+        seed: u64,
+    },
+    /// The vehicle-speed estimate reads a multiple of the true speed v.
+    SpeedEstimateFactor {
+        /// Estimate ÷ true speed, dimensionless, ≥ 0.
+        factor: f64,
+    },
+    /// Every NMPC solve runs out of its budget, so the NMPC falls back (no effect on the
+    /// other strategies).
     NmpcBudgetExhausted,
-    SensorNan { signal: Signal },
+    /// A measured signal reads NaN.
+    SensorNan {
+        /// The signal that reads NaN.
+        signal: Signal,
+    },
 }
 
 impl FaultKind {
@@ -84,6 +123,7 @@ impl FaultKind {
 pub struct Fault {
     /// Onset time, s (run time: cycle time, or time since the start of a stop run).
     pub at_s: f64,
+    /// What goes wrong from `at_s` on (it stays for the rest of the run).
     #[serde(flatten)]
     pub kind: FaultKind,
 }
@@ -227,6 +267,7 @@ pub struct Noise {
 }
 
 impl Noise {
+    /// A generator seeded with `seed` (any value, 0 included).
     pub fn new(seed: u64) -> Self {
         Self {
             state: seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1,
@@ -257,8 +298,11 @@ pub struct Sensors {
 /// What the brake ECU measures.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Measured {
+    /// Vehicle-speed estimate v, m/s.
     pub v_mps: f64,
+    /// Front wheel speed ω₁, rad/s.
     pub omega_front: f64,
+    /// Rear wheel speed ω₂, rad/s.
     pub omega_rear: f64,
 }
 
@@ -272,6 +316,7 @@ impl Measured {
 }
 
 impl Sensors {
+    /// The sensor layer for the schedule `faults` (non-sensor faults in it are ignored here).
     pub fn new(faults: &[Fault]) -> Self {
         Self {
             faults: faults

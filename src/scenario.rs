@@ -21,10 +21,15 @@ pub enum ScenarioKind {
 /// A named scenario: run kind, road, initial SOC and battery/road conditions.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
+    /// Name on the command line (`--scenario NAME`).
     pub name: &'static str,
+    /// One-line description, as `brakeblend scenarios` lists it and reports show it.
     pub description: &'static str,
+    /// Drive cycle or hard stop.
     pub kind: ScenarioKind,
+    /// Road preset at the start of the run.
     pub road: Road,
+    /// Initial state of charge, fraction in [0, 1].
     pub soc0: f64,
     /// Road change during the run (μ-jump).
     pub road_switch: Option<RoadSwitch>,

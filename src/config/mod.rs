@@ -307,9 +307,13 @@ pub struct RoadConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Roads {
+    /// Dry road (defaults B, C, D, E = 10, 1.9, 1.0, 0.97; s_max 0.15).
     pub dry: RoadConfig,
+    /// Wet road (defaults 12, 2.3, 0.82, 1.0; s_max 0.08).
     pub wet: RoadConfig,
+    /// Snow (defaults 5, 2.0, 0.3, 1.0; s_max 0.25).
     pub snow: RoadConfig,
+    /// Ice (defaults 4, 2.0, 0.1, 1.0; s_max 0.3).
     pub ice: RoadConfig,
 }
 
@@ -352,9 +356,13 @@ impl Default for Roads {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Road {
+    /// Dry road: the set [`Roads::dry`] (peak μ ≈ 1.0).
     Dry,
+    /// Wet road: the set [`Roads::wet`] (peak μ ≈ 0.82).
     Wet,
+    /// Snow: the set [`Roads::snow`] (peak μ ≈ 0.3).
     Snow,
+    /// Ice: the set [`Roads::ice`] (peak μ ≈ 0.1).
     Ice,
 }
 
@@ -382,13 +390,21 @@ impl std::fmt::Display for Road {
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleConfig {
+    /// Body, aerodynamics and road loads (`[body]`).
     pub body: Body,
+    /// Wheel inertia and tyre radius (`[wheels]`).
     pub wheels: Wheels,
+    /// Reduction gear and rotor inertia (`[driveline]`).
     pub driveline: Driveline,
+    /// Friction brakes and ABS (`[brakes]`).
     pub brakes: Brakes,
+    /// Traction motor (`[motor]`).
     pub motor: MotorConfig,
+    /// Traction battery (`[battery]`).
     pub battery: BatteryConfig,
+    /// Brake-ECU calibration of the rule-based strategies (`[calibration]`).
     pub calibration: Calibration,
+    /// Pacejka sets and slip limits of the road presets (`[roads.*]`).
     pub roads: Roads,
 }
 

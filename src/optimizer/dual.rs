@@ -26,7 +26,9 @@ pub trait Real:
     fn cst(x: f64) -> Self;
     /// The value part.
     fn val(self) -> f64;
+    /// Square root √x.
     fn sqrt(self) -> Self;
+    /// Arc tangent, rad.
     fn atan(self) -> Self;
     /// (sin x, cos x).
     fn sin_cos(self) -> (Self, Self);
@@ -64,7 +66,10 @@ impl Real for f64 {
 /// Dual number x + Σ dᵢ·εᵢ with four independent infinitesimals (εᵢεⱼ = 0).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct D4 {
+    /// Value part x.
     pub v: f64,
+    /// Tangents d₀…d₃: the partials with respect to the four independent variables
+    /// ((v, ω₁, ω₂, T_m) in the OCP).
     pub d: [f64; 4],
 }
 

@@ -74,6 +74,7 @@ impl Default for Weights {
 /// Everything in J besides the model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CostConfig {
+    /// w_u, w_s, w_P of J (eq. 24).
     pub weights: Weights,
     /// ε of the smoothed |ΔT_m|, N·m.
     pub smoothing_nm: f64,
@@ -109,12 +110,17 @@ pub struct OcpParams {
 /// The value of each term of J (all dimensionless) and the constraint violations.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
 pub struct CostTerms {
+    /// J, the sum of the five terms below, dimensionless.
     pub total: f64,
+    /// w_u·Σ(√(ΔT_m² + ε²) − ε), dimensionless.
     pub torque_variation: f64,
+    /// w_s·Σ_{i=1}^{N} s₁(y_i)², dimensionless.
     pub slip: f64,
     /// −w_P·ΣP_reg (negative when regenerating).
     pub regen_power: f64,
+    /// Soft slip limit ρ_s·Σ sp((−s_max − s₁(y_i))/s_max)², dimensionless.
     pub slip_penalty: f64,
+    /// Soft current limit ρ_I·w_P·V_acc·I_ref·Σ sp((I_chg,i − I_max)/I_ref)², dimensionless.
     pub current_penalty: f64,
     /// max_i max(0, −s_max − s₁(y_i)), slip units.
     pub max_slip_violation: f64,
@@ -147,6 +153,7 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// Buffers for a horizon of up to `capacity` steps (at least 1).
     pub fn new(capacity: usize) -> Self {
         let n = capacity.max(1);
         Self {
@@ -166,6 +173,7 @@ impl Workspace {
             stage_hess: vec![[[0.0; 4]; 4]; n + 1],
         }
     }
+    /// Largest horizon N the buffers hold, steps.
     pub fn capacity(&self) -> usize {
         self.capacity
     }
@@ -174,7 +182,9 @@ impl Workspace {
 /// One OCP: model, cost and discretisation. Immutable while solving.
 #[derive(Debug, Clone)]
 pub struct Ocp {
+    /// Prediction model x_{i+1} = Φ(x_i, u_i) ([`PredictionModel::step`]).
     pub model: PredictionModel,
+    /// Weights, |ΔT_m| smoothing and soft-limit penalties of J.
     pub cost: CostConfig,
     /// N ≥ 1.
     pub horizon: usize,

@@ -39,15 +39,26 @@ pub struct ProblemState {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ProblemSolver {
+    /// Algorithm (`projected_newton`, `panoc`), as [`NmpcSettings::solver`].
     pub solver: SolverKind,
+    /// Hessian of the projected Newton method (`auto`, `exact`, `gauss_newton`).
     pub hessian: HessianKind,
+    /// Iteration budget of the solve (30), ≥ 1.
     pub max_iterations: usize,
+    /// Wall-clock budget of the solve, µs (10 000), > 0.
     pub time_budget_us: f64,
+    /// Convergence tolerance on ‖z − P(z − ∇_z J)‖_∞, z = T_m/100 N·m (1e-6), > 0.
     pub tolerance: f64,
+    /// ε of the smoothed |ΔT_m|, N·m (1.0), > 0.
     pub smoothing_nm: f64,
+    /// ρ_s of the soft slip limit, dimensionless (1e3), ≥ 0.
     pub slip_penalty: f64,
+    /// ρ_I of the soft current limit, relative to the regen reward, dimensionless (200), ≥ 0.
     pub current_penalty: f64,
+    /// τ of the penalties' smooth positive part, in units of the normalised violation (0.01).
     pub penalty_smoothing: f64,
+    /// Back-off b of the slip limit, fraction of s_max (0.05), in [0, 0.5): the OCP enforces
+    /// s₁ ≥ −(1 − b)·s_max.
     pub slip_backoff: f64,
 }
 
@@ -89,6 +100,7 @@ pub struct ProblemFile {
     /// Road preset for the tyre model and s_max (default dry).
     #[serde(default = "default_road")]
     pub road: Road,
+    /// Measured state at the start of the horizon.
     pub state: ProblemState,
     /// T_total ≥ 0 at the wheels, N·m.
     pub demand_nm: f64,
@@ -106,6 +118,7 @@ pub struct ProblemFile {
     /// Δt in (0, 0.1] s (0.01).
     #[serde(default = "default_dt")]
     pub dt_s: f64,
+    /// Cost weights w_u, w_s, w_P (default: [`Weights::default`]).
     #[serde(default)]
     pub weights: Weights,
     /// Output correction e = [e_v, e_ω₁, e_ω₂] (default zeros).
@@ -114,6 +127,7 @@ pub struct ProblemFile {
     /// Initial guess T_m(k..k+N−1), N·m (default: full regen, the box's lower bound).
     #[serde(default)]
     pub initial_guess_nm: Option<Vec<f64>>,
+    /// Solver options (default: [`ProblemSolver::default`]).
     #[serde(default)]
     pub solver: ProblemSolver,
 }

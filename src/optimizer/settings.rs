@@ -22,6 +22,7 @@ pub enum SolverKind {
 }
 
 impl SolverKind {
+    /// Snake-case name, as in settings files and reports.
     pub fn name(self) -> &'static str {
         match self {
             SolverKind::ProjectedNewton => "projected_newton",
@@ -49,6 +50,7 @@ pub enum HessianKind {
 }
 
 impl HessianKind {
+    /// Snake-case name, as in settings files and reports.
     pub fn name(self) -> &'static str {
         match self {
             HessianKind::Auto => "auto",

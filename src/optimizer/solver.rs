@@ -56,6 +56,7 @@ pub enum SolveStatus {
 }
 
 impl SolveStatus {
+    /// Snake-case name, as in reports and the `solve` output.
     pub fn name(self) -> &'static str {
         match self {
             SolveStatus::Converged => "converged",
@@ -77,9 +78,13 @@ impl SolveStatus {
 /// Solver limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
+    /// Algorithm.
     pub kind: SolverKind,
+    /// Hessian of the projected Newton method (PANOC does not use it).
     pub hessian: HessianKind,
+    /// Iteration budget, ≥ 1; reaching it ends the solve with [`SolveStatus::MaxIterations`].
     pub max_iterations: usize,
+    /// Wall-clock budget, µs; running out ends the solve with [`SolveStatus::OutOfTime`].
     pub time_budget_us: f64,
     /// On ‖z − P(z − ∇_z J)‖_∞.
     pub tolerance: f64,
@@ -88,8 +93,11 @@ pub struct SolverOptions {
 /// What a solve did.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SolveReport {
+    /// How the solve ended.
     pub status: SolveStatus,
+    /// Iterations taken.
     pub iterations: usize,
+    /// Wall-clock time of the whole solve, µs.
     pub solve_time_us: f64,
     /// J at the returned point.
     pub cost: f64,

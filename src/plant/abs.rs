@@ -36,18 +36,27 @@ pub struct AbsAxle {
 /// ABS thresholds and rates (from [`Brakes`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Abs {
+    /// ABS on; off, the hydraulic torque passes unchanged.
     pub enabled: bool,
+    /// Slip magnitude below which wheel deceleration triggers no release, dimensionless.
     pub min_slip: f64,
+    /// Slip magnitude above which ABS always releases (hard limit), dimensionless.
     pub release_slip: f64,
+    /// Threshold on the slip-velocity rate u̇ = d(R·ω − v)/dt, m/s²: release below −this (the
+    /// μ peak passed), hold above +this (the wheel spinning back up).
     pub wheel_decel_mps2: f64,
+    /// Rate at which the torque cap falls while releasing, front axle, N·m/s.
     pub release_rate_nmps: f64,
+    /// Rate at which the torque cap rises while re-applying, front axle, N·m/s.
     pub reapply_rate_nmps: f64,
+    /// Vehicle speed below which ABS is off, m/s.
     pub min_speed_mps: f64,
     /// Rate scale of each axle: 1 front, (1 − β)/β rear.
     pub axle_scale: [f64; 2],
 }
 
 impl Abs {
+    /// From the validated config; the rear axle's rate scale is (1 − β)/β.
     pub fn new(b: &Brakes) -> Self {
         Self {
             enabled: b.abs_enabled,

@@ -29,9 +29,13 @@ pub fn lag_step(y: f64, u: f64, tau_s: f64, rate_per_s: f64, dt: f64) -> f64 {
 /// The friction brake actuator: its state is the front-axle torque T_f1, N·m.
 #[derive(Debug, Clone)]
 pub struct FrictionBrake {
+    /// Front share β of the friction torque, in (0, 1] (eq. 9).
     pub front_share: f64,
+    /// First-order lag τ_h of the front torque, s.
     pub time_constant_s: f64,
+    /// Rate limit of the front torque, N·m/s.
     pub rate_limit_nmps: f64,
+    /// Largest front-axle torque T_f1, N·m (commands are clamped to [0, this]).
     pub max_front_torque_nm: f64,
 }
 

@@ -17,9 +17,13 @@ pub fn slip(omega: f64, radius: f64, v: f64) -> f64 {
 /// One magic-formula coefficient set (B, C, D, E), dimensionless.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Pacejka {
+    /// Stiffness factor B, dimensionless.
     pub b: f64,
+    /// Shape factor C, dimensionless.
     pub c: f64,
+    /// Peak factor D (the peak friction coefficient), dimensionless.
     pub d: f64,
+    /// Curvature factor E, dimensionless.
     pub e: f64,
 }
 

@@ -9,18 +9,26 @@ use crate::units::G;
 /// Body constants derived once from the config (SI).
 #[derive(Debug, Clone)]
 pub struct Body {
+    /// Vehicle mass m, kg.
     pub mass_kg: f64,
+    /// Wheelbase l, m.
     pub wheelbase_m: f64,
+    /// CG to front axle a, m.
     pub a_m: f64,
+    /// CG to rear axle b = l − a, m.
     pub b_m: f64,
+    /// CG height h_g, m.
     pub cg_height_m: f64,
     /// ½·ρ·C_d·A_F, N/(m/s)².
     pub aero_coeff: f64,
+    /// Rolling resistance coefficient f_r, dimensionless.
     pub rolling_resistance: f64,
+    /// Road grade angle θ, rad (positive uphill).
     pub grade_rad: f64,
 }
 
 impl Body {
+    /// From the config: b = l − a, θ = atan(grade/100), ½·ρ·C_d·A_F.
     pub fn new(cfg: &VehicleConfig) -> Self {
         let b = &cfg.body;
         Self {
