@@ -58,7 +58,6 @@
 //! exactly, segment by segment (see the function).
 
 use crate::cycle::Cycle;
-use crate::metrics::Summary;
 use crate::plant::Plant;
 use crate::units::{j_to_kj, mps_to_kmh, G};
 use serde::Serialize;
@@ -93,10 +92,10 @@ impl RoadLoad {
     /// The road load of the car as the vehicle model `m` describes it (the driver's
     /// knowledge of the car), as [`RoadLoad::from_plant`].
     pub fn from_model(m: &crate::vehicle_model::VehicleModel) -> Self {
-        let b = &m.body;
-        let r = m.tire_radius_m;
+        let b = &m.body();
+        let r = m.tire_radius_m();
         Self {
-            mass_eff_kg: b.mass_kg + (m.inertia_front + m.inertia_rear) / (r * r),
+            mass_eff_kg: b.mass_kg + (m.inertia_front() + m.inertia_rear()) / (r * r),
             a_n: b.rolling_resistance * b.mass_kg * G * b.grade_rad.cos() + b.grade_force(),
             b_n_per_mps: 0.0,
             c_n_per_mps2: b.aero_coeff,
@@ -449,19 +448,6 @@ pub fn traction_use(plant: &Plant, cycle: &Cycle) -> TractionUse {
         }
     }
     u
-}
-
-/// Fills a cycle run's `summary` with the meter's ratings, the cycle's braking demand (kJ) and
-/// η_reg against it, E_reg ÷ E_brk,cycle (0 if the cycle asks for no braking).
-pub fn fill_summary(summary: &mut Summary, meter: &DriveQualityMeter, road: &RoadLoad, cycle: &Cycle) {
-    summary.drive_quality = Some(meter.finish());
-    let demand_kj = j_to_kj(cycle_braking_demand_j(road, cycle));
-    summary.energy_kj.cycle_braking_demand = demand_kj;
-    summary.recovery_rates.battery_over_cycle_braking_demand = if demand_kj > 0.0 {
-        summary.energy_kj.regen_battery / demand_kj
-    } else {
-        0.0
-    };
 }
 
 /// Braking energy of one straight segment from `v0` to `v1` (m/s) over `h` s, J.

@@ -27,7 +27,7 @@ use crate::vehicle_model::VehicleModel;
 /// tuned for WLTC 3b within 1 km/h RMSE with every strategy) correct the remainder. The checks
 /// are `tests/closed_loop.rs` and `tests/drive_quality.rs` (IWR within ±2 %, no time outside
 /// the ±2 km/h / ±1 s band).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct DriverGains {
     /// Proportional gain, N per m/s of speed error.
     pub kp_n_per_mps: f64,
@@ -93,7 +93,7 @@ impl Driver {
             gains,
             integral_n: 0.0,
             mass_eff_kg: road.mass_eff_kg,
-            radius_m: model.tire_radius_m,
+            radius_m: model.tire_radius_m(),
             aero_coeff: road.c_n_per_mps2,
             road_n: road.a_n,
         }
@@ -161,9 +161,9 @@ mod tests {
         let c = Cycle::new("brake", vec![0.0, 10.0], vec![20.0, 0.0]).unwrap();
         let v = c.speed_at(2.0);
         let out = d.demand(&c, 2.0, v, 0.01);
-        let r = p.tire_radius_m;
-        let m_eff = 1928.0 + (p.inertia_front + p.inertia_rear) / (r * r);
-        let road = 0.009 * 1928.0 * 9.81 + p.body.aero_coeff * v * v;
+        let r = p.tire_radius_m();
+        let m_eff = 1928.0 + (p.inertia_front() + p.inertia_rear()) / (r * r);
+        let road = 0.009 * 1928.0 * 9.81 + p.body().aero_coeff * v * v;
         let f = -2.0 * m_eff + road;
         assert!((out.force_n - f).abs() < 1e-6, "{} vs {f}", out.force_n);
         assert!((out.brake_torque_nm + f * r).abs() < 1e-6);
@@ -176,10 +176,10 @@ mod tests {
         // 9.985 s, 0 from 9.99 s. (A 0.5 s average would already be at 1 m/s² at t = 9.75 s.)
         let (p, d) = setup();
         let c = Cycle::new("corner", vec![0.0, 10.0, 100.0], vec![0.0, 20.0, 20.0]).unwrap();
-        let m_eff = 1928.0 + (p.inertia_front + p.inertia_rear) / (p.tire_radius_m * p.tire_radius_m);
+        let m_eff = 1928.0 + (p.inertia_front() + p.inertia_rear()) / (p.tire_radius_m() * p.tire_radius_m());
         let ff = |t: f64| {
             let v = c.speed_at(t);
-            let road = 0.009 * 1928.0 * 9.81 + p.body.aero_coeff * v * v;
+            let road = 0.009 * 1928.0 * 9.81 + p.body().aero_coeff * v * v;
             (d.clone().demand(&c, t, v, 0.01).force_n - road) / m_eff
         };
         assert!((ff(9.75) - 2.0).abs() < 1e-6, "{}", ff(9.75));
@@ -221,7 +221,7 @@ mod tests {
         let stop = Cycle::new("stop", vec![0.0, 100.0], vec![0.0, 0.0]).unwrap();
         let h = d.demand(&stop, 5.0, 0.2, 0.01);
         let hold = DriverGains::default().hold_torque_nm;
-        assert!((h.force_n + hold / p.tire_radius_m).abs() < 1e-9, "{}", h.force_n);
+        assert!((h.force_n + hold / p.tire_radius_m()).abs() < 1e-9, "{}", h.force_n);
         // At 0.5 m/s and above the car is still rolling: the PI term brakes it, not the hold
         // (e = −0.5 m/s: F = −K_p·0.5 − K_i·0.5·0.01 = −3007.5 N).
         let rolling = d.demand(&stop, 5.0, 0.5, 0.01);
@@ -235,7 +235,7 @@ mod tests {
         let (p, _) = setup();
         // 2 m/s² until 10 s, then held at 20 m/s; evaluated at t = 9.8 s with τ = 0.
         let c = Cycle::new("corner", vec![0.0, 10.0, 100.0], vec![0.0, 20.0, 20.0]).unwrap();
-        let m_eff = 1928.0 + (p.inertia_front + p.inertia_rear) / (p.tire_radius_m * p.tire_radius_m);
+        let m_eff = 1928.0 + (p.inertia_front() + p.inertia_rear()) / (p.tire_radius_m() * p.tire_radius_m());
         let ff = |preview_s: f64| {
             let gains = DriverGains {
                 preview_s,
@@ -244,7 +244,7 @@ mod tests {
             };
             let mut d = Driver::new(&p, gains);
             let v = c.speed_at(9.8);
-            let road = 0.009 * 1928.0 * 9.81 + p.body.aero_coeff * v * v;
+            let road = 0.009 * 1928.0 * 9.81 + p.body().aero_coeff * v * v;
             (d.demand(&c, 9.8, v, 0.01).force_n - road) / m_eff
         };
         // 0.5 s preview: 2 m/s² for 0.2 s of the 0.5 s, then 0: mean 0.8 m/s².

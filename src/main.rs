@@ -8,6 +8,7 @@ use brakeblend::error::{Error, Result};
 use brakeblend::figures::{self, RunKind};
 use brakeblend::metrics::Summary;
 use brakeblend::optimizer::NmpcSettings;
+use brakeblend::provenance::RunInputs;
 use brakeblend::scenario::{self, Scenario};
 use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
 use brakeblend::strategy::{StrategyKind, StrategySpec};
@@ -262,6 +263,12 @@ fn settings(c: &CommonArgs) -> Result<SimSettings> {
     if let Some(f) = &c.fault {
         s.faults = brakeblend::fault::from_file(f)?;
     }
+    // Recorded in summary.json's provenance, as given.
+    s.inputs = RunInputs {
+        vehicle_file: c.vehicle.as_ref().map(|p| p.display().to_string()),
+        fault_file: c.fault.as_ref().map(|p| p.display().to_string()),
+        command_line: std::env::args().collect(),
+    };
     s.validate()?;
     Ok(s)
 }
@@ -489,7 +496,14 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
     };
     check_out_dir(&a.out, "suite.csv", a.force)?;
     brakeblend::output::create_dir(&a.out)?;
-    let base = SimSettings::default();
+    let base = SimSettings {
+        inputs: RunInputs {
+            vehicle_file: a.vehicle.as_ref().map(|p| p.display().to_string()),
+            fault_file: None,
+            command_line: std::env::args().collect(),
+        },
+        ..SimSettings::default()
+    };
     let nmpc = NmpcArgs {
         horizon: None,
         dt_control: None,

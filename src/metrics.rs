@@ -9,6 +9,7 @@
 use crate::fault::Fault;
 use crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
 use crate::plant::{Plant, PlantState, StepOutputs};
+use crate::provenance::{Provenance, SCHEMA_VERSION};
 use crate::strategy::{ControllerStats, SolveTimes};
 use crate::units::{j_to_kj, mps_to_kmh};
 use serde::Serialize;
@@ -29,7 +30,8 @@ pub struct EnergyKj {
     pub motor_braking: f64,
     /// The paper's ∫F·u_a dt form: braking tyre force times vehicle speed while braking.
     pub braking_force_work: f64,
-    /// Kinetic-energy drop: Σ of every decrease of ½mv² (deceleration phases).
+    /// Kinetic-energy drop: Σ of every decrease of ½mv² (deceleration phases); translational
+    /// only: the wheels' and rotor's rotational energy is in `rotational_change`.
     pub kinetic_drop: f64,
     /// Aerodynamic drag work ∫½ρC_dA_F·v³ dt.
     pub aero: f64,
@@ -46,6 +48,9 @@ pub struct EnergyKj {
     pub wheel_hold: f64,
     /// Energy out of the battery at its terminals (traction and losses).
     pub traction_battery: f64,
+    /// Net energy out of the battery at its terminals ∫P_e dt over the run, signed (> 0: the
+    /// run discharged the battery; traction out minus every charge in).
+    pub battery_net: f64,
     /// Net motor work at the wheels ∫T_m,wheel·ω₁ dt (negative while regenerating).
     pub motor_wheel_net: f64,
     /// ΔE_kin, end − start.
@@ -72,32 +77,49 @@ pub struct RecoveryRates {
     pub battery_over_cycle_braking_demand: f64,
 }
 
-/// Summary of one run: the keys of `summary.json`.
-#[derive(Debug, Clone, Default, Serialize)]
+/// Summary of one run: the keys of `summary.json`. Units are in the names (`_kj`, `_s`,
+/// `_nm`, ...); rates, shares, slips and SOC are fractions.
+#[derive(Debug, Clone, Serialize)]
 pub struct Summary {
+    /// Layout version of this summary ([`crate::provenance::SCHEMA_VERSION`]).
+    pub schema_version: u32,
+    /// Strategy name.
     pub strategy: String,
     /// Named scenario, if the run came from one.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scenario: Option<String>,
+    /// Drive cycle name, or the stop's description.
     pub cycle: String,
+    /// Road (`dry`, or `dry->ice` after a μ-jump).
     pub road: String,
+    /// Simulated time, s.
     pub duration_s: f64,
+    /// Distance driven, km.
     pub distance_km: f64,
+    /// Net battery energy per distance, `energy_kj.battery_net` / distance, Wh/km (0 for no
+    /// distance; negative when the run charged the battery).
+    pub consumption_wh_per_km: f64,
+    /// Energies, kJ.
     pub energy_kj: EnergyKj,
     /// η_reg (eq. 29) as a fraction.
     pub recovery_rate: f64,
+    /// Every recovery rate, fractions.
     pub recovery_rates: RecoveryRates,
+    /// State of charge at the start, fraction.
     pub soc_start: f64,
+    /// State of charge at the end, fraction.
     pub soc_end: f64,
     /// RMSE of target − actual speed over the control periods, km/h (0 for stops: no target).
     pub speed_rmse_kmh: f64,
+    /// Largest |target − actual speed| over the control periods, km/h.
     pub speed_max_error_kmh: f64,
     /// Largest regenerative motor torque magnitude (motor shaft), N·m.
     pub motor_brake_torque_max_nm: f64,
     /// Σ|ΔT_m| of the motor braking command over control periods, N·m.
     pub torque_variation_nm: f64,
-    /// Most negative slip while the car moves (v > v_ε).
+    /// Most negative front slip while the car moves (v > v_ε).
     pub slip_front_min: f64,
+    /// Most negative rear slip while the car moves (v > v_ε).
     pub slip_rear_min: f64,
     /// Time with front slip beyond −s_max while moving, s.
     pub slip_violation_s: f64,
@@ -125,8 +147,49 @@ pub struct Summary {
     /// SAE J2951 drive quality and the speed tolerance band (cycle runs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive_quality: Option<crate::drive_quality::DriveQuality>,
+    /// What the run was made from: version, car and model hashes, settings, inputs.
+    pub provenance: Provenance,
     /// Wall-clock figures: the only section that varies between identical runs.
     pub timing: Timing,
+}
+
+/// Everything a [`Summary`] holds besides what [`Metrics`] accumulates, gathered by the
+/// closed loop at the end of a run.
+#[derive(Debug, Clone)]
+pub struct RunContext {
+    /// Strategy name.
+    pub strategy: String,
+    /// Named scenario, if any.
+    pub scenario: Option<String>,
+    /// Drive cycle name, or the stop's description.
+    pub cycle: String,
+    /// Road name.
+    pub road: String,
+    /// Hard-stop figures (stops only).
+    pub stop: Option<StopMetrics>,
+    /// What each injected fault did.
+    pub faults: Vec<FaultReport>,
+    /// Controller statistics, if the strategy has any.
+    pub controller: Option<ControllerStats>,
+    /// SAE J2951 drive quality (cycle runs).
+    pub drive_quality: Option<crate::drive_quality::DriveQuality>,
+    /// The demand's own kinematic braking energy for the car, kJ (cycle runs; 0 otherwise).
+    pub cycle_braking_demand_kj: f64,
+    /// What the run was made from.
+    pub provenance: Provenance,
+    /// Wall-clock figures.
+    pub timing: Timing,
+}
+
+/// Running energies since the start of a run, kJ (time-series columns).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunningEnergies {
+    /// E_reg so far, kJ.
+    pub regen_battery_kj: f64,
+    /// Friction braking energy E_μf + E_μr so far, kJ.
+    pub friction_kj: f64,
+    /// Net battery energy ∫P_e dt so far, kJ (> 0 discharged).
+    pub battery_net_kj: f64,
 }
 
 /// Wall-clock figures of a run (`summary.json` `timing`): everything that is not
@@ -183,9 +246,11 @@ pub struct AdhesionUse {
     pub time_in_range_s: f64,
     /// Share of that time with f₁ ≥ f₂ (ECE R13-H satisfied); 1 if no time in range.
     pub front_above_rear_share: f64,
-    /// Time-mean f₁, f₂ and z over that time (0 if none).
+    /// Time-mean front adhesion use f₁ over that time (0 if none).
     pub front_mean: f64,
+    /// Time-mean rear adhesion use f₂ over that time (0 if none).
     pub rear_mean: f64,
+    /// Time-mean braking rate z over that time (0 if none).
     pub braking_rate_mean: f64,
 }
 
@@ -259,6 +324,7 @@ struct EnergyJ {
     standstill_clamp: f64,
     wheel_hold: f64,
     traction_battery: f64,
+    battery_net: f64,
     motor_wheel_net: f64,
 }
 
@@ -316,6 +382,7 @@ impl Metrics {
             e.braking_force_work += (-(o.tire_force_n[0] + o.tire_force_n[1])).max(0.0) * o.v_mean_mps * dt;
         }
         e.traction_battery += o.electrical_power_w.max(0.0) * dt;
+        e.battery_net += o.electrical_power_w * dt;
         e.friction_front += o.power_friction_front_w * dt;
         e.friction_rear += o.power_friction_rear_w * dt;
         e.motor_braking += (-o.power_motor_wheel_w).max(0.0) * dt;
@@ -357,8 +424,17 @@ impl Metrics {
         }
     }
 
-    /// The summary at final state `s`. Names and `timing` are filled by the caller.
-    pub fn finish(&self, plant: &Plant, s: &PlantState) -> Summary {
+    /// Running energies so far, kJ.
+    pub fn running_energies_kj(&self) -> RunningEnergies {
+        RunningEnergies {
+            regen_battery_kj: j_to_kj(self.e.regen_battery),
+            friction_kj: j_to_kj(self.e.friction_front + self.e.friction_rear),
+            battery_net_kj: j_to_kj(self.e.battery_net),
+        }
+    }
+
+    /// The summary at final state `s` of `plant`, with the rest of the run in `ctx`.
+    pub fn finish(&self, plant: &Plant, s: &PlantState, ctx: RunContext) -> Summary {
         let e = &self.e;
         let kin_change = plant.kinetic_energy(s) - self.kin_start;
         let rot_change = plant.rotational_energy(s) - self.rot_start;
@@ -389,11 +465,23 @@ impl Metrics {
             battery_over_kinetic_drop: ratio(e.regen_battery, e.kinetic_drop),
             motor_share_of_wheel_braking: ratio(e.motor_braking, braking_total),
             battery_in_over_out: ratio(e.regen_battery, e.traction_battery),
-            battery_over_cycle_braking_demand: 0.0,
+            battery_over_cycle_braking_demand: ratio(j_to_kj(e.regen_battery), ctx.cycle_braking_demand_kj),
         };
+        let distance_km = (s.position_m - self.start_position) / 1000.0;
         Summary {
+            schema_version: SCHEMA_VERSION,
+            strategy: ctx.strategy,
+            scenario: ctx.scenario,
+            cycle: ctx.cycle,
+            road: ctx.road,
             duration_s: s.time_s - self.start_time,
-            distance_km: (s.position_m - self.start_position) / 1000.0,
+            distance_km,
+            // 1 Wh = 3.6 kJ.
+            consumption_wh_per_km: if distance_km > 0.0 {
+                j_to_kj(e.battery_net) / 3.6 / distance_km
+            } else {
+                0.0
+            },
             energy_kj: EnergyKj {
                 regen_battery: j_to_kj(e.regen_battery),
                 braking_total: j_to_kj(braking_total),
@@ -409,10 +497,11 @@ impl Metrics {
                 standstill_clamp: j_to_kj(e.standstill_clamp),
                 wheel_hold: j_to_kj(e.wheel_hold),
                 traction_battery: j_to_kj(e.traction_battery),
+                battery_net: j_to_kj(e.battery_net),
                 motor_wheel_net: j_to_kj(e.motor_wheel_net),
                 kinetic_change: j_to_kj(kin_change),
                 rotational_change: j_to_kj(rot_change),
-                cycle_braking_demand: 0.0,
+                cycle_braking_demand: ctx.cycle_braking_demand_kj,
             },
             recovery_rate: rates.battery_over_wheel_braking,
             recovery_rates: rates,
@@ -444,7 +533,12 @@ impl Metrics {
                     braking_rate_mean: mean(a[4]),
                 }
             },
-            ..Summary::default()
+            stop: ctx.stop,
+            faults: ctx.faults,
+            controller: ctx.controller,
+            drive_quality: ctx.drive_quality,
+            provenance: ctx.provenance,
+            timing: ctx.timing,
         }
     }
 }
@@ -453,6 +547,25 @@ impl Metrics {
 mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
+
+    /// A context with names only (no stop, faults or controller).
+    fn context() -> RunContext {
+        let car = VehicleConfig::default();
+        let settings = crate::sim::SimSettings::default();
+        RunContext {
+            strategy: "hand".into(),
+            scenario: None,
+            cycle: "hand-made steps".into(),
+            road: "dry".into(),
+            stop: None,
+            faults: Vec::new(),
+            controller: None,
+            drive_quality: None,
+            cycle_braking_demand_kj: 0.0,
+            provenance: Provenance::new(&car, &car, Road::Dry, &settings, None),
+            timing: Timing::default(),
+        }
+    }
 
     /// Two hand-made plant steps and three control periods through the accumulator: every
     /// summary figure against its hand value (kJ = J / 1000; speeds in km/h = 3.6·m/s).
@@ -546,7 +659,7 @@ mod tests {
         s.time_s = 1.0;
         s.position_m = 25.0;
         s.soc = 0.79;
-        let out = m.finish(&plant, &s);
+        let out = m.finish(&plant, &s, context());
         let e = &out.energy_kj;
         let near = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{what}: {a} vs {b}");
         near(out.speed_rmse_kmh, 3f64.sqrt() * 3.6, "RMSE");

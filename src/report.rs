@@ -203,11 +203,23 @@ mod tests {
 
     #[test]
     fn table_has_a_row_per_run_with_its_numbers() {
-        let mut a = Summary {
-            strategy: "series".into(),
-            recovery_rate: 0.8766,
-            ..Summary::default()
+        // A real summary (a short stop), with the figures the table shows set by hand.
+        let car = crate::config::VehicleConfig::default();
+        let settings = crate::sim::SimSettings {
+            record: false,
+            ..crate::sim::SimSettings::default()
         };
+        let stop = crate::sim::StopSpec {
+            from_kmh: 20.0,
+            ..crate::sim::StopSpec::default()
+        };
+        let model = crate::vehicle_model::VehicleModel::new(&car, settings.road).unwrap();
+        let mut series = crate::strategy::StrategyKind::Series.build(&model);
+        let mut a = crate::sim::run_stop(&car, &stop, series.as_mut(), &settings)
+            .unwrap()
+            .summary;
+        a.strategy = "series".into();
+        a.recovery_rate = 0.8766;
         a.energy_kj.regen_battery = 3878.2;
         let md = comparison_markdown(&[
             a.clone(),

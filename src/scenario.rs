@@ -5,7 +5,7 @@ use crate::config::{Road, VehicleConfig};
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
 use crate::fault::{Axle, Fault, FaultKind, Signal};
-use crate::sim::{run_cycle, run_stop, RoadSwitch, RunOutput, SimSettings, StopSpec};
+use crate::sim::{ClosedLoop, RoadSwitch, RunOutput, SimSettings, StopSpec};
 use crate::strategy::Strategy;
 use crate::vehicle_model::VehicleModel;
 
@@ -257,13 +257,12 @@ impl Scenario {
     ) -> Result<RunOutput> {
         let car = self.vehicle(base_car);
         let settings = self.settings(base);
-        let mut strategy = build(&VehicleModel::new(&car, settings.road)?)?;
-        let mut out = match &self.kind {
-            ScenarioKind::Cycle(name) => run_cycle(&car, &Cycle::embedded(name)?, strategy.as_mut(), &settings)?,
-            ScenarioKind::Stop(spec) => run_stop(&car, spec, strategy.as_mut(), &settings)?,
-        };
-        out.summary.scenario = Some(self.name.to_string());
-        Ok(out)
+        let run = ClosedLoop::new(&car, &settings)?.with_scenario(self.name);
+        let mut strategy = build(run.ecu_model())?;
+        match &self.kind {
+            ScenarioKind::Cycle(name) => run.run_cycle(&Cycle::embedded(name)?, strategy.as_mut()),
+            ScenarioKind::Stop(spec) => run.run_stop(spec, strategy.as_mut()),
+        }
     }
 }
 

@@ -65,8 +65,8 @@ impl Supervisor {
     pub fn new(model: &VehicleModel) -> Self {
         Self {
             model: model.clone(),
-            motor_tau_s: model.motor.time_constant_s,
-            brake_tau_s: model.brake.time_constant_s,
+            motor_tau_s: model.motor().time_constant_s,
+            brake_tau_s: model.brake().time_constant_s,
             expected_motor_nm: 0.0,
             mismatch_periods: 0,
             implausible_s: [0.0; 2],
@@ -139,7 +139,7 @@ impl Supervisor {
         if !input.v_mps.is_finite() {
             return;
         }
-        let r = self.model.tire_radius_m;
+        let r = self.model.tire_radius_m();
         let omegas = [input.omega_front, input.omega_rear];
         let names = ["front", "rear"];
         let mut deviating = [false; 2];
@@ -234,14 +234,14 @@ impl Supervisor {
     /// BMS charge-power limit of `input`, then the first-order lag τ_m over one period.
     pub fn expect(&mut self, motor_cmd_nm: f64, input: &SensorFrame) {
         let m = &self.model;
-        let w_m = m.gear_ratio * input.omega_front;
+        let w_m = m.gear_ratio() * input.omega_front;
         let lo = -m
-            .motor
+            .motor()
             .regen_torque_limit(w_m, input.charge_power_limit_w, f64::INFINITY);
         let hi = if w_m.is_finite() {
-            m.motor.max_drive_torque(w_m)
+            m.motor().max_drive_torque(w_m)
         } else {
-            m.motor.peak_torque_nm
+            m.motor().peak_torque_nm
         };
         let target = motor_cmd_nm.clamp(lo.min(0.0), hi);
         let alpha = 1.0 - (-input.dt_s / self.motor_tau_s).exp();

@@ -24,34 +24,38 @@ use crate::sensor_frame::SensorFrame;
 
 /// The controller's model of the car: body, tyre on the road it believes, motor, battery,
 /// brakes, driveline and the strategies' calibration (SPEC §3, §8).
+///
+/// Every parameter derives from [`VehicleModel::config`] and the road, and only those two
+/// define it (the provenance hashes the config): for a model that differs from the car, build
+/// it from a changed [`VehicleConfig`].
 #[derive(Debug, Clone)]
 pub struct VehicleModel {
     /// Body: mass, aero, rolling resistance, grade, centre of gravity (SPEC §3).
-    pub body: Body,
+    body: Body,
     /// Tyre of the road the controller believes it is on (SPEC §3, Pacejka).
-    pub tire: Pacejka,
+    tire: Pacejka,
     /// The road the controller believes it is on.
-    pub road: Road,
+    road: Road,
     /// Slip limit s_max of that road, magnitude, dimensionless (SPEC §5.1).
-    pub slip_limit: f64,
+    slip_limit: f64,
     /// Motor envelope, loss map and lag (SPEC §3, eq. 12–13, 26).
-    pub motor: Motor,
+    motor: Motor,
     /// Battery model: OCV, resistance, BMS charge limits (SPEC §3, eq. 27–28).
-    pub battery: Battery,
+    battery: Battery,
     /// Friction brakes: proportioning β, lag, rate limit (SPEC §3, eq. 9).
-    pub brake: FrictionBrake,
+    brake: FrictionBrake,
     /// Tyre rolling radius R_t, m.
-    pub tire_radius_m: f64,
+    tire_radius_m: f64,
     /// Gear ratio motor to wheel i_t, dimensionless.
-    pub gear_ratio: f64,
+    gear_ratio: f64,
     /// Driveline efficiency η_g, fraction.
-    pub gear_efficiency: f64,
+    gear_efficiency: f64,
     /// Front axle inertia 2·J_w + J_rotor·i_t², kg·m² (SPEC §3).
-    pub inertia_front: f64,
+    inertia_front: f64,
     /// Rear axle inertia 2·J_w, kg·m².
-    pub inertia_rear: f64,
+    inertia_rear: f64,
     /// Strategy calibration: regen fade, shares, slip thresholds (SPEC §8).
-    pub calibration: Calibration,
+    calibration: Calibration,
     config: VehicleConfig,
 }
 
@@ -80,6 +84,71 @@ impl VehicleModel {
             calibration: plant.config().calibration.clone(),
             config: plant.config().clone(),
         }
+    }
+
+    /// Body: mass, aero, rolling resistance, grade, centre of gravity (SPEC §3).
+    pub fn body(&self) -> &Body {
+        &self.body
+    }
+
+    /// Tyre of the road the controller believes it is on (SPEC §3, Pacejka).
+    pub fn tire(&self) -> Pacejka {
+        self.tire
+    }
+
+    /// The road the controller believes it is on.
+    pub fn road(&self) -> Road {
+        self.road
+    }
+
+    /// Slip limit s_max of that road, magnitude, dimensionless (SPEC §5.1).
+    pub fn slip_limit(&self) -> f64 {
+        self.slip_limit
+    }
+
+    /// Motor envelope, loss map and lag (SPEC §3, eq. 12–13, 26).
+    pub fn motor(&self) -> &Motor {
+        &self.motor
+    }
+
+    /// Battery model: OCV, resistance, BMS charge limits (SPEC §3, eq. 27–28).
+    pub fn battery(&self) -> &Battery {
+        &self.battery
+    }
+
+    /// Friction brakes: proportioning β, lag, rate limit (SPEC §3, eq. 9).
+    pub fn brake(&self) -> &FrictionBrake {
+        &self.brake
+    }
+
+    /// Tyre rolling radius R_t, m.
+    pub fn tire_radius_m(&self) -> f64 {
+        self.tire_radius_m
+    }
+
+    /// Gear ratio motor to wheel i_t, dimensionless.
+    pub fn gear_ratio(&self) -> f64 {
+        self.gear_ratio
+    }
+
+    /// Driveline efficiency η_g, fraction.
+    pub fn gear_efficiency(&self) -> f64 {
+        self.gear_efficiency
+    }
+
+    /// Front axle inertia 2·J_w + J_rotor·i_t², kg·m² (SPEC §3).
+    pub fn inertia_front(&self) -> f64 {
+        self.inertia_front
+    }
+
+    /// Rear axle inertia 2·J_w, kg·m².
+    pub fn inertia_rear(&self) -> f64 {
+        self.inertia_rear
+    }
+
+    /// Strategy calibration: regen fade, shares, slip thresholds (SPEC §8).
+    pub fn calibration(&self) -> &Calibration {
+        &self.calibration
     }
 
     /// The config the model was built from.

@@ -19,13 +19,20 @@ fn bb(args: &[&str]) {
     assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// summary.json with the wall-clock fields removed, re-serialised.
+/// summary.json with the wall-clock section removed, re-serialised; the recorded command
+/// line is checked to name the output folder the file is in (the two runs differ in `--out`
+/// only) and removed too.
 fn without_wall_clock(path: &Path) -> String {
     let text = std::fs::read_to_string(path).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
     let o = v.as_object_mut().unwrap();
     // Everything that is not deterministic lives in one section.
     assert!(o.remove("timing").is_some(), "summary.json has a timing section");
+    let inputs = o["provenance"]["inputs"].as_object_mut().unwrap();
+    let cmd = inputs.remove("command_line").unwrap();
+    let out = path.parent().unwrap().to_str().unwrap();
+    let named = |a: &serde_json::Value| a.as_str().is_some_and(|a| a.len() > 1 && out.starts_with(a));
+    assert!(cmd.as_array().unwrap().iter().any(named), "{cmd}");
     serde_json::to_string_pretty(&v).unwrap()
 }
 

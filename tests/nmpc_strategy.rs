@@ -23,7 +23,7 @@ fn settings() -> NmpcSettings {
 }
 
 fn input(p: &Plant, s: &PlantState, demand: f64) -> SensorFrame {
-    p.measure(&s, 0.01, demand)
+    p.measure(s, 0.01, demand)
 }
 
 /// Holds `cmd` for one 10 ms period of 1 ms plant steps; returns the last step's outputs.

@@ -226,22 +226,22 @@ impl PredictionModel {
     /// tyre of the road it believes.
     pub fn new(m: &VehicleModel) -> Self {
         Self {
-            body: m.body.clone(),
-            tire: m.tire,
-            motor: m.motor.clone(),
-            calibration: m.calibration.clone(),
-            tire_radius_m: m.tire_radius_m,
-            gear_ratio: m.gear_ratio,
-            gear_efficiency: m.gear_efficiency,
-            front_share: m.brake.front_share,
-            inertia_front: m.inertia_front,
-            inertia_rear: m.inertia_rear,
+            body: m.body().clone(),
+            tire: m.tire(),
+            motor: m.motor().clone(),
+            calibration: m.calibration().clone(),
+            tire_radius_m: m.tire_radius_m(),
+            gear_ratio: m.gear_ratio(),
+            gear_efficiency: m.gear_efficiency(),
+            front_share: m.brake().front_share,
+            inertia_front: m.inertia_front(),
+            inertia_rear: m.inertia_rear(),
             stiffness_smoothing: STIFFNESS_SMOOTHING,
-            loss: SmoothLoss::new(&m.motor.map),
-            cos_grade: m.body.grade_rad.cos(),
-            sin_grade: m.body.grade_rad.sin(),
-            rolling_n: m.body.rolling_force(1.0),
-            grade_n: m.body.grade_force(),
+            loss: SmoothLoss::new(&m.motor().map),
+            cos_grade: m.body().grade_rad.cos(),
+            sin_grade: m.body().grade_rad.sin(),
+            rolling_n: m.body().rolling_force(1.0),
+            grade_n: m.body().grade_force(),
         }
     }
 

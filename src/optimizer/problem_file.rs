@@ -318,14 +318,14 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<Value> {
     let st = &pf.state;
     let charge_limit = pf
         .charge_current_limit_a
-        .unwrap_or_else(|| vehicle.battery.max_charge_current(pf.soc));
-    let slip_limit = pf.slip_limit.unwrap_or(vehicle.slip_limit);
+        .unwrap_or_else(|| vehicle.battery().max_charge_current(pf.soc));
+    let slip_limit = pf.slip_limit.unwrap_or(vehicle.slip_limit());
     let lo = model.torque_lower_bound(st.v_mps, st.omega_front_radps, pf.demand_nm);
     let params = OcpParams {
         x0: [st.v_mps, st.omega_front_radps, st.omega_rear_radps],
         prev_torque_nm: st.motor_torque_prev_nm,
         demand_nm: pf.demand_nm,
-        ocv_v: vehicle.battery.ocv(pf.soc),
+        ocv_v: vehicle.battery().ocv(pf.soc),
         charge_limit_a: charge_limit,
         slip_limit: slip_limit * (1.0 - settings.slip_backoff),
         correction: pf.output_correction,

@@ -316,7 +316,7 @@ impl Motor {
         }
         let env = self.max_regen_torque(speed_radps);
         let probe = wanted_nm.min(env);
-        if !(probe > 0.0) {
+        if probe.is_nan() || probe <= 0.0 {
             return env;
         }
         let p_min = -charge_power_w.max(0.0);

@@ -274,7 +274,7 @@ impl Nmpc {
         }
         self.last_instance = Some(*params);
         self.last_guess.copy_from_slice(&self.guess);
-        if !(compute_budget_us > 0.0) {
+        if compute_budget_us.is_nan() || compute_budget_us <= 0.0 {
             // The ECU granted no time (an overrun): the budget is gone before the first
             // iteration.
             let rep = SolveReport {
@@ -372,7 +372,7 @@ impl Strategy for Nmpc {
         let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
             input.slip_limit
         } else {
-            self.model.slip_limit
+            self.model.slip_limit()
         };
         let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
             // Nothing to optimise: no regen possible.

@@ -24,7 +24,7 @@ impl Parallel {
     pub fn new(model: &VehicleModel) -> Self {
         Self {
             model: model.clone(),
-            share: model.calibration.parallel_regen_share,
+            share: model.calibration().parallel_regen_share,
         }
     }
 }

@@ -20,7 +20,7 @@ pub struct Series {
 
 impl Series {
     pub fn new(model: &VehicleModel) -> Self {
-        let cal = &model.calibration;
+        let cal = &model.calibration();
         Self {
             model: model.clone(),
             threshold_fraction: cal.series_slip_threshold_fraction,
@@ -37,7 +37,7 @@ impl Strategy for Series {
 
     fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let demand = input.demand_nm.max(0.0);
-        let s1 = slip(input.omega_front, self.model.tire_radius_m, input.v_mps);
+        let s1 = slip(input.omega_front, self.model.tire_radius_m(), input.v_mps);
         let s_max = input.slip_limit;
         let thr = self.threshold_fraction * s_max;
         // 1 while s₁ ≥ −thr, falling linearly to 0 at s₁ = −s_max (thr < s_max: the calibration
@@ -83,11 +83,11 @@ mod tests {
         let mut s = Series::new(&p);
         let mut inp = input(&p, 15.0, 1000.0);
         // s1 = −0.12 with s_max 0.15, threshold 0.09 → k = (0.15 − 0.12)/(0.06) = 0.5.
-        inp.omega_front = 15.0 * (1.0 - 0.12) / p.tire_radius_m;
+        inp.omega_front = 15.0 * (1.0 - 0.12) / p.tire_radius_m();
         let c = s.command(&inp);
         assert!((c.motor_torque_nm + 0.5 * 1000.0 * 0.97 / 8.28).abs() < 1e-9);
         // Slip gone: k recovers by 2/s × 0.01 s per period.
-        inp.omega_front = 15.0 / p.tire_radius_m;
+        inp.omega_front = 15.0 / p.tire_radius_m();
         let c = s.command(&inp);
         assert!((c.motor_torque_nm + 0.52 * 1000.0 * 0.97 / 8.28).abs() < 1e-9);
     }

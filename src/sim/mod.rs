@@ -1,0 +1,581 @@
+//! Closed-loop simulation (SPEC §1). One control period:
+//!
+//! ```text
+//!  DemandSource ──T_total, F──▶ SensorFrame ──▶ BrakeEcu (supervisor, Strategy, ABS
+//!  (driver/stop)                 ▲   (sensors,     handover, TCS) ──ActuatorCommand──▶ Plant
+//!       ▲                        │    faults)                                          │
+//!       └──── measured v ────────┴──────────────── plant steps (Δt/h of them) ◀────────┘
+//!                                                    │ StepOutputs
+//!                                                    ▼
+//!                                 Metrics, StopTracker, FaultTracker, time series
+//! ```
+//!
+//! [`ClosedLoop`] holds the plant (the truth), the ECU's [`VehicleModel`] and the settings and
+//! runs any [`DemandSource`]; [`run_cycle`] and [`run_stop`] are the two usual runs.
+
+pub mod demand;
+pub mod record;
+
+use crate::config::{Road, VehicleConfig};
+use crate::cycle::Cycle;
+use crate::driver::DriverGains;
+use crate::ecu::BrakeEcu;
+use crate::error::{Error, Result};
+use crate::fault::{Fault, FaultKind, Sensors};
+use crate::metrics::{Metrics, RunContext, Summary, Timing};
+use crate::plant::{Plant, MAX_PLANT_STEP_S, MIN_PLANT_STEP_S};
+use crate::provenance::{Provenance, RunInputs};
+use crate::strategy::{SensorFrame, Strategy};
+use crate::vehicle_model::VehicleModel;
+use demand::{CycleDriver, DemandSource, ScriptedStop};
+pub use record::Sample;
+use record::{FaultTracker, StopTracker};
+use serde::Serialize;
+
+/// Step sizes, recording rate and initial conditions of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    /// Plant integration step, s (default 1 ms; 0.01 ms to 10 ms accepted).
+    pub plant_dt_s: f64,
+    /// Control period Δt of driver and strategy, s (default 10 ms; a multiple of the plant step).
+    pub control_dt_s: f64,
+    /// Recording period of the time series, s (default 10 ms = 100 Hz; a multiple of the
+    /// plant step). Memory grows with duration / this, never with the plant step.
+    pub record_dt_s: f64,
+    /// Initial state of charge, fraction.
+    pub soc0: f64,
+    /// Road surface.
+    pub road: Road,
+    /// Driver gains (cycle runs).
+    pub driver: DriverGains,
+    /// Keep the time series (off for benchmarks and sweeps that need only the summary).
+    pub record: bool,
+    /// Optional change of road during the run (a μ-jump).
+    pub road_switch: Option<RoadSwitch>,
+    /// Injected faults (issue 5), by onset time since the start of the run.
+    pub faults: Vec<Fault>,
+    /// Files and command line to record in the summary's provenance (the CLI fills them).
+    pub inputs: RunInputs,
+}
+
+/// A road change once the car slows below a speed (e.g. dry → ice halfway through a stop).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadSwitch {
+    /// Switch when v falls to or below this, m/s.
+    pub below_speed_mps: f64,
+    /// The new road.
+    pub road: Road,
+}
+
+/// Most samples a recorded run may hold (about 2.3 GB; 28 h at 100 Hz).
+pub const MAX_RECORDED_SAMPLES: usize = 10_000_000;
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        Self {
+            plant_dt_s: 1e-3,
+            control_dt_s: 1e-2,
+            record_dt_s: 1e-2,
+            soc0: 0.8,
+            road: Road::Dry,
+            driver: DriverGains::default(),
+            record: true,
+            road_switch: None,
+            faults: Vec::new(),
+            inputs: RunInputs::default(),
+        }
+    }
+}
+
+/// Number of whole `step`s in `period`, or an error naming `what`.
+fn multiple(period: f64, step: f64, what: &str) -> Result<usize> {
+    let n = (period / step).round();
+    if n.is_nan() || n < 1.0 || (n * step - period).abs() > 1e-9 * period.max(1.0) {
+        return Err(Error::Usage(format!(
+            "{what} {period} s must be a whole multiple (≥ 1) of the plant step {step} s"
+        )));
+    }
+    Ok(n as usize)
+}
+
+impl SimSettings {
+    /// Checks ranges; returns (plant steps per control period, per record).
+    pub fn validate(&self) -> Result<(usize, usize)> {
+        let dt = self.plant_dt_s;
+        if !(dt.is_finite() && (MIN_PLANT_STEP_S..=MAX_PLANT_STEP_S).contains(&dt)) {
+            return Err(Error::Usage(format!(
+                "plant step {dt} s outside [{MIN_PLANT_STEP_S}, {MAX_PLANT_STEP_S}] s"
+            )));
+        }
+        if !(self.control_dt_s.is_finite() && self.control_dt_s > 0.0 && self.control_dt_s <= 0.1) {
+            return Err(Error::Usage(format!(
+                "control period {} s outside (0, 0.1] s",
+                self.control_dt_s
+            )));
+        }
+        if !(self.soc0.is_finite() && (0.0..=1.0).contains(&self.soc0)) {
+            return Err(Error::Usage(format!("initial SOC {} outside [0, 1]", self.soc0)));
+        }
+        let per_control = multiple(self.control_dt_s, dt, "control period")?;
+        let per_record = multiple(self.record_dt_s, dt, "recording period")?;
+        Ok((per_control, per_record))
+    }
+}
+
+/// What a run produces.
+#[derive(Debug, Clone)]
+pub struct RunOutput {
+    /// Every figure of the run (`summary.json`).
+    pub summary: Summary,
+    /// Decimated time series (empty when `record` is off).
+    pub series: Vec<Sample>,
+}
+
+impl RunOutput {
+    /// Err(Physics) if the energy balance residual exceeds `tolerance` (a fraction).
+    pub fn check_energy_balance(&self, tolerance: f64) -> Result<()> {
+        let e = self.summary.energy_balance_rel_error;
+        if e.is_nan() || e > tolerance {
+            return Err(Error::Physics(format!(
+                "energy audit residual {:.3} % of its largest term exceeds {:.1} %: energy appeared or vanished that no physical term accounts for (strategy {}, cycle {})",
+                e * 100.0,
+                tolerance * 100.0,
+                self.summary.strategy,
+                self.summary.cycle
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Hard stop (paper §3.3, SPEC §7): steady at `from_kmh` for `onset_s`, then T_total ramps
+/// linearly to z·m·g·R_t in `ramp_s` and holds, **open loop**, until standstill (or 60 s).
+/// Brake onset is the instant the demand starts to rise (`onset_s` after the start); stopping
+/// distance and time count from there.
+///
+/// With `hold_deceleration` a closed-loop *test driver* trims the demand after the ramp to
+/// hold the deceleration z·g instead (PI on the deceleration error, at most +50 % / −30 % of
+/// z·g). It is not the SPEC's stop: it hides what the brakes deliver (a strategy's motor
+/// shortfall, the rotating inertia, a low-μ road), so it is never the default and every output
+/// names it (`stop.demand` in `summary.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StopSpec {
+    /// Start speed v₀, km/h.
+    pub from_kmh: f64,
+    /// Braking intensity z: the demand is z·m·g·R_t, N·m at the wheels.
+    pub intensity: f64,
+    /// Time for the demand to ramp from 0 to z·m·g·R_t, s.
+    pub ramp_s: f64,
+    /// Steady running before brake onset, s.
+    pub onset_s: f64,
+    /// Closed-loop deceleration-holding test driver instead of the open-loop demand.
+    pub hold_deceleration: bool,
+}
+
+impl StopSpec {
+    /// Checks the ranges: v₀ in (0, 300] km/h, z in (0, 1.5], ramp in [0, 5] s, onset ≥ 0 s.
+    pub fn validate(&self) -> Result<()> {
+        if !(self.from_kmh.is_finite() && self.from_kmh > 0.0 && self.from_kmh <= 300.0) {
+            return Err(Error::Usage(format!(
+                "start speed {} km/h outside (0, 300]",
+                self.from_kmh
+            )));
+        }
+        if !(self.intensity.is_finite() && self.intensity > 0.0 && self.intensity <= 1.5) {
+            return Err(Error::Usage(format!("intensity {} outside (0, 1.5]", self.intensity)));
+        }
+        let ramp_ok = self.ramp_s.is_finite() && (0.0..=5.0).contains(&self.ramp_s);
+        if !(ramp_ok && self.onset_s.is_finite() && self.onset_s >= 0.0) {
+            return Err(Error::Usage("ramp time must be in [0, 5] s and onset time >= 0".into()));
+        }
+        Ok(())
+    }
+
+    /// `stop.demand` in `summary.json`: how the demand was generated.
+    pub fn demand_name(&self) -> &'static str {
+        if self.hold_deceleration {
+            "hold_deceleration_test_driver"
+        } else {
+            "open_loop"
+        }
+    }
+}
+
+impl Default for StopSpec {
+    fn default() -> Self {
+        Self {
+            from_kmh: 100.0,
+            intensity: 0.8,
+            ramp_s: 0.3,
+            onset_s: 0.5,
+            hold_deceleration: false,
+        }
+    }
+}
+
+/// The closed loop: the simulated car (plant), the brake ECU's model of it and the settings.
+///
+/// ```
+/// use brakeblend::config::VehicleConfig;
+/// use brakeblend::cycle::Cycle;
+/// use brakeblend::sim::{ClosedLoop, SimSettings};
+/// use brakeblend::strategy::StrategyKind;
+///
+/// let car = VehicleConfig::default();
+/// let settings = SimSettings { record: false, ..SimSettings::default() };
+/// let cycle = Cycle::new("brake", vec![0.0, 5.0, 10.0], vec![15.0, 15.0, 0.0]).unwrap();
+/// let run = ClosedLoop::new(&car, &settings).unwrap();
+/// let mut series = StrategyKind::Series.build(run.ecu_model());
+/// let out = run.run_cycle(&cycle, series.as_mut()).unwrap();
+/// assert!(out.summary.recovery_rate > 0.5);
+/// ```
+#[derive(Debug, Clone)]
+pub struct ClosedLoop {
+    plant: Plant,
+    ecu_model: VehicleModel,
+    settings: SimSettings,
+    scenario: Option<String>,
+}
+
+impl ClosedLoop {
+    /// The car `car` (validated) with `settings` (validated); the brake ECU is calibrated
+    /// with the car's nominal model on the settings' road.
+    pub fn new(car: &VehicleConfig, settings: &SimSettings) -> Result<Self> {
+        settings.validate()?;
+        let plant = Plant::new(car, settings.road)?;
+        let ecu_model = VehicleModel::of(&plant);
+        Ok(Self {
+            plant,
+            ecu_model,
+            settings: settings.clone(),
+            scenario: None,
+        })
+    }
+
+    /// Calibrates the brake ECU (its supervisor) with `model` instead of the nominal one; build
+    /// the strategy from the same model for a model-mismatch study. The provenance records
+    /// whether it matches the car.
+    pub fn with_ecu_model(mut self, model: VehicleModel) -> Self {
+        self.ecu_model = model;
+        self
+    }
+
+    /// Names the scenario the run belongs to (`summary.json` `scenario`).
+    pub fn with_scenario(mut self, name: &str) -> Self {
+        self.scenario = Some(name.to_string());
+        self
+    }
+
+    /// The ECU's model: the one to build the strategy from.
+    pub fn ecu_model(&self) -> &VehicleModel {
+        &self.ecu_model
+    }
+
+    /// The simulated car.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The simulated car, to change before the run (e.g. a test's phantom force).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+
+    /// Runs `strategy` on `cycle`, followed by the SPEC §4 driver from the cycle's first speed.
+    pub fn run_cycle(self, cycle: &Cycle, strategy: &mut dyn Strategy) -> Result<RunOutput> {
+        let t0 = cycle.time_s()[0];
+        let t_end = *cycle.time_s().last().unwrap_or(&t0);
+        let mut driver = CycleDriver::new(cycle, &self.plant, self.settings.driver);
+        let label = Label {
+            cycle: cycle.name().to_string(),
+            stop: None,
+        };
+        let v0 = cycle.speed_at(t0);
+        Ok(self.simulate(v0, t0, t_end, &mut driver, strategy, label)?.0)
+    }
+
+    /// Runs the hard stop `stop` with `strategy` (see [`StopSpec`]).
+    pub fn run_stop(self, stop: &StopSpec, strategy: &mut dyn Strategy) -> Result<RunOutput> {
+        stop.validate()?;
+        let v0 = crate::units::kmh_to_mps(stop.from_kmh);
+        let mut demand = ScriptedStop::new(stop, &self.plant, 0.0);
+        let label = Label {
+            cycle: format!("stop {} km/h z={}", stop.from_kmh, stop.intensity),
+            stop: Some(*stop),
+        };
+        let (out, _) = self.simulate(v0, 0.0, stop.onset_s + STOP_TIME_LIMIT_S, &mut demand, strategy, label)?;
+        Ok(out)
+    }
+
+    /// Runs `strategy` against any demand source from a free-rolling start at `v0_mps`, clock
+    /// from `t0_s` to `t_end_s`. The summary names the run `name`.
+    pub fn run(
+        self,
+        name: &str,
+        v0_mps: f64,
+        t0_s: f64,
+        t_end_s: f64,
+        demand: &mut dyn DemandSource,
+        strategy: &mut dyn Strategy,
+    ) -> Result<RunOutput> {
+        let label = Label {
+            cycle: name.to_string(),
+            stop: None,
+        };
+        Ok(self.simulate(v0_mps, t0_s, t_end_s, demand, strategy, label)?.0)
+    }
+
+    /// The loop. Returns the output and the final plant.
+    fn simulate(
+        self,
+        v0_mps: f64,
+        t0_s: f64,
+        t_end: f64,
+        demand: &mut dyn DemandSource,
+        strategy: &mut dyn Strategy,
+        label: Label,
+    ) -> Result<(RunOutput, Plant)> {
+        let wall = std::time::Instant::now();
+        let Self {
+            mut plant,
+            ecu_model,
+            settings,
+            scenario,
+        } = self;
+        let (per_control, per_record) = settings.validate()?;
+        let dt = settings.plant_dt_s;
+        let control_dt = dt * per_control as f64;
+        let mut state = plant.rolling_state(v0_mps, settings.soc0);
+        state.time_s = t0_s;
+        let t_start = t0_s;
+        let n_control = ((t_end - t_start) / control_dt).round().max(0.0) as usize;
+        let mut series = Vec::new();
+        if settings.record {
+            // The series is reserved whole: refuse one that cannot fit rather than abort on it.
+            let n_samples = n_control.saturating_mul(per_control) / per_record + 2;
+            if n_samples > MAX_RECORDED_SAMPLES {
+                return Err(Error::Usage(format!(
+                    "the run would record {n_samples} samples, more than {MAX_RECORDED_SAMPLES}: \
+                     shorten the cycle or record at a lower rate (--record-hz)"
+                )));
+            }
+            series.reserve(n_samples);
+        }
+        let mut metrics = Metrics::new(&plant, &state);
+        let mut stop_tracker = label.stop.map(|_| StopTracker::new(v0_mps));
+        let mut fault_tracker = FaultTracker::new(&settings.faults);
+        let mut ecu = BrakeEcu::new(&ecu_model);
+        let mut sensors = Sensors::new(&settings.faults);
+        let mut road_switch = settings.road_switch;
+        let mut step_count: usize = 0;
+
+        for k in 0..n_control {
+            let t = t_start + k as f64 * control_dt;
+            // Demand (SPEC §4): wheel force F > 0 traction, T_total ≥ 0 braking.
+            let d = demand.demand(t, state.v_mps, control_dt);
+            let t_total = d.brake_torque_nm;
+            // Actuator faults and the ECU's compute overrun, in force from their onset.
+            let run_t = t - t_start;
+            let compute_budget_us = apply_faults(&settings.faults, run_t, &mut plant);
+            let measured = sensors.measure(run_t, state.v_mps, state.omega_front, state.omega_rear);
+            let frame = SensorFrame {
+                time_s: t,
+                v_mps: measured.v_mps,
+                omega_front: measured.omega_front,
+                omega_rear: measured.omega_rear,
+                compute_budget_us,
+                ..plant.measure(&state, control_dt, t_total)
+            };
+            let out = ecu.control(&frame, d.force_n, strategy);
+            let cmd = out.command;
+            // A demand without a speed target (a stop) has no tracking error to count.
+            let speed_error = if demand.tracks_speed() {
+                d.target_mps - state.v_mps
+            } else {
+                0.0
+            };
+            metrics.control_period(speed_error, out.motor_brake_nm);
+            let braking = t_total > 0.0;
+            if d.braking_onset {
+                if let Some(st) = stop_tracker.as_mut() {
+                    st.brake_onset(&state);
+                }
+            }
+
+            for _ in 0..per_control {
+                let kin_before = plant.kinetic_energy(&state);
+                let v_before = state.v_mps;
+                let x_before = state.position_m;
+                let o = plant.step(&mut state, &cmd, dt);
+                step_count += 1;
+                // Time from the step counter: no drift from summing dt.
+                state.time_s = t_start + step_count as f64 * dt;
+                let kin_after = plant.kinetic_energy(&state);
+                let slip_limit = plant.slip_limit();
+                metrics.plant_step(&o, &state, kin_before, kin_after, braking, slip_limit, dt);
+                if braking {
+                    fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, &o, dt);
+                }
+                if let Some(st) = stop_tracker.as_mut() {
+                    st.plant_step(v_before, x_before, &state, &o, slip_limit, dt);
+                }
+                if let Some(sw) = road_switch {
+                    if state.v_mps <= sw.below_speed_mps {
+                        plant.set_road(sw.road);
+                        road_switch = None;
+                    }
+                }
+                if settings.record && step_count.is_multiple_of(per_record) {
+                    series.push(Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics));
+                }
+            }
+            if stop_tracker.as_ref().is_some_and(|s| s.stopped()) {
+                break;
+            }
+        }
+
+        let ecu_car = ecu_model.config();
+        let context = RunContext {
+            strategy: strategy.name().to_string(),
+            scenario,
+            cycle: label.cycle,
+            road: match settings.road_switch {
+                Some(sw) => format!("{}->{}", settings.road.name(), sw.road.name()),
+                None => settings.road.name().to_string(),
+            },
+            stop: match (label.stop, &stop_tracker) {
+                (Some(spec), Some(st)) => {
+                    Some(st.finish(&state, t_start, spec.from_kmh, spec.intensity, spec.demand_name()))
+                }
+                _ => None,
+            },
+            faults: fault_tracker.finish(&ecu.supervisor().detections, t_start),
+            controller: strategy.stats(),
+            // Drive quality (SPEC §6, J2951) and the cycle's own braking demand.
+            drive_quality: demand.drive_quality(),
+            cycle_braking_demand_kj: demand.braking_demand_kj(),
+            provenance: Provenance::new(
+                plant.config(),
+                ecu_car,
+                ecu_model.road(),
+                &settings,
+                label.stop.as_ref(),
+            ),
+            timing: Timing {
+                wall_time_s: wall.elapsed().as_secs_f64(),
+                solve_time_us: strategy.solve_times(),
+            },
+        };
+        let summary = metrics.finish(&plant, &state, context);
+        Ok((RunOutput { summary, series }, plant))
+    }
+}
+
+/// How long a stop may take after brake onset before the run ends without standstill, s.
+pub const STOP_TIME_LIMIT_S: f64 = 60.0;
+
+/// What a run is called in its summary.
+struct Label {
+    cycle: String,
+    stop: Option<StopSpec>,
+}
+
+/// Applies the actuator faults of `faults` in force at run time `run_t_s` to `plant`; returns
+/// the compute time the ECU grants the strategy, µs (0 once `nmpc_budget_exhausted` is in
+/// force, else unlimited). A fault stays for the rest of the run; of several motor caps the
+/// tightest holds.
+fn apply_faults(faults: &[Fault], run_t_s: f64, plant: &mut Plant) -> f64 {
+    let mut compute_budget_us = f64::INFINITY;
+    for f in faults.iter().filter(|f| run_t_s >= f.at_s) {
+        match f.kind {
+            FaultKind::MotorUnavailable => plant.faults.motor_available = false,
+            FaultKind::MotorCapped { cap_nm } => plant.faults.motor_cap_nm = plant.faults.motor_cap_nm.min(cap_nm),
+            FaultKind::ChargeRefused => plant.faults.charge_refused = true,
+            FaultKind::NmpcBudgetExhausted => compute_budget_us = 0.0,
+            _ => {}
+        }
+    }
+    compute_budget_us
+}
+
+/// Runs `strategy` on `cycle` (SPEC §4 driver) with the car `cfg`; the brake ECU uses the
+/// car's nominal model (see [`ClosedLoop`] for another).
+pub fn run_cycle(
+    cfg: &VehicleConfig,
+    cycle: &Cycle,
+    strategy: &mut dyn Strategy,
+    settings: &SimSettings,
+) -> Result<RunOutput> {
+    ClosedLoop::new(cfg, settings)?.run_cycle(cycle, strategy)
+}
+
+/// Runs a hard stop with `strategy`; the brake ECU uses the car's nominal model.
+pub fn run_stop(
+    cfg: &VehicleConfig,
+    stop: &StopSpec,
+    strategy: &mut dyn Strategy,
+    settings: &SimSettings,
+) -> Result<RunOutput> {
+    ClosedLoop::new(cfg, settings)?.run_stop(stop, strategy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategy::StrategyKind;
+
+    /// Accelerate to 60 km/h, cruise, brake to rest, with `series` (motor and friction both
+    /// work), through the same closed loop as `run_cycle`, on a plant with a phantom.
+    fn phantom_run(force_n: f64, torque_nm: f64) -> RunOutput {
+        let cfg = VehicleConfig::default();
+        let t: Vec<f64> = (0..=60).map(f64::from).collect();
+        let v: Vec<f64> = t
+            .iter()
+            .map(|&t| {
+                crate::units::kmh_to_mps(if t < 15.0 {
+                    4.0 * t
+                } else if t < 40.0 {
+                    60.0
+                } else {
+                    (60.0 - 4.0 * (t - 40.0)).max(0.0)
+                })
+            })
+            .collect();
+        let cycle = Cycle::new("phantom", t, v).unwrap();
+        let settings = SimSettings::default();
+        let mut run = ClosedLoop::new(&cfg, &settings).unwrap();
+        run.plant_mut().phantom.force_n = force_n;
+        run.plant_mut().phantom.torque_nm = torque_nm;
+        let mut strategy = StrategyKind::Series.build(run.ecu_model());
+        run.run_cycle(&cycle, strategy.as_mut()).unwrap()
+    }
+
+    /// Issue 8: a force or torque the bookkeeping does not know about must show in the audit.
+    /// Without one the residual is the 1 ms scheme's discretisation error (≈ 1e-5); a 300 N
+    /// phantom force on the body or a 20 N·m phantom torque on the front wheel (each about
+    /// 15 % of the cruise's road load) breaks the 1 % check behind exit status 3.
+    #[test]
+    fn phantom_force_and_torque_fail_the_energy_audit() {
+        let clean = phantom_run(0.0, 0.0);
+        assert!(
+            clean.summary.energy_balance_rel_error < 1e-4,
+            "{}",
+            clean.summary.energy_balance_rel_error
+        );
+        clean.check_energy_balance(0.01).unwrap();
+        for (force, torque) in [(300.0, 0.0), (-300.0, 0.0), (0.0, 20.0), (0.0, -20.0)] {
+            let out = phantom_run(force, torque);
+            let e = out.summary.energy_balance_rel_error;
+            assert!(e > 0.02, "phantom {force} N / {torque} N·m: audit error only {e}");
+            assert!(out.check_energy_balance(0.01).is_err());
+        }
+        // The phantom's work is what the residual holds: 300 N over the distance driven.
+        let pushed = phantom_run(300.0, 0.0).summary;
+        let work_kj = 300.0 * pushed.distance_km;
+        assert!(
+            (pushed.energy_balance_residual_kj + work_kj).abs() < 0.02 * work_kj,
+            "residual {} kJ vs phantom work {work_kj} kJ",
+            pushed.energy_balance_residual_kj
+        );
+    }
+}
