@@ -78,9 +78,6 @@ fn identity(x: f64) -> f64 {
     x
 }
 
-/// Relative tolerance under which sample times count as uniformly spaced.
-const UNIFORM_TOL: f64 = 1e-9;
-
 /// A drive cycle: speed samples (m/s) at strictly increasing times (s), joined linearly.
 ///
 /// Always holds at least 2 samples, finite, with times `>= 0` strictly increasing and speeds
@@ -90,7 +87,7 @@ pub struct Cycle {
     name: String,
     time_s: Vec<f64>,
     speed_mps: Vec<f64>,
-    /// Sample spacing when all samples are (within [`UNIFORM_TOL`]) equally spaced, for an
+    /// Sample spacing when all samples are (within [`crate::table::UNIFORM_TOL`]) equally spaced, for an
     /// O(1) lookup in [`Cycle::speed_at`].
     uniform_dt: Option<f64>,
 }
@@ -159,7 +156,7 @@ impl Cycle {
 
     /// Builds a cycle from samples that have been checked.
     fn from_checked(name: String, time_s: Vec<f64>, speed_mps: Vec<f64>) -> Cycle {
-        let uniform_dt = uniform_spacing(&time_s);
+        let uniform_dt = crate::table::uniform_step(&time_s);
         Cycle {
             name,
             time_s,
@@ -243,31 +240,7 @@ impl Cycle {
     /// Index `i` of the segment `[t_i, t_{i+1}]` to use for time `t`, `0 <= i <= n - 2`, for a
     /// `t` within the cycle (the caller clamps).
     fn segment(&self, t: f64) -> usize {
-        let last = self.time_s.len() - 2;
-        match self.uniform_dt {
-            Some(dt) => {
-                // `as usize` saturates (negative and NaN give 0).
-                let mut i = (((t - self.time_s[0]) / dt) as usize).min(last);
-                // Guard against rounding putting `t` just across a sample.
-                if i > 0 && t < self.time_s[i] {
-                    i -= 1;
-                } else if i < last && t >= self.time_s[i + 1] {
-                    i += 1;
-                }
-                // Samples uniform only within the tolerance (which grows with the times, e.g.
-                // epoch time stamps) can put the guess several samples off: keep it only where
-                // it brackets `t`, else search.
-                if t >= self.time_s[i] && (i == last || t < self.time_s[i + 1]) {
-                    return i;
-                }
-                self.time_s.partition_point(|&ti| ti <= t).saturating_sub(1).min(last)
-            }
-            None => {
-                // Number of samples at or before `t`, minus one.
-                let after = self.time_s.partition_point(|&ti| ti <= t);
-                after.saturating_sub(1).min(last)
-            }
-        }
+        crate::table::segment(&self.time_s, self.uniform_dt, t)
     }
 
     /// Speed at time `t`, m/s, interpolated linearly between samples and held at the first
@@ -320,18 +293,6 @@ fn unknown(name: &str) -> Error {
         name: name.to_string(),
         known: format!("{} (or a path to a .csv file)", EMBEDDED.join(", ")),
     }
-}
-
-/// `Some(dt)` when all sample spacings equal the first within [`UNIFORM_TOL`] (relative).
-fn uniform_spacing(time_s: &[f64]) -> Option<f64> {
-    let n = time_s.len();
-    let dt = (time_s[n - 1] - time_s[0]) / (n - 1) as f64;
-    let tol = UNIFORM_TOL * dt.max(time_s[n - 1].abs());
-    let uniform = time_s
-        .iter()
-        .enumerate()
-        .all(|(i, &t)| (t - (time_s[0] + i as f64 * dt)).abs() <= tol);
-    uniform.then_some(dt)
 }
 
 /// The stem of `file_name`, as the cycle's name.

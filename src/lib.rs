@@ -24,4 +24,5 @@ pub mod sensor_frame;
 pub mod sim;
 pub mod strategy;
 pub mod supervisor;
+pub mod table;
 pub mod vehicle_model;

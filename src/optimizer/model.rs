@@ -59,48 +59,18 @@ pub struct SmoothLoss {
     value: Vec<f64>,
     /// ∂L/∂T at the nodes, W/(N·m).
     slope: Vec<f64>,
-    /// Spacing of uniform axes (0 if not uniform).
-    torque_step: f64,
-    speed_step: f64,
+    /// Spacing of uniform axes (`None` if not uniform).
+    torque_step: Option<f64>,
+    speed_step: Option<f64>,
 }
 
-/// Index of the cell holding x (clamped) and whether x lies outside the axis. `step` > 0 is
-/// the spacing of a uniform axis (direct index), 0 for a general one (binary search).
+/// Index of the cell holding x (clamped, [`crate::table::segment`]) and whether x lies
+/// outside the axis. `step` is the spacing of a uniform axis (direct index), `None` for a
+/// general one (binary search).
 #[inline(always)]
-fn cell_of(axis: &[f64], step: f64, x: f64) -> (usize, bool) {
-    let n = axis.len();
-    if x <= axis[0] {
-        return (0, x < axis[0]);
-    }
-    if x >= axis[n - 1] {
-        return (n - 2, x > axis[n - 1]);
-    }
-    if step > 0.0 {
-        let mut i = (((x - axis[0]) / step) as usize).min(n - 2);
-        // Round-off at a node: keep axis[i] ≤ x < axis[i + 1] as the binary search does.
-        if x < axis[i] {
-            i -= 1;
-        } else if x >= axis[i + 1] && i + 2 < n {
-            i += 1;
-        }
-        return (i, false);
-    }
-    (axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2), false)
-}
-
-/// The spacing of `axis` if it is uniform to 1e-12 relative, else 0.
-fn uniform_step(axis: &[f64]) -> f64 {
-    let n = axis.len();
-    let h = (axis[n - 1] - axis[0]) / (n - 1) as f64;
-    let uniform = axis
-        .iter()
-        .enumerate()
-        .all(|(i, x)| (x - (axis[0] + h * i as f64)).abs() <= 1e-12 * (axis[n - 1] - axis[0]).abs());
-    if uniform {
-        h
-    } else {
-        0.0
-    }
+fn cell_of(axis: &[f64], step: Option<f64>, x: f64) -> (usize, bool) {
+    let outside = x < axis[0] || x > axis[axis.len() - 1];
+    (crate::table::segment(axis, step, x), outside)
 }
 
 impl SmoothLoss {
@@ -133,8 +103,8 @@ impl SmoothLoss {
                 };
             }
         }
-        let torque_step = uniform_step(&torque);
-        let speed_step = uniform_step(&speed);
+        let torque_step = crate::table::uniform_step(&torque);
+        let speed_step = crate::table::uniform_step(&speed);
         Self {
             torque,
             speed,
@@ -468,21 +438,6 @@ mod tests {
         assert!((m.torque_lower_bound(20.0, w20, wheel(40.0)) + 40.0).abs() < 1e-9);
         assert!((m.torque_lower_bound(20.0, w20, wheel(1000.0)) + env20).abs() < 1e-9);
         assert_eq!(m.torque_lower_bound(0.4, 0.4 / p.tire_radius_m, wheel(40.0)), 0.0);
-    }
-
-    #[test]
-    fn uniform_axis_lookup_equals_binary_search() {
-        let axis: Vec<f64> = (0..49).map(|j| 1256.6370614359173 * j as f64 / 48.0).collect();
-        let h = uniform_step(&axis);
-        assert!(h > 0.0);
-        for k in 0..5000 {
-            let x = -5.0 + 1270.0 * k as f64 / 4999.0;
-            assert_eq!(cell_of(&axis, h, x), cell_of(&axis, 0.0, x), "x = {x}");
-        }
-        for (j, x) in axis.iter().enumerate() {
-            assert_eq!(cell_of(&axis, h, *x), cell_of(&axis, 0.0, *x), "node {j}");
-        }
-        assert_eq!(uniform_step(&[0.0, 1.0, 3.0]), 0.0);
     }
 
     #[test]

@@ -8,23 +8,7 @@ use crate::config::BatteryConfig;
 /// SOC below which the BMS tapers the discharge limit to zero (empty cut-off), fraction.
 pub const EMPTY_CUTOFF_SOC: f64 = 0.02;
 
-/// Linear interpolation in a table with strictly increasing `xs`, clamped at the ends.
-pub fn interp(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    let n = xs.len();
-    // NaN in, NaN out (`partition_point` below would give 0 and the index underflow).
-    if x.is_nan() {
-        return f64::NAN;
-    }
-    if x <= xs[0] {
-        return ys[0];
-    }
-    if x >= xs[n - 1] {
-        return ys[n - 1];
-    }
-    let i = xs.partition_point(|&a| a <= x) - 1;
-    let f = (x - xs[i]) / (xs[i + 1] - xs[i]);
-    ys[i] + f * (ys[i + 1] - ys[i])
-}
+pub use crate::table::interp;
 
 /// The pack model.
 #[derive(Debug, Clone)]

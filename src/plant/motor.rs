@@ -5,6 +5,7 @@
 
 use crate::config::MotorConfig;
 use crate::error::{Error, Result};
+use crate::table;
 use crate::units::rpm_to_radps;
 
 /// Motor loss as a 2-D table over torque (N·m) and speed (rad/s), W, bilinear between
@@ -15,35 +16,8 @@ pub struct LossMap {
     speed_radps: Vec<f64>,
     /// Row-major `[torque][speed]`, W, every value ≥ 0.
     loss_w: Vec<f64>,
-    /// (first point, 1/spacing) of each axis when it is uniform: O(1) cell lookup.
-    uniform: [Option<(f64, f64)>; 2],
-}
-
-/// (x₀, 1/Δx) if `axis` is uniformly spaced (to 1e-9 relative), for O(1) lookups.
-fn uniform_spacing(axis: &[f64]) -> Option<(f64, f64)> {
-    let n = axis.len();
-    let dx = (axis[n - 1] - axis[0]) / (n - 1) as f64;
-    let uniform = axis
-        .iter()
-        .enumerate()
-        .all(|(i, &x)| (x - (axis[0] + dx * i as f64)).abs() <= 1e-9 * dx.abs());
-    uniform.then(|| (axis[0], 1.0 / dx))
-}
-
-/// Index i of the cell [x_i, x_{i+1}] holding x (clamped) and the weight of x_{i+1}.
-fn cell(axis: &[f64], uniform: Option<(f64, f64)>, x: f64) -> (usize, f64) {
-    let n = axis.len();
-    if x <= axis[0] {
-        return (0, 0.0);
-    }
-    if x >= axis[n - 1] {
-        return (n - 2, 1.0);
-    }
-    let i = match uniform {
-        Some((x0, inv_dx)) => (((x - x0) * inv_dx) as usize).min(n - 2),
-        None => axis.partition_point(|&a| a <= x).saturating_sub(1).min(n - 2),
-    };
-    (i, (x - axis[i]) / (axis[i + 1] - axis[i]))
+    /// Spacing of each axis when it is uniform ([`table::uniform_step`]): O(1) lookup.
+    uniform: [Option<f64>; 2],
 }
 
 impl LossMap {
@@ -61,7 +35,7 @@ impl LossMap {
                 format!("loss {bad} W: must be finite and >= 0"),
             ));
         }
-        let uniform = [uniform_spacing(&torque_nm), uniform_spacing(&speed_radps)];
+        let uniform = [table::uniform_step(&torque_nm), table::uniform_step(&speed_radps)];
         Ok(Self {
             torque_nm,
             speed_radps,
@@ -88,7 +62,7 @@ impl LossMap {
                 loss.push(parametric_loss(m, t, w));
             }
         }
-        let uniform = [uniform_spacing(&torque), uniform_spacing(&speed)];
+        let uniform = [table::uniform_step(&torque), table::uniform_step(&speed)];
         Self {
             torque_nm: torque,
             speed_radps: speed,
@@ -201,8 +175,8 @@ impl LossMap {
     /// bilinear interpolant (one-sided at cell edges, zero outside the table).
     pub fn loss_and_slopes(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64) {
         let w = speed_radps.abs();
-        let (i, ft) = cell(&self.torque_nm, self.uniform[0], torque_nm);
-        let (j, fw) = cell(&self.speed_radps, self.uniform[1], w);
+        let (i, ft) = table::cell(&self.torque_nm, self.uniform[0], torque_nm);
+        let (j, fw) = table::cell(&self.speed_radps, self.uniform[1], w);
         let nw = self.speed_radps.len();
         let l00 = self.loss_w[i * nw + j];
         let l01 = self.loss_w[i * nw + j + 1];
