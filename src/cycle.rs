@@ -95,10 +95,15 @@ pub struct Cycle {
 /// A cycle's headline numbers, in the units people quote them in.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CycleSummary {
+    /// The cycle's name (an embedded name or the CSV file's stem).
     pub name: String,
+    /// Time from the first to the last sample, s.
     pub duration_s: f64,
+    /// Distance covered by the trapezoidal rule over the samples, km.
     pub distance_km: f64,
+    /// Highest sample speed, km/h.
     pub max_speed_kmh: f64,
+    /// Mean speed, distance over duration (stops included), km/h.
     pub mean_speed_kmh: f64,
 }
 

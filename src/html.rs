@@ -392,7 +392,10 @@ pub mod paper {
     pub const PEAK_MOTOR_BRAKE_TORQUE_NM: f64 = 90.0;
     /// The paper's hard stop: from 100 km/h at intensity z = 0.8, slip kept within 15–25 %.
     pub const STOP_FROM_KMH: f64 = 100.0;
+    /// Braking intensity z of the paper's hard stop: T_total = z·m·g·R_t (SPEC §7),
+    /// dimensionless.
     pub const STOP_INTENSITY: f64 = 0.8;
+    /// Range (low, high) of slip magnitude the paper's NMPC keeps during the hard stop, %.
     pub const STOP_SLIP_PCT: (f64, f64) = (15.0, 25.0);
 }
 

@@ -238,11 +238,16 @@ mod tests {
 /// One scenario of a suite: each strategy's summary or its error, and the comparison figures.
 #[derive(Debug, Clone)]
 pub struct SuiteScenario {
+    /// The scenario's name (also its output folder within the suite's).
     pub name: String,
+    /// One line saying what was run (cycle or stop, road, SOC start), for the report.
     pub description: String,
+    /// The vehicle the scenario ran with (its own overrides applied), for the report's car
+    /// table.
     pub vehicle: crate::config::VehicleConfig,
     /// (strategy, summary or error message), in the order run.
     pub rows: Vec<(String, std::result::Result<Summary, String>)>,
+    /// The scenario's comparison figures (PNG files), in the order the report shows them.
     pub figures: Vec<std::path::PathBuf>,
 }
 

@@ -27,7 +27,9 @@ use serde::Serialize;
 /// One detection: when and why.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Detection {
+    /// Simulated time of the first detection of this reason (the sensor frame's time), s.
     pub at_s: f64,
+    /// What was detected, in words (e.g. "front wheel-speed sensor stuck").
     pub reason: String,
 }
 

@@ -165,12 +165,22 @@ impl SmoothLoss {
 /// Constants of the prediction model, copied from the plant once.
 #[derive(Debug, Clone)]
 pub struct PredictionModel {
+    /// Body constants of the controller's vehicle model: mass, geometry, drag, rolling
+    /// resistance, grade (eq. 1–4).
     pub body: Body,
+    /// Magic-formula tyre the controller believes (eq. 5; [`crate::strategy::nmpc::Nmpc::set_tire`]
+    /// replaces it).
     pub tire: Pacejka,
+    /// The motor: its regenerative envelope bounds the torque box (eq. 26); the OCP's losses
+    /// come from [`PredictionModel::loss`], not from this map.
     pub motor: Motor,
+    /// ECU calibration: the low-speed regen fade of the torque box (SPEC §8).
     pub calibration: Calibration,
+    /// Rolling radius R_t, m.
     pub tire_radius_m: f64,
+    /// Total gear ratio i_t = ω_m/ω₁, dimensionless.
     pub gear_ratio: f64,
+    /// Gear efficiency η_g in (0, 1], dimensionless.
     pub gear_efficiency: f64,
     /// β, front share of friction.
     pub front_share: f64,

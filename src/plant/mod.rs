@@ -57,7 +57,9 @@ pub const MIN_PLANT_STEP_S: f64 = 1e-5;
 /// Dynamic state of the plant (SI).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantState {
+    /// Simulated time since the start of the run, s.
     pub time_s: f64,
+    /// Distance travelled since the start of the run, m (integrated from the step-mean speed).
     pub position_m: f64,
     /// Forward speed v ≥ 0, m/s.
     pub v_mps: f64,
@@ -87,29 +89,43 @@ pub struct ActuatorCommand {
 /// Everything one plant step did, for metrics and recording. Powers are step means, W.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct StepOutputs {
+    /// Actual motor torque T_m held over the step (after lag, envelope, battery limit and
+    /// faults), N·m, < 0 generating.
     pub motor_torque_nm: f64,
     /// Motor torque at the wheels T_m,wheel (SPEC §3), N·m.
     pub motor_wheel_torque_nm: f64,
     /// Lower motor torque bound applied this step (envelope and battery), N·m (≤ 0).
     pub motor_torque_min_nm: f64,
+    /// Front friction torque T_f1 applied at the wheels, N·m ≥ 0: the ABS-modulated torque,
+    /// or on a locked wheel only the holding torque the lock needs (never more than that).
     pub friction_front_nm: f64,
+    /// Rear friction torque T_f2 applied at the wheels, N·m ≥ 0 (after ABS and the same
+    /// lock rule as the front).
     pub friction_rear_nm: f64,
     /// Longitudinal tyre forces applied in the step, N (negative brakes).
     pub tire_force_n: [f64; 2],
+    /// Normal forces (F_z1, F_z2) front and rear, N, with the closed-form load transfer at the
+    /// step's start slips (SPEC §3, eq. 3–4).
     pub normal_force_n: [f64; 2],
     /// Slips at the end of the step.
     pub slip: [f64; 2],
     /// Whether ABS modulated each axle in this step.
     pub abs_active: [bool; 2],
+    /// Vehicle acceleration v̇ = Δv/Δt over the step, m/s² (< 0 decelerating).
     pub accel_mps2: f64,
+    /// Motor speed ω_m = i_t·ω̄₁ at the step-mean front wheel speed, rad/s.
     pub motor_speed_radps: f64,
     /// Electrical power at the battery terminals, W (< 0 charging).
     pub electrical_power_w: f64,
+    /// Battery current I, A (> 0 discharging, < 0 charging), from P_e at the step's start OCV.
     pub battery_current_a: f64,
+    /// Battery terminal voltage OCV − I·R_int at the step's start OCV, V.
     pub battery_voltage_v: f64,
     /// Effective charge-current limit this step, A.
     pub charge_limit_a: f64,
+    /// Step-mean forward speed v̄ = (v⁰ + v¹)/2, m/s.
     pub v_mean_mps: f64,
+    /// Step-mean wheel speeds (ω̄₁, ω̄₂) front and rear, rad/s.
     pub omega_mean: [f64; 2],
     /// Motor power at the wheel T_m,wheel·ω̄₁, W (< 0 regenerating).
     pub power_motor_wheel_w: f64,
@@ -179,15 +195,25 @@ impl Default for ActuatorFaults {
 /// The car: body, tyre of the current road, motor, battery and brakes.
 #[derive(Debug, Clone)]
 pub struct Plant {
+    /// Body constants: mass, geometry, drag, rolling resistance, grade (eq. 1–4).
     pub body: Body,
+    /// Magic-formula tyre of the current road (eq. 5).
     pub tire: Pacejka,
+    /// The current road surface (changed by [`Plant::set_road`]).
     pub road: Road,
+    /// Traction motor: envelope, loss map and torque lag τ_m (eq. 12–13).
     pub motor: Motor,
+    /// Battery pack (R_int model, OCV and charge-limit tables).
     pub battery: Battery,
+    /// Friction brake actuator: lag τ_h, rate limit and front share β (eq. 9).
     pub brake: FrictionBrake,
+    /// ABS thresholds and rates.
     pub abs: Abs,
+    /// Rolling radius R_t, m.
     pub tire_radius_m: f64,
+    /// Total gear ratio i_t = ω_m/ω₁, dimensionless.
     pub gear_ratio: f64,
+    /// Gear efficiency η_g in (0, 1], dimensionless.
     pub gear_efficiency: f64,
     /// Front axle inertia 2·J_w + J_rotor·i_t², kg·m² (SPEC §3).
     pub inertia_front: f64,

@@ -222,11 +222,17 @@ pub fn parametric_loss(m: &MotorConfig, torque_nm: f64, speed_radps: f64) -> f64
 /// The motor: envelope and loss map.
 #[derive(Debug, Clone)]
 pub struct Motor {
+    /// Peak driving torque T_peak, N·m (> 0).
     pub peak_torque_nm: f64,
+    /// Peak driving power P_peak, W (> 0).
     pub peak_power_w: f64,
+    /// Peak regenerative torque magnitude, N·m (> 0; eq. 26's T_min at low speed is −this).
     pub regen_peak_torque_nm: f64,
+    /// Peak regenerative power magnitude, W (> 0).
     pub regen_peak_power_w: f64,
+    /// First-order lag τ_m of the actual torque behind its command, s (SPEC §3).
     pub time_constant_s: f64,
+    /// Loss map Loss(T_m, ω_m) ≥ 0, W (bench table or the parametric default).
     pub map: LossMap,
 }
 

@@ -9,6 +9,7 @@ pub struct Friction {
 }
 
 impl Friction {
+    /// Friction-only braking calibrated with `model` (its front share β splits the demand).
     pub fn new(model: &VehicleModel) -> Self {
         Self { model: model.clone() }
     }

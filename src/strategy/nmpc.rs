@@ -54,6 +54,7 @@ impl Default for TimeHistogram {
 }
 
 impl TimeHistogram {
+    /// Adds one solve time `us`, µs (negative or non-finite times count as 0).
     pub fn record(&mut self, us: f64) {
         let us = if us.is_finite() { us.max(0.0) } else { 0.0 };
         let bin = if us <= HIST_MIN_US {
@@ -66,9 +67,11 @@ impl TimeHistogram {
         self.sum_us += us;
         self.max_us = self.max_us.max(us);
     }
+    /// Number of times recorded.
     pub fn count(&self) -> u64 {
         self.n
     }
+    /// Exact mean of the recorded times, µs (0 when none).
     pub fn mean(&self) -> f64 {
         if self.n == 0 {
             0.0
@@ -76,6 +79,7 @@ impl TimeHistogram {
             self.sum_us / self.n as f64
         }
     }
+    /// Exact largest recorded time, µs (0 when none).
     pub fn max(&self) -> f64 {
         self.max_us
     }
@@ -99,17 +103,30 @@ impl TimeHistogram {
 /// Counters behind [`Strategy::stats`].
 #[derive(Debug, Clone, Default)]
 pub struct NmpcStats {
+    /// Wall-clock solve times, µs ([`SolveReport::solve_time_us`]; a period granted no
+    /// compute time counts as a 0 µs solve).
     pub times: TimeHistogram,
+    /// OCP solves attempted (one per braking period with regen possible).
     pub solves: u64,
+    /// Solver iterations summed over all solves.
     pub iterations: u64,
+    /// Braking periods whose solve failed and a fallback was applied (previous plan shifted,
+    /// or friction only).
     pub fallbacks: u64,
     /// Fallbacks that had no plan left and braked with friction only.
     pub fallbacks_friction_only: u64,
+    /// Solves that ended [`SolveStatus::Converged`].
     pub converged: u64,
+    /// Solves that ended [`SolveStatus::Stalled`] (applied: a minimum where the cost is not
+    /// smooth).
     pub stalled: u64,
+    /// Solves that ended [`SolveStatus::LineSearchFailed`] (a failed solve).
     pub line_search_failed: u64,
+    /// Solves that ended [`SolveStatus::MaxIterations`] (the count, not the budget).
     pub max_iterations: u64,
+    /// Solves that ended [`SolveStatus::OutOfTime`], including periods granted no compute time.
     pub out_of_time: u64,
+    /// Solves that ended [`SolveStatus::NotFinite`].
     pub not_finite: u64,
     /// Braking periods with no regen possible (fade, zero envelope): no solve, T_m = 0.
     pub no_regen_periods: u64,
@@ -184,6 +201,7 @@ impl Nmpc {
         })
     }
 
+    /// The settings in force (with any budgets changed by [`Nmpc::set_budget`]).
     pub fn settings(&self) -> &NmpcSettings {
         &self.settings
     }
@@ -232,6 +250,7 @@ impl Nmpc {
         self.correction
     }
 
+    /// The raw counters behind [`Strategy::stats`] and [`Strategy::solve_times`].
     pub fn counters(&self) -> &NmpcStats {
         &self.stats
     }

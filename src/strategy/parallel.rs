@@ -21,6 +21,8 @@ pub struct Parallel {
 }
 
 impl Parallel {
+    /// Parallel blending calibrated with `model`: its share r_par
+    /// (`calibration.parallel_regen_share`), motor and battery limits, fade and β.
     pub fn new(model: &VehicleModel) -> Self {
         Self {
             model: model.clone(),

@@ -19,6 +19,9 @@ pub struct Series {
 }
 
 impl Series {
+    /// Series blending calibrated with `model`: its slip cut-back threshold and recovery
+    /// rate (`calibration.series_*`), motor and battery limits, fade and β; it starts with no
+    /// cut-back (k = 1).
     pub fn new(model: &VehicleModel) -> Self {
         let cal = &model.calibration();
         Self {
