@@ -1,11 +1,17 @@
-//! Plugging a strategy of your own into the closed loop: regeneration capped at a fixed motor
-//! torque, friction for the rest, compared with `series` on WLTC 3b.
+//! A strategy of your own in the closed loop: it sees only what a brake ECU sees (the
+//! [`SensorFrame`]) and the parameters it is calibrated with (the [`VehicleModel`]), never the
+//! simulated car.
+//!
+//! 1. Regeneration capped at a fixed motor torque, friction for the rest, against `series`
+//!    on WLTC 3b.
+//! 2. A model mismatch: `series` on a wet-road hard stop, calibrated for the wet road it is on
+//!    and for a dry road (its slip limit then too deep), through [`ClosedLoop::with_ecu_model`].
 //!
 //! `cargo run --release --example custom_strategy`
 
-use brakeblend::config::VehicleConfig;
+use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
-use brakeblend::sim::{run_cycle, SimSettings};
+use brakeblend::sim::{run_cycle, ClosedLoop, SimSettings, StopSpec};
 use brakeblend::strategy::{BrakeCommand, SensorFrame, Strategy, StrategyKind};
 use brakeblend::vehicle_model::VehicleModel;
 
@@ -20,14 +26,15 @@ impl Strategy for CappedSeries {
         "capped-series"
     }
 
-    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
-        let wanted = self.model.motor_for_wheel(input.demand_nm);
-        let motor = wanted.min(self.model.max_regen_motor_torque(input)).min(self.cap_nm);
+    fn command(&mut self, frame: &SensorFrame) -> BrakeCommand {
+        // Everything from the frame (measurements, BMS limits, demand) and the model.
+        let wanted = self.model.motor_for_wheel(frame.demand_nm);
+        let motor = wanted.min(self.model.max_regen_motor_torque(frame)).min(self.cap_nm);
         BrakeCommand {
             motor_torque_nm: -motor,
             friction_front_nm: self
                 .model
-                .friction_front(input.demand_nm, self.model.wheel_for_motor(motor)),
+                .friction_front(frame.demand_nm, self.model.wheel_for_motor(motor)),
         }
     }
 }
@@ -45,14 +52,39 @@ fn main() -> brakeblend::Result<()> {
         cap_nm: 50.0,
     };
     let mut series = StrategyKind::Series.build(&model);
+    println!("WLTC 3b, dry, SOC 0.80:");
     for strategy in [&mut mine as &mut dyn Strategy, series.as_mut()] {
         let s = run_cycle(&car, &cycle, strategy, &settings)?.summary;
         println!(
-            "{:<14} eta_reg {:5.1} %  E_reg {:6.0} kJ  peak motor braking torque {:5.1} N m",
+            "  {:<14} eta_reg {:5.1} %  E_reg {:6.0} kJ  peak motor braking torque {:5.1} N m",
             s.strategy,
             100.0 * s.recovery_rate,
             s.energy_kj.regen_battery,
             s.motor_brake_torque_max_nm
+        );
+    }
+
+    println!("\nHard stop 100 km/h, z = 0.8, on a wet road, series calibrated for:");
+    let wet = SimSettings {
+        road: Road::Wet,
+        ..settings.clone()
+    };
+    for believed in [Road::Wet, Road::Dry] {
+        let ecu = VehicleModel::new(&car, believed)?;
+        let mut strategy = StrategyKind::Series.build(&ecu);
+        let out = ClosedLoop::new(&car, &wet)?
+            .with_ecu_model(ecu)
+            .run_stop(&StopSpec::default(), strategy.as_mut())?;
+        let s = &out.summary;
+        let stop = s.stop.as_ref().expect("a stop run has stop figures");
+        println!(
+            "  {:<4} road: eta_reg {:5.2} %  min front slip {:.3}  slip beyond s_max {:.3} s  stopping distance {:.2} m  model matches the car: {}",
+            believed.name(),
+            100.0 * s.recovery_rate,
+            s.slip_front_min,
+            s.slip_violation_s,
+            stop.stopping_distance_m,
+            s.provenance.ecu_model_matches_vehicle
         );
     }
     Ok(())

@@ -40,7 +40,8 @@ const ENERGY_BALANCE_TOLERANCE: f64 = 0.01;
 #[command(
     name = "brakeblend",
     version,
-    about = "Cooperative regenerative braking of a FWD electric car: closed-loop simulation, blending strategies and metrics"
+    about = "Cooperative regenerative braking of a FWD electric car: closed-loop simulation, blending strategies and metrics",
+    after_help = "Exit status: 0 success; 2 bad input or usage (the message names the file, line and field); 3 a physics check failed (the energy audit does not close); 4 some runs of a suite failed (the others were written)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -581,11 +582,10 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         })
         .collect();
     if !failed.is_empty() {
-        return Err(Error::Physics(format!(
-            "{} run(s) failed:\n{}",
-            failed.len(),
-            failed.join("\n")
-        )));
+        return Err(Error::RunsFailed {
+            count: failed.len(),
+            details: failed.join("\n"),
+        });
     }
     Ok(())
 }
@@ -695,6 +695,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e}");
             match e {
                 Error::Physics(_) => ExitCode::from(3),
+                Error::RunsFailed { .. } => ExitCode::from(4),
                 _ => ExitCode::from(2),
             }
         }

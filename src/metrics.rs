@@ -551,7 +551,7 @@ mod tests {
     /// A context with names only (no stop, faults or controller).
     fn context() -> RunContext {
         let car = VehicleConfig::default();
-        let settings = crate::sim::SimSettings::default();
+        let settings = crate::settings::SimSettings::default();
         RunContext {
             strategy: "hand".into(),
             scenario: None,

@@ -7,24 +7,13 @@
 use crate::config::{Road, VehicleConfig};
 use crate::driver::DriverGains;
 use crate::fault::Fault;
-use crate::sim::{SimSettings, StopSpec};
+pub use crate::settings::RunInputs;
+use crate::settings::{SimSettings, StopSpec};
 use serde::Serialize;
 
 /// Version of the `summary.json` layout. 2: `provenance`, `timing`, `consumption_wh_per_km`,
 /// `energy_kj.battery_net`, typed `controller` (1: the layout before, unversioned).
 pub const SCHEMA_VERSION: u32 = 2;
-
-/// Files and command line the caller ran with, recorded as given (the library cannot know
-/// them; the CLI fills them in).
-#[derive(Debug, Clone, PartialEq, Default, Serialize)]
-pub struct RunInputs {
-    /// The vehicle TOML file, if one was given (else the embedded defaults).
-    pub vehicle_file: Option<String>,
-    /// The fault schedule file, if one was given.
-    pub fault_file: Option<String>,
-    /// The command line, program name first (empty when called as a library).
-    pub command_line: Vec<String>,
-}
 
 /// A parameter set: where it came from and a hash of every resolved value.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -52,8 +41,10 @@ pub struct SettingsRecord {
     /// Road at the start.
     pub road: Road,
     /// Road after a μ-jump below this speed, m/s, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub road_switch_below_mps: Option<f64>,
     /// The road after the μ-jump, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub road_switch_to: Option<Road>,
     /// Whether ABS is fitted (`brakes.abs_enabled`).
     pub abs_enabled: bool,

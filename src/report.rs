@@ -33,10 +33,15 @@ pub fn timeseries_csv(series: &[Sample]) -> Result<Vec<u8>> {
     let mut w = csv::Writer::from_writer(Vec::with_capacity(series.len() * 200));
     for s in series {
         w.serialize(s.map(|x| round_significant(x, 7)))
-            .map_err(|e| Error::Usage(format!("cannot format time series: {e}")))?;
+            .map_err(|e| Error::Output {
+                what: "time series",
+                message: e.to_string(),
+            })?;
     }
-    w.into_inner()
-        .map_err(|e| Error::Usage(format!("cannot format time series: {e}")))
+    w.into_inner().map_err(|e| Error::Output {
+        what: "time series",
+        message: e.to_string(),
+    })
 }
 
 /// Writes `summary.json` and (if recorded) `timeseries.csv` into `dir`.
@@ -330,7 +335,10 @@ pub fn suite_markdown(scenarios: &[SuiteScenario]) -> String {
 pub fn write_suite(dir: &Path, scenarios: &[SuiteScenario]) -> Result<()> {
     let cols = suite_columns();
     let mut w = csv::Writer::from_writer(Vec::new());
-    let fmt_err = |e: csv::Error| Error::Usage(format!("cannot format suite table: {e}"));
+    let fmt_err = |e: csv::Error| Error::Output {
+        what: "suite table",
+        message: e.to_string(),
+    };
     let mut header = vec!["scenario", "strategy", "status"];
     header.extend(cols.iter().map(|c| c.0));
     w.write_record(&header).map_err(fmt_err)?;
@@ -350,9 +358,10 @@ pub fn write_suite(dir: &Path, scenarios: &[SuiteScenario]) -> Result<()> {
             w.write_record(&rec).map_err(fmt_err)?;
         }
     }
-    let bytes = w
-        .into_inner()
-        .map_err(|e| Error::Usage(format!("cannot format suite table: {e}")))?;
+    let bytes = w.into_inner().map_err(|e| Error::Output {
+        what: "suite table",
+        message: e.to_string(),
+    })?;
     write_atomic(&dir.join("suite.csv"), &bytes)?;
     write_atomic(&dir.join("suite.md"), suite_markdown(scenarios).as_bytes())?;
     let mut body = String::from("<h1>brakeblend suite</h1>\n");

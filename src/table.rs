@@ -38,7 +38,7 @@ pub fn segment(points: &[f64], step: Option<f64>, x: f64) -> usize {
         } else if i < last && x >= points[i + 1] {
             i += 1;
         }
-        if (x >= points[i] && (i == last || x < points[i + 1])) || !(x >= points[0]) {
+        if (x >= points[i] && (i == last || x < points[i + 1])) || x.is_nan() || x < points[0] {
             return i;
         }
     }

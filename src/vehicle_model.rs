@@ -2,7 +2,7 @@
 //! car, never the car itself.
 //!
 //! A strategy, the brake ECU's supervisor and the driver are built from a [`VehicleModel`]
-//! and see the car only through a [`SensorFrame`](crate::strategy::SensorFrame) each control
+//! and see the car only through a [`SensorFrame`] each control
 //! period. The model's parameters start from a [`VehicleConfig`] and a road (the controller's
 //! belief of μ); they need not match the plant that is simulated. That is what makes
 //! model-mismatch studies possible: build the plant from one config and the model from

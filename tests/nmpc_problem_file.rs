@@ -4,8 +4,9 @@
 use brakeblend::optimizer::problem_file::{example_json, solve_file, solve_str};
 use serde_json::Value;
 
+/// The solution as summary readers see it (its JSON).
 fn solve(text: &str) -> Value {
-    solve_str(text, "problem.json").unwrap()
+    serde_json::to_value(solve_str(text, "problem.json").unwrap()).unwrap()
 }
 
 fn err(text: &str) -> String {
@@ -70,9 +71,9 @@ fn file_on_disk_and_relative_vehicle_path() {
     std::fs::write(&path, text).unwrap();
     let out = solve_file(&path).unwrap();
     assert!(
-        (out["bounds"]["motor_torque_min_nm"].as_f64().unwrap() + 50.0).abs() < 1e-12,
-        "{}",
-        out["bounds"]
+        (out.bounds.motor_torque_min_nm + 50.0).abs() < 1e-12,
+        "{:?}",
+        out.bounds
     );
     let e = solve_file(&dir.path().join("missing.json")).unwrap_err().to_string();
     assert!(e.contains("missing.json"), "{e}");

@@ -362,5 +362,10 @@ fn an_exhausted_budget_falls_back_and_is_reported_through_the_trait() {
     assert!(c.last_report().unwrap().status.is_success(), "{:?}", c.last_report());
     assert!(cmd.motor_torque_nm < -100.0, "regeneration is back: {cmd:?}");
     assert_eq!(Strategy::fallbacks(&c), 16);
-    assert_eq!(c.stats().unwrap().status_counts.out_of_time, 16);
+    let st = c.stats().unwrap();
+    assert_eq!(st.status_counts.out_of_time, 16);
+    // The 16 starved periods are not solves: 3 before, 1 after.
+    assert_eq!((st.starved_periods, st.solves), (16, 4));
+    assert_eq!(c.solve_times().unwrap().max, c.counters().times.max());
+    assert_eq!(c.counters().times.count(), 4);
 }

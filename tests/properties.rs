@@ -490,6 +490,7 @@ proptest! {
         let file = dir.path().join("problem.json");
         let out = solve_str(&j.to_string(), &file.display().to_string())
             .map_err(|e| TestCaseError::fail(format!("{e}\n{j:#}")))?;
+        let out = serde_json::to_value(out).unwrap();
         let status = out["status"].as_str().unwrap_or("");
         prop_assert!(
             ["converged", "stalled", "line_search_failed", "max_iterations", "out_of_time", "not_finite"]

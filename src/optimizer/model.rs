@@ -162,7 +162,8 @@ impl SmoothLoss {
     }
 }
 
-/// Constants of the prediction model, copied from the plant once.
+/// Constants of the prediction model, copied once from the ECU's [`VehicleModel`] (the
+/// controller's calibration, not the simulated car).
 #[derive(Debug, Clone)]
 pub struct PredictionModel {
     /// Body constants of the controller's vehicle model: mass, geometry, drag, rolling

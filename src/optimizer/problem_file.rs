@@ -13,7 +13,7 @@ use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
 use crate::vehicle_model::VehicleModel;
 use serde::{Deserialize, Serialize};
-use serde_json::{json, Value};
+use serde_json::json;
 use std::path::{Path, PathBuf};
 
 /// Measured state at the start of the horizon.
@@ -292,14 +292,14 @@ pub fn example_json() -> String {
 }
 
 /// Reads and solves `path`; relative vehicle paths are relative to its folder.
-pub fn solve_file(path: &Path) -> Result<Value> {
+pub fn solve_file(path: &Path) -> Result<ProblemSolution> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
     solve_str(&text, &path.display().to_string())
 }
 
 /// Solves the problem in `text`; `file_name` names it in errors, and a relative vehicle path
 /// is taken relative to `file_name`'s folder.
-pub fn solve_str(text: &str, file_name: &str) -> Result<Value> {
+pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
     let pf = ProblemFile::parse(text, file_name)?;
     let cfg = if pf.vehicle.trim().eq_ignore_ascii_case("default") {
         VehicleConfig::default()
@@ -360,52 +360,164 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<Value> {
     let friction: Vec<f64> = u.iter().map(|t| m.friction_front(params.demand_nm, *t)).collect();
     let time: Vec<f64> = (0..=n).map(|i| i as f64 * settings.dt_s).collect();
     let y = |i: usize, k: usize| ws.x[i][k] + if i > 0 { params.correction[k] } else { 0.0 };
-    Ok(json!({
-        "file": file_name,
-        "status": rep.status.name(),
-        "iterations": rep.iterations,
-        "evaluations": rep.evaluations,
-        "solve_time_us": rep.solve_time_us,
-        "projected_gradient": rep.projected_gradient,
-        "solver": settings.solver.name(),
-        "hessian": settings.hessian.name(),
-        "horizon": n,
-        "dt_s": settings.dt_s,
-        "motor_torque_nm": u,
-        "motor_wheel_torque_nm": wheel,
-        "friction_front_nm": friction,
-        "bounds": {
-            "motor_torque_min_nm": lo,
-            "motor_torque_max_nm": 0.0,
+    Ok(ProblemSolution {
+        file: file_name.to_string(),
+        status: rep.status.name().to_string(),
+        iterations: rep.iterations,
+        evaluations: rep.evaluations,
+        solve_time_us: rep.solve_time_us,
+        projected_gradient: rep.projected_gradient,
+        solver: settings.solver.name().to_string(),
+        hessian: settings.hessian.name().to_string(),
+        horizon: n,
+        dt_s: settings.dt_s,
+        motor_torque_nm: u.clone(),
+        motor_wheel_torque_nm: wheel,
+        friction_front_nm: friction,
+        bounds: SolutionBounds {
+            motor_torque_min_nm: lo,
+            motor_torque_max_nm: 0.0,
         },
-        "parameters": {
-            "battery_ocv_v": params.ocv_v,
-            "charge_current_limit_a": charge_limit,
-            "slip_limit": slip_limit,
-            "slip_limit_enforced": params.slip_limit,
-            "measured_accel_mps2": st.v_prev_mps.map(|vp| (st.v_mps - vp) / settings.dt_s),
+        parameters: SolutionParameters {
+            battery_ocv_v: params.ocv_v,
+            charge_current_limit_a: charge_limit,
+            slip_limit,
+            slip_limit_enforced: params.slip_limit,
+            measured_accel_mps2: st.v_prev_mps.map(|vp| (st.v_mps - vp) / settings.dt_s),
         },
-        "predicted": {
-            "time_s": time,
-            "v_mps": (0..=n).map(|i| y(i, 0)).collect::<Vec<_>>(),
-            "omega_front_radps": (0..=n).map(|i| y(i, 1)).collect::<Vec<_>>(),
-            "omega_rear_radps": (0..=n).map(|i| y(i, 2)).collect::<Vec<_>>(),
-            "slip_front": ws.slip[..=n].to_vec(),
-            "battery_current_a": current,
-            "regen_power_w": ws.preg[..n].to_vec(),
+        predicted: Prediction {
+            time_s: time,
+            v_mps: (0..=n).map(|i| y(i, 0)).collect(),
+            omega_front_radps: (0..=n).map(|i| y(i, 1)).collect(),
+            omega_rear_radps: (0..=n).map(|i| y(i, 2)).collect(),
+            slip_front: ws.slip[..=n].to_vec(),
+            battery_current_a: current,
+            regen_power_w: ws.preg[..n].to_vec(),
         },
-        "cost": {
-            "total": terms.total,
-            "torque_variation": terms.torque_variation,
-            "slip": terms.slip,
-            "regen_power": terms.regen_power,
-            "slip_penalty": terms.slip_penalty,
-            "current_penalty": terms.current_penalty,
+        cost: SolutionCost {
+            total: terms.total,
+            torque_variation: terms.torque_variation,
+            slip: terms.slip,
+            regen_power: terms.regen_power,
+            slip_penalty: terms.slip_penalty,
+            current_penalty: terms.current_penalty,
         },
-        "violations": {
-            "max_slip_violation": ws.slip[1..=n].iter().fold(0.0_f64, |m, s| m.max(-slip_limit - s)),
-            "max_slip_violation_enforced": terms.max_slip_violation,
-            "max_current_violation_a": terms.max_current_violation_a,
+        violations: SolutionViolations {
+            max_slip_violation: ws.slip[1..=n].iter().fold(0.0_f64, |m, s| m.max(-slip_limit - s)),
+            max_slip_violation_enforced: terms.max_slip_violation,
+            max_current_violation_a: terms.max_current_violation_a,
         },
-    }))
+    })
+}
+
+/// The solution of one problem file (`brakeblend solve`'s JSON; schema in docs/nmpc.md §5).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProblemSolution {
+    /// The problem file's name.
+    pub file: String,
+    /// How the solve ended (`converged`, `stalled`, `max_iterations`, ...).
+    pub status: String,
+    /// Solver iterations.
+    pub iterations: usize,
+    /// Cost and gradient evaluations.
+    pub evaluations: usize,
+    /// Wall-clock solve time, µs.
+    pub solve_time_us: f64,
+    /// ‖z − P(z − ∇J)‖_∞ at the solution, N·m.
+    pub projected_gradient: f64,
+    /// Solver name.
+    pub solver: String,
+    /// Hessian approximation name.
+    pub hessian: String,
+    /// Horizon N, periods.
+    pub horizon: usize,
+    /// Prediction step, s.
+    pub dt_s: f64,
+    /// The plan T_m(k..k+N−1), N·m (< 0 generating).
+    pub motor_torque_nm: Vec<f64>,
+    /// The plan's wheel torques, N·m.
+    pub motor_wheel_torque_nm: Vec<f64>,
+    /// Front friction for the rest of the demand (eq. 11), N·m.
+    pub friction_front_nm: Vec<f64>,
+    /// The torque box.
+    pub bounds: SolutionBounds,
+    /// The instance's derived parameters.
+    pub parameters: SolutionParameters,
+    /// The predicted trajectory.
+    pub predicted: Prediction,
+    /// The cost's terms at the solution.
+    pub cost: SolutionCost,
+    /// Predicted constraint violations at the solution.
+    pub violations: SolutionViolations,
+}
+
+/// The torque box T_min ≤ T_m ≤ T_max, N·m.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolutionBounds {
+    /// Lower bound (full regen), N·m.
+    pub motor_torque_min_nm: f64,
+    /// Upper bound, N·m (0: the motor only brakes here).
+    pub motor_torque_max_nm: f64,
+}
+
+/// Parameters of the instance as solved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolutionParameters {
+    /// V_acc = OCV at the file's SOC, V.
+    pub battery_ocv_v: f64,
+    /// I_max, A.
+    pub charge_current_limit_a: f64,
+    /// The road's s_max.
+    pub slip_limit: f64,
+    /// The backed-off limit the OCP enforces, (1 − b)·s_max.
+    pub slip_limit_enforced: f64,
+    /// (v − v_prev)/Δt when the file gives v_prev, m/s² (`null` otherwise).
+    pub measured_accel_mps2: Option<f64>,
+}
+
+/// The predicted trajectory over the horizon (N + 1 points for states, N for inputs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Prediction {
+    /// Time from now, s.
+    pub time_s: Vec<f64>,
+    /// Vehicle speed (with the output correction), m/s.
+    pub v_mps: Vec<f64>,
+    /// Front wheel speed, rad/s.
+    pub omega_front_radps: Vec<f64>,
+    /// Rear wheel speed, rad/s.
+    pub omega_rear_radps: Vec<f64>,
+    /// Front slip.
+    pub slip_front: Vec<f64>,
+    /// Battery current, A (> 0 charging).
+    pub battery_current_a: Vec<f64>,
+    /// Regenerated power at the terminals, W.
+    pub regen_power_w: Vec<f64>,
+}
+
+/// The cost's terms (docs/nmpc.md §2).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolutionCost {
+    /// J.
+    pub total: f64,
+    /// w_u·Σ(ΔT_m)² term.
+    pub torque_variation: f64,
+    /// w_s slip term.
+    pub slip: f64,
+    /// −w_p·Σ P_reg term.
+    pub regen_power: f64,
+    /// Soft slip-limit penalty.
+    pub slip_penalty: f64,
+    /// Soft current-limit penalty.
+    pub current_penalty: f64,
+}
+
+/// Predicted violations at the solution.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolutionViolations {
+    /// Of the road's s_max, slip units.
+    pub max_slip_violation: f64,
+    /// Of the enforced (backed-off) limit, slip units.
+    pub max_slip_violation_enforced: f64,
+    /// Of I_max, A.
+    pub max_current_violation_a: f64,
 }

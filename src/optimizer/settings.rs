@@ -183,6 +183,13 @@ impl NmpcSettings {
         )?;
         finite(
             file,
+            &k("penalty_smoothing"),
+            self.penalty_smoothing,
+            self.penalty_smoothing > 0.0,
+            "> 0 (the smooth max(y, 0) of the soft constraints divides by it)",
+        )?;
+        finite(
+            file,
             &k("slip_backoff"),
             self.slip_backoff,
             (0.0..0.5).contains(&self.slip_backoff),

@@ -8,7 +8,7 @@ use crate::cycle::Cycle;
 use crate::drive_quality::{DriveQuality, DriveQualityMeter, RoadLoad};
 use crate::driver::{Driver, DriverGains};
 use crate::plant::Plant;
-use crate::sim::StopSpec;
+use crate::settings::StopSpec;
 use crate::units::G;
 use crate::vehicle_model::VehicleModel;
 

@@ -52,9 +52,9 @@ pub struct StatusCounts {
 /// Deterministic: wall-clock solve times are apart, in [`SolveTimes`].
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ControllerStats {
-    /// Solves attempted.
+    /// Solves run (starved periods, with no compute time granted, are not solves).
     pub solves: u64,
-    /// Mean iterations per solve.
+    /// Mean iterations per solve run.
     pub iterations_mean: f64,
     /// Periods the controller fell back to a safe command (a failed solve).
     pub fallbacks: u64,
@@ -68,6 +68,9 @@ pub struct ControllerStats {
     pub status_counts: StatusCounts,
     /// Braking periods with no regen possible (fade, zero envelope): no solve.
     pub no_regen_periods: u64,
+    /// Braking periods in which the ECU granted no compute time: no solve, a fallback (also
+    /// counted in `status_counts.out_of_time`).
+    pub starved_periods: u64,
     /// Periods whose Δt differed from the controller's own.
     pub period_mismatches: u64,
     /// Solver name (`pgn`, `panoc`, ...).

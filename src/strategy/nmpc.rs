@@ -103,11 +103,14 @@ impl TimeHistogram {
 /// Counters behind [`Strategy::stats`].
 #[derive(Debug, Clone, Default)]
 pub struct NmpcStats {
-    /// Wall-clock solve times, µs ([`SolveReport::solve_time_us`]; a period granted no
-    /// compute time counts as a 0 µs solve).
+    /// Wall-clock solve times, µs ([`SolveReport::solve_time_us`]) of the solves run.
     pub times: TimeHistogram,
-    /// OCP solves attempted (one per braking period with regen possible).
+    /// OCP solves run (one per braking period with regen possible and compute time granted).
     pub solves: u64,
+    /// Braking periods in which the ECU granted no compute time
+    /// ([`crate::strategy::SensorFrame::compute_budget_us`] = 0): no solve ran, the fallback
+    /// applied; counted in `out_of_time` too.
+    pub starved_periods: u64,
     /// Solver iterations summed over all solves.
     pub iterations: u64,
     /// Braking periods whose solve failed and a fallback was applied (previous plan shifted,
@@ -304,7 +307,9 @@ impl Nmpc {
                 projected_gradient: f64::NAN,
                 evaluations: 0,
             };
-            self.record(&rep);
+            // Not a solve: counted apart, out of the solve counts and times.
+            self.stats.starved_periods += 1;
+            self.stats.out_of_time += 1;
             self.last_report = Some(rep);
             return None;
         }
@@ -465,6 +470,7 @@ impl Strategy for Nmpc {
                 not_finite: s.not_finite,
             },
             no_regen_periods: s.no_regen_periods,
+            starved_periods: s.starved_periods,
             period_mismatches: s.period_mismatches,
             solver: self.settings.solver.name().to_string(),
             hessian: self.settings.hessian.name().to_string(),
