@@ -4,8 +4,11 @@
 //!
 //! 1. Regeneration capped at a fixed motor torque, friction for the rest, against `series`
 //!    on WLTC 3b.
-//! 2. A model mismatch: `series` on a wet-road hard stop, calibrated for the wet road it is on
-//!    and for a dry road (its slip limit then too deep), through [`ClosedLoop::with_ecu_model`].
+//! 2. A model mismatch: a wet-road hard stop with the strategies calibrated for the wet road
+//!    they are on and for a dry one, through [`ClosedLoop::with_ecu_model`]. The NMPC predicts
+//!    with its model's tyre, so a dry-road belief changes what it does; `series` reads only the
+//!    frame, whose slip limit comes from the simulator's ideal road-friction estimate (the
+//!    true road), so its belief changes nothing.
 //!
 //! `cargo run --release --example custom_strategy`
 
@@ -64,21 +67,27 @@ fn main() -> brakeblend::Result<()> {
         );
     }
 
-    println!("\nHard stop 100 km/h, z = 0.8, on a wet road, series calibrated for:");
+    println!("\nHard stop 100 km/h, z = 0.8, on a wet road, calibrated for:");
     let wet = SimSettings {
         road: Road::Wet,
         ..settings.clone()
     };
-    for believed in [Road::Wet, Road::Dry] {
+    for (kind, believed) in [
+        (StrategyKind::Series, Road::Wet),
+        (StrategyKind::Series, Road::Dry),
+        (StrategyKind::Nmpc, Road::Wet),
+        (StrategyKind::Nmpc, Road::Dry),
+    ] {
         let ecu = VehicleModel::new(&car, believed)?;
-        let mut strategy = StrategyKind::Series.build(&ecu);
+        let mut strategy = kind.build(&ecu);
         let out = ClosedLoop::new(&car, &wet)?
             .with_ecu_model(ecu)
             .run_stop(&StopSpec::default(), strategy.as_mut())?;
         let s = &out.summary;
         let stop = s.stop.as_ref().expect("a stop run has stop figures");
         println!(
-            "  {:<4} road: eta_reg {:5.2} %  min front slip {:.3}  slip beyond s_max {:.3} s  stopping distance {:.2} m  model matches the car: {}",
+            "  {:<6} {:<4} road: eta_reg {:5.2} %  min front slip {:.3}  slip beyond s_max {:.3} s  stopping distance {:.2} m  model matches the car: {}",
+            s.strategy,
             believed.name(),
             100.0 * s.recovery_rate,
             s.slip_front_min,
