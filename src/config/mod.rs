@@ -506,6 +506,17 @@ impl VehicleConfig {
 
     /// Checks every value for physical sense; `file` names the source in errors.
     pub fn validate(&self, file: &str) -> Result<()> {
+        self.validate_body_and_wheels(file)?;
+        self.validate_driveline_and_brakes(file)?;
+        self.validate_motor(file)?;
+        self.validate_battery(file)?;
+        self.validate_calibration(file)?;
+        self.validate_roads(file)?;
+        Ok(())
+    }
+
+    /// Checks the body (mass, geometry, aero, rolling resistance, grade) and the wheels.
+    fn validate_body_and_wheels(&self, file: &str) -> Result<()> {
         let b = &self.body;
         positive(file, "body.mass_kg", b.mass_kg)?;
         positive(file, "body.wheelbase_m", b.wheelbase_m)?;
@@ -543,7 +554,11 @@ impl VehicleConfig {
 
         positive(file, "wheels.wheel_inertia_kgm2", self.wheels.wheel_inertia_kgm2)?;
         positive(file, "wheels.tire_radius_m", self.wheels.tire_radius_m)?;
+        Ok(())
+    }
 
+    /// Checks the driveline (ratio, efficiency, rotor inertia) and the friction brakes and ABS.
+    fn validate_driveline_and_brakes(&self, file: &str) -> Result<()> {
         let d = &self.driveline;
         positive(file, "driveline.gear_ratio", d.gear_ratio)?;
         check(
@@ -584,7 +599,11 @@ impl VehicleConfig {
         positive(file, "brakes.abs_release_rate_nmps", br.abs_release_rate_nmps)?;
         positive(file, "brakes.abs_reapply_rate_nmps", br.abs_reapply_rate_nmps)?;
         non_negative(file, "brakes.abs_min_speed_mps", br.abs_min_speed_mps)?;
+        Ok(())
+    }
 
+    /// Checks the motor: envelope, lag, loss map or its parametric model.
+    fn validate_motor(&self, file: &str) -> Result<()> {
         let m = &self.motor;
         positive(file, "motor.peak_torque_nm", m.peak_torque_nm)?;
         positive(file, "motor.peak_power_w", m.peak_power_w)?;
@@ -612,7 +631,8 @@ impl VehicleConfig {
                 "must be in 2..=1000",
             ));
         }
-        let top_speed_mps = crate::units::rpm_to_radps(m.max_speed_rpm) / d.gear_ratio * self.wheels.tire_radius_m;
+        let top_speed_mps =
+            crate::units::rpm_to_radps(m.max_speed_rpm) / self.driveline.gear_ratio * self.wheels.tire_radius_m;
         check(
             file,
             "motor.max_speed_rpm",
@@ -639,7 +659,11 @@ impl VehicleConfig {
                 ));
             }
         }
+        Ok(())
+    }
 
+    /// Checks the battery: cells, capacity, resistance, OCV curve, charge-limit table, temperature.
+    fn validate_battery(&self, file: &str) -> Result<()> {
         let bt = &self.battery;
         if bt.cells_in_series == 0 {
             return Err(Error::invalid(file, "battery.cells_in_series", "must be at least 1"));
@@ -736,7 +760,11 @@ impl VehicleConfig {
             (-40.0..=80.0).contains(&bt.temperature_c),
             "in [-40, 80] °C",
         )?;
+        Ok(())
+    }
 
+    /// Checks the strategies' calibration (regen fade, parallel share, series slip thresholds).
+    fn validate_calibration(&self, file: &str) -> Result<()> {
         let c = &self.calibration;
         non_negative(file, "calibration.regen_fade_low_mps", c.regen_fade_low_mps)?;
         check(
@@ -765,7 +793,11 @@ impl VehicleConfig {
             "calibration.series_recovery_rate_per_s",
             c.series_recovery_rate_per_s,
         )?;
+        Ok(())
+    }
 
+    /// Checks the Pacejka set and slip limit of every road.
+    fn validate_roads(&self, file: &str) -> Result<()> {
         for road in Road::ALL {
             let r = self.roads.get(road);
             let k = |f: &str| format!("roads.{}.{}", road.name(), f);

@@ -192,6 +192,59 @@ impl Default for ActuatorFaults {
     }
 }
 
+/// What the actuators deliver in one step (phase 1 of [`Plant::step`]).
+#[derive(Debug, Clone, Copy)]
+struct Actuators {
+    /// Motor torque T_m after lag and limits, N·m (< 0 generating).
+    motor_nm: f64,
+    /// Its wheel torque T_m,wheel, N·m.
+    motor_wheel_nm: f64,
+    /// The lower motor torque bound applied, N·m (≤ 0).
+    motor_min_nm: f64,
+    /// OCV at the step's start, V.
+    ocv_v: f64,
+    /// BMS charge-current limit at the step's start, A.
+    charge_limit_a: f64,
+    /// Slips (front, rear) at the step's start.
+    slip0: [f64; 2],
+    /// Front hydraulic torque after lag and rate limit (before ABS), N·m.
+    hydraulic_front_nm: f64,
+    /// Friction torques after ABS (front, rear), N·m ≥ 0.
+    friction_nm: [f64; 2],
+}
+
+/// The tyres linearised at the step's start (phase 2 of [`Plant::step`]).
+#[derive(Debug, Clone, Copy)]
+struct TyreLinearisation {
+    /// Magic-formula forces F_i⁰, N.
+    f0: [f64; 2],
+    /// Slip-velocity stiffness c_i, N·s/m.
+    c: [f64; 2],
+    /// Speed factor k_i (1 + s₀ above the slip-speed floor, 1 below), dimensionless.
+    k: [f64; 2],
+    /// Normal forces F_zi, N.
+    fz: [f64; 2],
+    /// Drag at v⁰, N.
+    aero_n: f64,
+    /// Rolling resistance, N.
+    rolling_n: f64,
+    /// Grade force, N.
+    grade_n: f64,
+}
+
+/// The constrained linearly implicit step (phase 3 of [`Plant::step`]).
+#[derive(Debug, Clone, Copy)]
+struct ConstrainedStep {
+    /// Δv, m/s.
+    dv: f64,
+    /// Δω (front, rear), rad/s.
+    dw: [f64; 2],
+    /// Tyre forces over the step (linearised, at Δv), N.
+    f_eff: [f64; 2],
+    /// Whether each wheel's lock constraint is active.
+    locked: [bool; 2],
+}
+
 /// The car: body, tyre of the current road, motor, battery and brakes.
 #[derive(Debug, Clone)]
 pub struct Plant {
@@ -390,10 +443,108 @@ impl Plant {
         let r = self.tire_radius_m;
         let v0 = s.v_mps;
         let w0 = [s.omega_front, s.omega_rear];
-        let w_m0 = self.gear_ratio * w0[0];
+        let act = self.actuators(s, cmd, dt);
+        let tyre = self.tyre_linearisation(v0, act.slip0);
+        // Wheel torques other than the tyre's, with full friction opposing rotation.
+        #[allow(unused_mut)]
+        let mut tau = [act.motor_wheel_nm - act.friction_nm[0], -act.friction_nm[1]];
+        #[allow(unused_mut)]
+        let mut f_res = tyre.aero_n + tyre.rolling_n + tyre.grade_n;
+        #[cfg(test)]
+        {
+            f_res -= self.phantom.force_n;
+            tau[0] += self.phantom.torque_nm;
+        }
+        let sol = self.solve_constrained(&tyre, tau, f_res, v0, w0, dt);
 
-        // Actuators (SPEC §3): motor lag τ_m with envelope and battery limits; friction lag
-        // τ_h and rate limit, rear by β.
+        // New state (SPEC §2: v ≥ 0, ω ≥ 0; both hold by the constraints above, exactly).
+        let v1 = (v0 + sol.dv).max(0.0);
+        let w1 = [(w0[0] + sol.dw[0]).max(0.0), (w0[1] + sol.dw[1]).max(0.0)];
+        let dv_real = v1 - v0;
+        let dw_real = [w1[0] - w0[0], w1[1] - w0[1]];
+        let v_mean = 0.5 * (v0 + v1);
+        let w_mean = [0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1])];
+        let f_eff = sol.f_eff;
+        // Friction torque applied: full while the wheel turns; on a locked wheel the holding
+        // torque the lock needs, within [0, T_f] (SPEC §2: it never reverses the wheel).
+        let t_fric = act.friction_nm;
+        let mut fric = t_fric;
+        // Work of the constraints, J: what the integrator adds to (> 0) or removes from the
+        // mechanical energy beyond the applied forces. Booked as named audit terms.
+        let inertia = [self.inertia_front, self.inertia_rear];
+        let mut hold_work = 0.0;
+        for i in 0..2 {
+            // The wheel's torques other than friction (and any phantom), N·m.
+            let other = tau[i] + t_fric[i];
+            if sol.locked[i] {
+                let needed = other - r * f_eff[i] - inertia[i] * dw_real[i] / dt;
+                fric[i] = needed.clamp(0.0, t_fric[i]);
+            }
+            let constraint = inertia[i] * dw_real[i] / dt - (other - fric[i] - r * f_eff[i]);
+            hold_work += constraint * w_mean[i] * dt;
+        }
+        let m = self.body.mass_kg;
+        let standstill_force = m * dv_real / dt - (f_eff[0] + f_eff[1] - f_res);
+        let standstill_work = standstill_force * v_mean * dt;
+
+        let w_m = self.gear_ratio * w_mean[0];
+        let (p_e, current, voltage) = self.battery_flow(act.motor_nm, w_m, s.soc, act.ocv_v, dt);
+
+        s.time_s += dt;
+        s.position_m += v_mean * dt;
+        s.v_mps = v1;
+        s.omega_front = w1[0];
+        s.omega_rear = w1[1];
+        s.motor_torque_nm = act.motor_nm;
+        s.friction_front_nm = act.hydraulic_front_nm;
+        s.soc -= current * dt / self.battery.capacity_c();
+
+        let t_mw = act.motor_wheel_nm;
+        let f0 = tyre.f0;
+        StepOutputs {
+            motor_torque_nm: act.motor_nm,
+            motor_wheel_torque_nm: t_mw,
+            motor_torque_min_nm: act.motor_min_nm,
+            friction_front_nm: fric[0],
+            friction_rear_nm: fric[1],
+            tire_force_n: f_eff,
+            normal_force_n: tyre.fz,
+            slip: [tire::slip(w1[0], r, v1), tire::slip(w1[1], r, v1)],
+            abs_active: [s.abs[0].active, s.abs[1].active],
+            accel_mps2: dv_real / dt,
+            motor_speed_radps: w_m,
+            electrical_power_w: p_e,
+            battery_current_a: current,
+            battery_voltage_v: voltage,
+            charge_limit_a: act.charge_limit_a,
+            v_mean_mps: v_mean,
+            omega_mean: w_mean,
+            power_motor_wheel_w: t_mw * w_mean[0],
+            power_friction_front_w: fric[0] * w_mean[0],
+            power_friction_rear_w: fric[1] * w_mean[1],
+            // Audit terms, each from its own physical force and speed (SPEC §6), not from the
+            // integrator's linearised forces: the exact integral over the step's linear speed
+            // ramp of ½ρC_dA_F·v³, and of f_r·m·g·cosθ·v and m·g·sinθ·v.
+            power_aero_w: self.body.aero_coeff * (v0 * v0 + v1 * v1) * v_mean * 0.5,
+            power_rolling_w: tyre.rolling_n * v_mean,
+            power_grade_w: tyre.grade_n * v_mean,
+            // Tyre slip loss −Σ F_x(x)·(v − R·ω) with the magic-formula force at the step's
+            // start state (rectangle rule): the integrator's linearised force is not used.
+            power_slip_w: f0[0] * (r * w0[0] - v0) + f0[1] * (r * w0[1] - v0),
+            power_standstill_clamp_w: -standstill_work / dt,
+            power_wheel_hold_w: -hold_work / dt,
+        }
+    }
+
+    /// Phase 1 of a step, the actuators (SPEC §3): the motor's lag τ_m within the envelope
+    /// and the BMS limits at the step's start, the friction brakes' lag τ_h and rate limit
+    /// (rear by β), and the ABS modulation of each axle from the start slips (it advances
+    /// `s.abs`).
+    fn actuators(&self, s: &mut PlantState, cmd: &ActuatorCommand, dt: f64) -> Actuators {
+        let r = self.tire_radius_m;
+        let v0 = s.v_mps;
+        let w0 = [s.omega_front, s.omega_rear];
+        let w_m0 = self.gear_ratio * w0[0];
         let t_cmd = if cmd.motor_torque_nm.is_finite() {
             cmd.motor_torque_nm
         } else {
@@ -422,15 +573,28 @@ impl Plant {
         if (t_m - t_target).abs() < brake::LAG_SNAP {
             t_m = t_target;
         }
-        let t_mw = self.motor_wheel_torque(t_m);
         // Slips at the step's start (eq. 6) drive the ABS and the tyre forces.
         let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
         let t_hyd1 = self.brake.step(s.friction_front_nm, cmd.friction_front_nm, dt);
         let t_hyd2 = self.brake.rear_torque(t_hyd1);
         let t_f1 = self.abs.step(&mut s.abs[0], 0, s0[0], w0[0] * r - v0, v0, t_hyd1, dt);
         let t_f2 = self.abs.step(&mut s.abs[1], 1, s0[1], w0[1] * r - v0, v0, t_hyd2, dt);
+        Actuators {
+            motor_nm: t_m,
+            motor_wheel_nm: self.motor_wheel_torque(t_m),
+            motor_min_nm: lo,
+            ocv_v: ocv,
+            charge_limit_a: charge_limit,
+            slip0: s0,
+            hydraulic_front_nm: t_hyd1,
+            friction_nm: [t_f1, t_f2],
+        }
+    }
 
-        // Tyre forces and their slip-velocity stiffness at the step's start (eq. 5–6).
+    /// Phase 2, the tyres (eq. 5–6, SPEC §3): magic-formula forces at the start slips `s0`
+    /// under the closed-form load transfer, their stiffness c_i = F_zi·max(μ', 0)/max(v, v_ε)
+    /// and speed factor k_i, and the road loads at `v0`.
+    fn tyre_linearisation(&self, v0: f64, s0: [f64; 2]) -> TyreLinearisation {
         let v_floor = v0.max(SLIP_SPEED_FLOOR_MPS);
         let (mu1, d1) = self.tire.mu_and_slope(s0[0]);
         let (mu2, d2) = self.tire.mu_and_slope(s0[1]);
@@ -439,27 +603,37 @@ impl Plant {
         let grade = self.body.grade_force();
         let accel_est = self.body.load_transfer_accel(mu1, mu2, aero + roll);
         let (fz1, fz2) = self.body.axle_loads(accel_est);
-        let f0 = [mu1 * fz1, mu2 * fz2];
-        let c = [fz1 * d1.max(0.0) / v_floor, fz2 * d2.max(0.0) / v_floor];
-        // ∂s/∂v = −(1 + s)/v above the floor (the slip's denominator moves with v), −1/v_ε
-        // below it; so ∂F/∂v = −c·k with k = 1 + s₀ there and 1 here (∂F/∂(R·ω) = c).
-        let k = [slip_speed_factor(s0[0], v0), slip_speed_factor(s0[1], v0)];
-        let inertia = [self.inertia_front, self.inertia_rear];
-        // Wheel torques other than the tyre's, with full friction opposing rotation.
-        #[allow(unused_mut)]
-        let mut tau = [t_mw - t_f1, -t_f2];
-        #[allow(unused_mut)]
-        let mut f_res = aero + roll + grade;
-        #[cfg(test)]
-        {
-            f_res -= self.phantom.force_n;
-            tau[0] += self.phantom.torque_nm;
+        TyreLinearisation {
+            f0: [mu1 * fz1, mu2 * fz2],
+            c: [fz1 * d1.max(0.0) / v_floor, fz2 * d2.max(0.0) / v_floor],
+            // ∂s/∂v = −(1 + s)/v above the floor (the slip's denominator moves with v), −1/v_ε
+            // below it; so ∂F/∂v = −c·k with k = 1 + s₀ there and 1 here (∂F/∂(R·ω) = c).
+            k: [slip_speed_factor(s0[0], v0), slip_speed_factor(s0[1], v0)],
+            fz: [fz1, fz2],
+            aero_n: aero,
+            rolling_n: roll,
+            grade_n: grade,
         }
-        let m = self.body.mass_kg;
+    }
 
-        // Linearly implicit step with the set-valued constraints: a wheel that would turn
-        // backwards is locked (Δω = −ω⁰), a car that would roll backwards is stopped
-        // (Δv = −v⁰). Each pass activates at least one more constraint or ends the loop.
+    /// Phase 3, the linearly implicit step with the set-valued constraints (module docs): a
+    /// wheel that would turn backwards is locked (Δω = −ω⁰), a car that would roll backwards
+    /// is stopped (Δv = −v⁰). Each pass activates at least one more constraint or ends the
+    /// loop. `tau` are the wheels' torques other than the tyre's (N·m), `f_res` the road
+    /// loads on the body (N).
+    fn solve_constrained(
+        &self,
+        t: &TyreLinearisation,
+        tau: [f64; 2],
+        f_res: f64,
+        v0: f64,
+        w0: [f64; 2],
+        dt: f64,
+    ) -> ConstrainedStep {
+        let r = self.tire_radius_m;
+        let (f0, c, k) = (t.f0, t.c, t.k);
+        let inertia = [self.inertia_front, self.inertia_rear];
+        let m = self.body.mass_kg;
         let mut locked = [false, false];
         let mut stopped = false;
         let mut dv = 0.0;
@@ -508,88 +682,23 @@ impl Plant {
                 break;
             }
         }
+        ConstrainedStep { dv, dw, f_eff, locked }
+    }
 
-        // New state (SPEC §2: v ≥ 0, ω ≥ 0; both hold by the constraints above, exactly).
-        let v1 = (v0 + dv).max(0.0);
-        let w1 = [(w0[0] + dw[0]).max(0.0), (w0[1] + dw[1]).max(0.0)];
-        let dv_real = v1 - v0;
-        let dw_real = [w1[0] - w0[0], w1[1] - w0[1]];
-        let v_mean = 0.5 * (v0 + v1);
-        let w_mean = [0.5 * (w0[0] + w1[0]), 0.5 * (w0[1] + w1[1])];
-        // Friction torque applied: full while the wheel turns; on a locked wheel the holding
-        // torque the lock needs, within [0, T_f] (SPEC §2: it never reverses the wheel).
-        let t_fric = [t_f1, t_f2];
-        let mut fric = t_fric;
-        // Work of the constraints, J: what the integrator adds to (> 0) or removes from the
-        // mechanical energy beyond the applied forces. Booked as named audit terms.
-        let mut hold_work = 0.0;
-        for i in 0..2 {
-            // The wheel's torques other than friction (and any phantom), N·m.
-            let other = tau[i] + t_fric[i];
-            if locked[i] {
-                let needed = other - r * f_eff[i] - inertia[i] * dw_real[i] / dt;
-                fric[i] = needed.clamp(0.0, t_fric[i]);
-            }
-            let constraint = inertia[i] * dw_real[i] / dt - (other - fric[i] - r * f_eff[i]);
-            hold_work += constraint * w_mean[i] * dt;
-        }
-        let standstill_force = m * dv_real / dt - (f_eff[0] + f_eff[1] - f_res);
-        let standstill_work = standstill_force * v_mean * dt;
-
-        let w_m = self.gear_ratio * w_mean[0];
+    /// Phase 4, the battery: electrical power P_e = T_m·ω_m + Loss (eq. 12–13) at the step's
+    /// mean motor speed `w_m`, the current at the start OCV `ocv` (eq. 27), cut so that an
+    /// empty pack delivers no more than it holds (SOC stays ≥ 0). Returns (P_e W, I A, V V).
+    fn battery_flow(&self, t_m: f64, w_m: f64, soc: f64, ocv: f64, dt: f64) -> (f64, f64, f64) {
         let mut p_e = self.motor.electrical_power(t_m, w_m);
         let mut current = self.battery.current_at(p_e, ocv);
         // An empty pack delivers no more than it holds: the drive's draw (its idle losses at
         // zero torque included) is cut so that SOC stays ≥ 0.
-        let available = (s.soc.max(0.0) * self.battery.capacity_c() / dt).max(0.0);
+        let available = (soc.max(0.0) * self.battery.capacity_c() / dt).max(0.0);
         if current > available {
             current = available;
             p_e = (ocv - current * self.battery.resistance_ohm()) * current;
         }
-        let voltage = ocv - current * self.battery.resistance_ohm();
-
-        s.time_s += dt;
-        s.position_m += v_mean * dt;
-        s.v_mps = v1;
-        s.omega_front = w1[0];
-        s.omega_rear = w1[1];
-        s.motor_torque_nm = t_m;
-        s.friction_front_nm = t_hyd1;
-        s.soc -= current * dt / self.battery.capacity_c();
-
-        StepOutputs {
-            motor_torque_nm: t_m,
-            motor_wheel_torque_nm: t_mw,
-            motor_torque_min_nm: lo,
-            friction_front_nm: fric[0],
-            friction_rear_nm: fric[1],
-            tire_force_n: f_eff,
-            normal_force_n: [fz1, fz2],
-            slip: [tire::slip(w1[0], r, v1), tire::slip(w1[1], r, v1)],
-            abs_active: [s.abs[0].active, s.abs[1].active],
-            accel_mps2: dv_real / dt,
-            motor_speed_radps: w_m,
-            electrical_power_w: p_e,
-            battery_current_a: current,
-            battery_voltage_v: voltage,
-            charge_limit_a: charge_limit,
-            v_mean_mps: v_mean,
-            omega_mean: w_mean,
-            power_motor_wheel_w: t_mw * w_mean[0],
-            power_friction_front_w: fric[0] * w_mean[0],
-            power_friction_rear_w: fric[1] * w_mean[1],
-            // Audit terms, each from its own physical force and speed (SPEC §6), not from the
-            // integrator's linearised forces: the exact integral over the step's linear speed
-            // ramp of ½ρC_dA_F·v³, and of f_r·m·g·cosθ·v and m·g·sinθ·v.
-            power_aero_w: self.body.aero_coeff * (v0 * v0 + v1 * v1) * v_mean * 0.5,
-            power_rolling_w: roll * v_mean,
-            power_grade_w: grade * v_mean,
-            // Tyre slip loss −Σ F_x(x)·(v − R·ω) with the magic-formula force at the step's
-            // start state (rectangle rule): the integrator's linearised force is not used.
-            power_slip_w: f0[0] * (r * w0[0] - v0) + f0[1] * (r * w0[1] - v0),
-            power_standstill_clamp_w: -standstill_work / dt,
-            power_wheel_hold_w: -hold_work / dt,
-        }
+        (p_e, current, ocv - current * self.battery.resistance_ohm())
     }
 
     /// Kinetic energy of translation ½·m·v², J.
