@@ -348,11 +348,7 @@ fn join(rec: &csv::StringRecord) -> String {
 
 /// Parses a cycle CSV; see the module documentation for the format and the errors.
 fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
-    let csv_err = |line: usize, message: String| Error::Csv {
-        file: file_name.to_string(),
-        line,
-        message,
-    };
+    let csv_err = |line: usize, message: String| csv_error(file_name, line, message);
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -377,8 +373,7 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
     });
 
     // Header.
-    let expected = "expected a header naming `time_s` and exactly one of `speed_kmh`, \
-                    `speed_mps`, `speed_mph`";
+    let expected = HEADER_EXPECTED;
     let (header_line, header) = match records.next() {
         None => return Err(csv_err(1, format!("the file is empty; {expected}"))),
         Some(r) => r?,
@@ -389,50 +384,12 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
             format!("missing header row (found data `{}`); {expected}", join(&header)),
         ));
     }
-    let mut time_col = None;
-    let mut speed_col: Option<(usize, &str, ToMps)> = None;
-    let mut unknown_cols = Vec::new();
-    for (i, cell) in header.iter().enumerate() {
-        if cell == TIME_COLUMN {
-            if time_col.is_some() {
-                return Err(csv_err(header_line, format!("column `{TIME_COLUMN}` appears twice")));
-            }
-            time_col = Some(i);
-        } else if let Some(&(name, to_mps)) = SPEED_COLUMNS.iter().find(|(n, _)| *n == cell) {
-            if let Some((_, other, _)) = speed_col {
-                let what = if other == name {
-                    format!("column `{name}` appears twice")
-                } else {
-                    format!("two speed columns `{other}` and `{name}`; give exactly one")
-                };
-                return Err(csv_err(header_line, what));
-            }
-            speed_col = Some((i, name, to_mps));
-        } else if cell.is_empty() {
-            unknown_cols.push(format!("(empty name, column {})", i + 1));
-        } else {
-            unknown_cols.push(format!("`{cell}`"));
-        }
-    }
-    if !unknown_cols.is_empty() {
-        let s = if unknown_cols.len() > 1 { "s" } else { "" };
-        return Err(csv_err(
-            header_line,
-            format!("unknown column{s} {}; {expected}", unknown_cols.join(", ")),
-        ));
-    }
-    let Some(time_col) = time_col else {
-        return Err(csv_err(
-            header_line,
-            format!("missing column `{TIME_COLUMN}`; {expected}"),
-        ));
-    };
-    let Some((speed_col, speed_name, to_mps)) = speed_col else {
-        return Err(csv_err(
-            header_line,
-            format!("missing speed column (`speed_kmh`, `speed_mps` or `speed_mph`); {expected}"),
-        ));
-    };
+    let Columns {
+        time: time_col,
+        speed: speed_col,
+        speed_name,
+        to_mps,
+    } = header_columns(&header, header_line, file_name)?;
     let n_cols = header.len();
 
     // Data rows.
@@ -449,24 +406,8 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
                 format!("expected {n_cols} cells ({}), found {}", join(&header), rec.len()),
             ));
         }
-        let cell = |col: usize, name: &str| -> Result<f64> {
-            let raw = &rec[col];
-            if raw.is_empty() {
-                return Err(csv_err(line, format!("column `{name}`: empty cell")));
-            }
-            let x: f64 = raw
-                .parse()
-                .map_err(|_| csv_err(line, format!("column `{name}`: `{raw}` is not a number")))?;
-            if !x.is_finite() {
-                return Err(csv_err(
-                    line,
-                    format!("column `{name}`: `{raw}` is not a finite number"),
-                ));
-            }
-            Ok(x)
-        };
-        let t = cell(time_col, TIME_COLUMN)?;
-        let v = cell(speed_col, speed_name)?;
+        let t = data_cell(&rec, time_col, TIME_COLUMN, line, file_name)?;
+        let v = data_cell(&rec, speed_col, speed_name, line, file_name)?;
         if t < 0.0 {
             return Err(csv_err(line, format!("column `{TIME_COLUMN}`: negative time {t}")));
         }
@@ -502,6 +443,110 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
         ));
     }
     Ok(Cycle::from_checked(file_stem(file_name), time_s, speed_mps))
+}
+
+/// What a cycle file's header must name (error messages).
+const HEADER_EXPECTED: &str =
+    "expected a header naming `time_s` and exactly one of `speed_kmh`, `speed_mps`, `speed_mph`";
+
+/// The columns a cycle file's header names.
+struct Columns {
+    /// Index of `time_s`.
+    time: usize,
+    /// Index of the speed column.
+    speed: usize,
+    /// Its name (`speed_kmh`, `speed_mps` or `speed_mph`).
+    speed_name: &'static str,
+    /// Its conversion to m/s.
+    to_mps: ToMps,
+}
+
+/// The error for line `line` of `file`.
+fn csv_error(file: &str, line: usize, message: String) -> Error {
+    Error::Csv {
+        file: file.to_string(),
+        line,
+        message,
+    }
+}
+
+/// Reads the header `header` (on line `line` of `file`): `time_s` and exactly one speed
+/// column, nothing else, nothing twice.
+fn header_columns(header: &csv::StringRecord, line: usize, file: &str) -> Result<Columns> {
+    let expected = HEADER_EXPECTED;
+    let mut time_col = None;
+    let mut speed_col: Option<(usize, &str, ToMps)> = None;
+    let mut unknown_cols = Vec::new();
+    for (i, cell) in header.iter().enumerate() {
+        if cell == TIME_COLUMN {
+            if time_col.is_some() {
+                return Err(csv_error(file, line, format!("column `{TIME_COLUMN}` appears twice")));
+            }
+            time_col = Some(i);
+        } else if let Some(&(name, to_mps)) = SPEED_COLUMNS.iter().find(|(n, _)| *n == cell) {
+            if let Some((_, other, _)) = speed_col {
+                let what = if other == name {
+                    format!("column `{name}` appears twice")
+                } else {
+                    format!("two speed columns `{other}` and `{name}`; give exactly one")
+                };
+                return Err(csv_error(file, line, what));
+            }
+            speed_col = Some((i, name, to_mps));
+        } else if cell.is_empty() {
+            unknown_cols.push(format!("(empty name, column {})", i + 1));
+        } else {
+            unknown_cols.push(format!("`{cell}`"));
+        }
+    }
+    if !unknown_cols.is_empty() {
+        let s = if unknown_cols.len() > 1 { "s" } else { "" };
+        return Err(csv_error(
+            file,
+            line,
+            format!("unknown column{s} {}; {expected}", unknown_cols.join(", ")),
+        ));
+    }
+    let Some(time) = time_col else {
+        return Err(csv_error(
+            file,
+            line,
+            format!("missing column `{TIME_COLUMN}`; {expected}"),
+        ));
+    };
+    let Some((speed, speed_name, to_mps)) = speed_col else {
+        return Err(csv_error(
+            file,
+            line,
+            format!("missing speed column (`speed_kmh`, `speed_mps` or `speed_mph`); {expected}"),
+        ));
+    };
+    Ok(Columns {
+        time,
+        speed,
+        speed_name,
+        to_mps,
+    })
+}
+
+/// The number in column `col` (named `name`) of the record on line `line` of `file`: present,
+/// numeric and finite.
+fn data_cell(rec: &csv::StringRecord, col: usize, name: &str, line: usize, file: &str) -> Result<f64> {
+    let raw = &rec[col];
+    if raw.is_empty() {
+        return Err(csv_error(file, line, format!("column `{name}`: empty cell")));
+    }
+    let x: f64 = raw
+        .parse()
+        .map_err(|_| csv_error(file, line, format!("column `{name}`: `{raw}` is not a number")))?;
+    if !x.is_finite() {
+        return Err(csv_error(
+            file,
+            line,
+            format!("column `{name}`: `{raw}` is not a finite number"),
+        ));
+    }
+    Ok(x)
 }
 
 #[cfg(test)]

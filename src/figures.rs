@@ -713,19 +713,56 @@ pub fn run_figures(dir: &Path, series: &[Sample], summary: &Summary, kind: RunKi
         return Err(no_series());
     }
     create_dir(dir)?;
-    let full = full_range(series);
-    let zoom = zoom_window(series, kind);
-    let zr = (zoom.start_s, zoom.end_s);
-    let who = format!("{}, {}", summary.strategy, summary.cycle);
-    let c = colour(0);
-    let actual = |range| Line {
-        label: format!("actual ({})", summary.strategy),
-        colour: c,
+    let ctx = RunFigureContext {
+        series,
+        summary,
+        kind,
+        full: full_range(series),
+        who: format!("{}, {}", summary.strategy, summary.cycle),
+    };
+    let [speed, speed_zoom] = speed_figures(&ctx);
+    let mut figs = vec![
+        speed,
+        speed_zoom,
+        soc_figure(&ctx),
+        motor_torque_figure(&ctx),
+        slip_figure(&ctx),
+    ];
+    if kind == RunKind::Stop {
+        figs.push(deceleration_figure(&ctx));
+    }
+    write_all(dir, figs)
+}
+
+/// What every figure of one run needs.
+struct RunFigureContext<'a> {
+    series: &'a [Sample],
+    summary: &'a Summary,
+    kind: RunKind,
+    /// The run's whole time range, s.
+    full: (f64, f64),
+    /// "strategy, cycle" for the titles.
+    who: String,
+}
+
+/// The run's actual speed over `range`, km/h.
+fn actual_speed(ctx: &RunFigureContext, range: (f64, f64)) -> Line {
+    Line {
+        label: format!("actual ({})", ctx.summary.strategy),
+        colour: colour(0),
         width: 2,
         dashed: false,
-        points: reduce(series, range, |s| s.speed_kmh),
-    };
-    let mut figs = vec![
+        points: reduce(ctx.series, range, |s| s.speed_kmh),
+    }
+}
+
+/// Target and actual speed over the run and over the zoom window.
+fn speed_figures(ctx: &RunFigureContext) -> [(&'static str, Figure); 2] {
+    let (series, summary, kind, full, who) = (ctx.series, ctx.summary, ctx.kind, ctx.full, &ctx.who);
+    let zoom = zoom_window(series, kind);
+    let zr = (zoom.start_s, zoom.end_s);
+    let actual = |range| actual_speed(ctx, range);
+    [
         (
             "speed.png",
             Figure {
@@ -751,124 +788,145 @@ pub fn run_figures(dir: &Path, series: &[Sample], summary: &Summary, kind: RunKi
                 y_in_g: false,
             },
         ),
-        (
-            "soc.png",
-            Figure {
-                title: format!(
-                    "Battery state of charge {:.4} → {:.4} — {who}",
-                    summary.soc_start, summary.soc_end
-                ),
-                x_label: TIME.into(),
-                y_label: SOC.into(),
-                x_range: full,
-                lines: vec![Line {
-                    label: String::new(),
+    ]
+}
+
+/// The state of charge over the run.
+fn soc_figure(ctx: &RunFigureContext) -> (&'static str, Figure) {
+    let (series, summary, full, who) = (ctx.series, ctx.summary, ctx.full, &ctx.who);
+    let c = colour(0);
+    (
+        "soc.png",
+        Figure {
+            title: format!(
+                "Battery state of charge {:.4} → {:.4} — {who}",
+                summary.soc_start, summary.soc_end
+            ),
+            x_label: TIME.into(),
+            y_label: SOC.into(),
+            x_range: full,
+            lines: vec![Line {
+                label: String::new(),
+                colour: c,
+                width: 2,
+                dashed: false,
+                points: reduce(series, full, |s| s.soc),
+            }],
+            y_in_g: false,
+        },
+    )
+}
+
+/// Motor torque command and actual.
+fn motor_torque_figure(ctx: &RunFigureContext) -> (&'static str, Figure) {
+    let (series, summary, full, who) = (ctx.series, ctx.summary, ctx.full, &ctx.who);
+    let c = colour(0);
+    (
+        "motor_torque.png",
+        Figure {
+            title: format!(
+                "Motor torque, peak braking {:.1} N·m — {who}",
+                summary.motor_brake_torque_max_nm
+            ),
+            x_label: TIME.into(),
+            y_label: TORQUE.into(),
+            x_range: full,
+            lines: vec![
+                Line {
+                    label: "command".into(),
+                    colour: TARGET,
+                    width: 4,
+                    dashed: false,
+                    points: reduce(series, full, |s| s.motor_cmd_nm),
+                },
+                Line {
+                    label: "actual (motor shaft)".into(),
                     colour: c,
                     width: 2,
                     dashed: false,
-                    points: reduce(series, full, |s| s.soc),
-                }],
-                y_in_g: false,
-            },
-        ),
-        (
-            "motor_torque.png",
-            Figure {
-                title: format!(
-                    "Motor torque, peak braking {:.1} N·m — {who}",
-                    summary.motor_brake_torque_max_nm
+                    points: reduce(series, full, |s| s.motor_torque_nm),
+                },
+            ],
+            y_in_g: false,
+        },
+    )
+}
+
+/// Front and rear slip against the limit −s_max.
+fn slip_figure(ctx: &RunFigureContext) -> (&'static str, Figure) {
+    let (series, summary, full, who) = (ctx.series, ctx.summary, ctx.full, &ctx.who);
+    let c = colour(0);
+    (
+        "slip.png",
+        Figure {
+            title: format!(
+                "Wheel slip, front min {:.2} %, rear min {:.2} % — {who}",
+                100.0 * summary.slip_front_min,
+                100.0 * summary.slip_rear_min
+            ),
+            x_label: TIME.into(),
+            y_label: SLIP.into(),
+            x_range: full,
+            lines: vec![
+                Line {
+                    label: "front".into(),
+                    colour: c,
+                    width: 2,
+                    dashed: false,
+                    points: reduce(series, full, |s| 100.0 * s.slip_front),
+                },
+                Line {
+                    label: "rear".into(),
+                    colour: colour(1),
+                    width: 2,
+                    dashed: false,
+                    points: reduce(series, full, |s| 100.0 * s.slip_rear),
+                },
+                reference(
+                    format!("limit −s_max = −{:.0} %", 100.0 * summary.slip_limit),
+                    -100.0 * summary.slip_limit,
+                    full,
                 ),
-                x_label: TIME.into(),
-                y_label: TORQUE.into(),
-                x_range: full,
-                lines: vec![
-                    Line {
-                        label: "command".into(),
-                        colour: TARGET,
-                        width: 4,
-                        dashed: false,
-                        points: reduce(series, full, |s| s.motor_cmd_nm),
-                    },
-                    Line {
-                        label: "actual (motor shaft)".into(),
-                        colour: c,
-                        width: 2,
-                        dashed: false,
-                        points: reduce(series, full, |s| s.motor_torque_nm),
-                    },
-                ],
-                y_in_g: false,
-            },
-        ),
-        (
-            "slip.png",
-            Figure {
-                title: format!(
-                    "Wheel slip, front min {:.2} %, rear min {:.2} % — {who}",
-                    100.0 * summary.slip_front_min,
-                    100.0 * summary.slip_rear_min
-                ),
-                x_label: TIME.into(),
-                y_label: SLIP.into(),
-                x_range: full,
-                lines: vec![
-                    Line {
-                        label: "front".into(),
-                        colour: c,
-                        width: 2,
-                        dashed: false,
-                        points: reduce(series, full, |s| 100.0 * s.slip_front),
-                    },
-                    Line {
-                        label: "rear".into(),
-                        colour: colour(1),
-                        width: 2,
-                        dashed: false,
-                        points: reduce(series, full, |s| 100.0 * s.slip_rear),
-                    },
-                    reference(
-                        format!("limit −s_max = −{:.0} %", 100.0 * summary.slip_limit),
-                        -100.0 * summary.slip_limit,
-                        full,
-                    ),
-                ],
-                y_in_g: false,
-            },
-        ),
-    ];
-    if kind == RunKind::Stop {
-        let mut lines = vec![Line {
-            label: format!("deceleration ({})", summary.strategy),
-            colour: c,
-            width: 2,
-            dashed: false,
-            points: reduce(series, full, |s| -s.accel_mps2),
-        }];
-        let mut title = format!("Deceleration — {who}");
-        if let Some(stop) = summary.stop.as_ref().filter(|s| s.mfdd_mps2 > 0.0) {
-            lines.push(reference(
-                format!("MFDD {:.2} m/s² ({:.3} g)", stop.mfdd_mps2, stop.mfdd_mps2 / G),
-                stop.mfdd_mps2,
-                full,
-            ));
-            title = format!(
-                "Deceleration, stop in {:.1} m / {:.2} s — {who}",
-                stop.stopping_distance_m, stop.time_to_stop_s
-            );
-        }
-        figs.push((
-            "deceleration.png",
-            Figure {
-                title,
-                x_label: TIME.into(),
-                y_label: DECEL.into(),
-                x_range: full,
-                lines,
-                y_in_g: true,
-            },
+            ],
+            y_in_g: false,
+        },
+    )
+}
+
+/// A stop's deceleration against its MFDD.
+fn deceleration_figure(ctx: &RunFigureContext) -> (&'static str, Figure) {
+    let (series, summary, full, who) = (ctx.series, ctx.summary, ctx.full, &ctx.who);
+    let c = colour(0);
+    let mut lines = vec![Line {
+        label: format!("deceleration ({})", summary.strategy),
+        colour: c,
+        width: 2,
+        dashed: false,
+        points: reduce(series, full, |s| -s.accel_mps2),
+    }];
+    let mut title = format!("Deceleration — {who}");
+    if let Some(stop) = summary.stop.as_ref().filter(|s| s.mfdd_mps2 > 0.0) {
+        lines.push(reference(
+            format!("MFDD {:.2} m/s² ({:.3} g)", stop.mfdd_mps2, stop.mfdd_mps2 / G),
+            stop.mfdd_mps2,
+            full,
         ));
+        title = format!(
+            "Deceleration, stop in {:.1} m / {:.2} s — {who}",
+            stop.stopping_distance_m, stop.time_to_stop_s
+        );
     }
-    write_all(dir, figs)
+    (
+        "deceleration.png",
+        Figure {
+            title,
+            x_label: TIME.into(),
+            y_label: DECEL.into(),
+            x_range: full,
+            lines,
+            y_in_g: true,
+        },
+    )
 }
 
 fn write_all(dir: &Path, figs: Vec<(&str, Figure)>) -> Result<Vec<PathBuf>> {
