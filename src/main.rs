@@ -8,6 +8,7 @@ use brakeblend::error::{Error, Result};
 use brakeblend::figures::{self, RunKind};
 use brakeblend::metrics::Summary;
 use brakeblend::optimizer::NmpcSettings;
+use brakeblend::output::OutputDir;
 use brakeblend::provenance::RunInputs;
 use brakeblend::scenario::{self, Scenario};
 use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
@@ -297,23 +298,6 @@ fn spec(kind: StrategyKind, a: &NmpcArgs, control_dt_s: f64) -> Result<StrategyS
     Ok(StrategySpec { kind, nmpc })
 }
 
-/// Refuses to overwrite earlier results (`marker` in `dir`) unless `force`; with `force` the
-/// old marker is removed first, so a run killed midway never leaves a complete-looking
-/// summary of the previous run beside this run's partial files.
-fn check_out_dir(dir: &Path, marker: &str, force: bool) -> Result<()> {
-    let path = dir.join(marker);
-    if path.exists() {
-        if !force {
-            return Err(Error::Usage(format!(
-                "{} already holds results ({marker}); pass --force to overwrite them or choose another --out",
-                dir.display()
-            )));
-        }
-        std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
-    }
-    Ok(())
-}
-
 /// What `run`/`stop`/`compare` execute.
 enum Job {
     Cycle(Cycle),
@@ -381,12 +365,14 @@ impl Job {
     }
 }
 
+/// One run's files: the time series, the figures, and `summary.json` last (its presence
+/// means the run's folder is complete).
 fn write_one(dir: &Path, out: &RunOutput, kind: RunKind, figures: bool) -> Result<()> {
-    report::write_run(dir, out)?;
+    report::write_timeseries(dir, out)?;
     if figures && !out.series.is_empty() {
         figures::run_figures(dir, &out.series, &out.summary, kind)?;
     }
-    Ok(())
+    report::write_summary(dir, out)
 }
 
 fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf>) -> Result<()> {
@@ -394,9 +380,10 @@ fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf
     let s = settings(common)?;
     let spec = spec(kind, &common.nmpc, s.control_dt_s)?;
     let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", kind, job.label())));
-    check_out_dir(&dir, "summary.json", common.force)?;
+    let od = OutputDir::create(&dir, "summary.json", common.force)?;
     let out = job.run(&car, &s, &spec)?;
-    write_one(&dir, &out, job.kind(), !common.no_figures)?;
+    write_one(od.path(), &out, job.kind(), !common.no_figures)?;
+    od.commit()?;
     say!("{}", report::human_summary(&out.summary));
     say!("  wrote {}", dir.display());
     out.check_energy_balance(ENERGY_BALANCE_TOLERANCE)
@@ -442,20 +429,20 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let job = job_from(&a.common.scenario, || {
         Ok(Job::Cycle(Cycle::load(a.cycle.as_deref().unwrap_or("wltc3b"))?))
     })?;
-    check_out_dir(&a.out, "comparison.json", a.common.force)?;
+    let od = OutputDir::create(&a.out, "comparison.json", a.common.force)?;
+    let work = od.path().to_path_buf();
     let mut outs = Vec::new();
     let mut broken = Vec::new();
     for kind in &a.strategies {
         eprintln!("running {kind} on {} ...", job.label());
         let out = spec(*kind, &a.common.nmpc, s.control_dt_s).and_then(|sp| job.run(&car, &s, &sp))?;
-        write_one(&a.out.join(kind.name()), &out, job.kind(), !a.common.no_figures)?;
+        write_one(&work.join(kind.name()), &out, job.kind(), !a.common.no_figures)?;
         if let Err(e) = out.check_energy_balance(ENERGY_BALANCE_TOLERANCE) {
             broken.push(e.to_string());
         }
         outs.push(out);
     }
     let summaries: Vec<Summary> = outs.iter().map(|o| o.summary.clone()).collect();
-    report::write_comparison(&a.out, &summaries)?;
     let (eff_car, eff_s) = job.effective(&car, &s);
     let mut figs = Vec::new();
     if !a.common.no_figures {
@@ -464,16 +451,19 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
             .map(|o| (o.summary.strategy.as_str(), o.series.as_slice()))
             .collect();
         let slip_limit = eff_car.roads.get(eff_s.road).slip_limit;
-        figs = figures::compare_figures(&a.out, &runs, slip_limit, job.kind())?;
+        figs = figures::compare_figures(&work, &runs, slip_limit, job.kind())?;
     }
     html::write_report(
-        &a.out.join("report.html"),
+        &work.join("report.html"),
         "brakeblend comparison",
         &job.describe(&eff_s),
         &eff_car,
         &summaries,
         &figs,
     )?;
+    // comparison.json, the comparison's completeness marker, last.
+    report::write_comparison(&work, &summaries)?;
+    od.commit()?;
     say!("{}", report::comparison_markdown(&summaries));
     say!(
         "wrote {}/comparison.json, comparison.md, report.html and one folder per strategy",
@@ -495,8 +485,15 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         Some(names) => names.iter().map(|n| scenario::find(n)).collect::<Result<_>>()?,
         None => scenario::all(),
     };
-    check_out_dir(&a.out, "suite.csv", a.force)?;
-    brakeblend::output::create_dir(&a.out)?;
+    let mut seen = std::collections::BTreeSet::new();
+    if let Some(dup) = scenarios.iter().find(|sc| !seen.insert(sc.name)) {
+        return Err(Error::Usage(format!(
+            "--scenarios names `{}` more than once; each scenario runs once",
+            dup.name
+        )));
+    }
+    let od = OutputDir::create(&a.out, "suite.csv", a.force)?;
+    let work = od.path().to_path_buf();
     let base = SimSettings {
         inputs: RunInputs {
             vehicle_file: a.vehicle.as_ref().map(|p| p.display().to_string()),
@@ -525,7 +522,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
             .map(|sc| {
                 let job = Job::Scenario(sc.clone());
                 let (eff_car, eff_s) = job.effective(&car, &base);
-                let dir = a.out.join(sc.name);
+                let dir = work.join(sc.name);
                 let mut rows = Vec::new();
                 let mut outs = Vec::new();
                 for &k in &a.strategies {
@@ -567,7 +564,8 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
             .collect()
     });
     bar.finish_and_clear();
-    report::write_suite(&a.out, &results)?;
+    report::write_suite(&work, &results)?;
+    od.commit()?;
     say!("{}", report::suite_markdown(&results));
     say!(
         "wrote {}/suite.csv, suite.md, report.html and a folder per scenario",

@@ -46,10 +46,23 @@ pub fn timeseries_csv(series: &[Sample]) -> Result<Vec<u8>> {
 
 /// Writes `summary.json` and (if recorded) `timeseries.csv` into `dir`.
 pub fn write_run(dir: &Path, out: &RunOutput) -> Result<()> {
+    write_timeseries(dir, out)?;
+    write_summary(dir, out)
+}
+
+/// Writes `dir/timeseries.csv` (if the run was recorded).
+pub fn write_timeseries(dir: &Path, out: &RunOutput) -> Result<()> {
     create_dir(dir)?;
     if !out.series.is_empty() {
         write_atomic(&dir.join("timeseries.csv"), &timeseries_csv(&out.series)?)?;
     }
+    Ok(())
+}
+
+/// Writes `dir/summary.json`: the run's completeness marker, so write it after everything else
+/// of the run.
+pub fn write_summary(dir: &Path, out: &RunOutput) -> Result<()> {
+    create_dir(dir)?;
     let json = serde_json::to_string_pretty(&out.summary).expect("summary serialises");
     write_atomic(&dir.join("summary.json"), format!("{json}\n").as_bytes())
 }
@@ -169,8 +182,9 @@ pub fn comparison_markdown(summaries: &[Summary]) -> String {
 pub fn write_comparison(dir: &Path, summaries: &[Summary]) -> Result<()> {
     create_dir(dir)?;
     let json = serde_json::to_string_pretty(&serde_json::json!({ "runs": summaries })).expect("summaries serialise");
-    write_atomic(&dir.join("comparison.json"), format!("{json}\n").as_bytes())?;
-    write_atomic(&dir.join("comparison.md"), comparison_markdown(summaries).as_bytes())
+    write_atomic(&dir.join("comparison.md"), comparison_markdown(summaries).as_bytes())?;
+    // The comparison's completeness marker, last.
+    write_atomic(&dir.join("comparison.json"), format!("{json}\n").as_bytes())
 }
 
 #[cfg(test)]
@@ -362,7 +376,6 @@ pub fn write_suite(dir: &Path, scenarios: &[SuiteScenario]) -> Result<()> {
         what: "suite table",
         message: e.to_string(),
     })?;
-    write_atomic(&dir.join("suite.csv"), &bytes)?;
     write_atomic(&dir.join("suite.md"), suite_markdown(scenarios).as_bytes())?;
     let mut body = String::from("<h1>brakeblend suite</h1>\n");
     for sc in scenarios {
@@ -390,5 +403,7 @@ pub fn write_suite(dir: &Path, scenarios: &[SuiteScenario]) -> Result<()> {
     write_atomic(
         &dir.join("report.html"),
         crate::html::page("brakeblend suite", &body).as_bytes(),
-    )
+    )?;
+    // The suite's completeness marker, last.
+    write_atomic(&dir.join("suite.csv"), &bytes)
 }

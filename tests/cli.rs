@@ -125,6 +125,17 @@ fn bad_loss_map_and_flags_are_clear_errors() {
 }
 
 #[test]
+fn a_suite_naming_a_scenario_twice_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("s");
+    fails_with(
+        &["suite", "--scenarios", "stop,stop", "--out", out.to_str().unwrap()],
+        &["`stop` more than once"],
+    );
+    assert!(!out.exists());
+}
+
+#[test]
 fn unwritable_output_folder_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
     let file = write(d.path(), "plain_file", "x");
@@ -167,10 +178,19 @@ fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
         "slip_rear_min",
         "slip_violation_s",
         "energy_balance_rel_error",
+        "consumption_wh_per_km",
+        "schema_version",
+        "provenance",
         "timing",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
+    assert_eq!(summary["schema_version"], 2);
+    let prov = &summary["provenance"];
+    assert_eq!(prov["vehicle"]["source"], "embedded defaults");
+    assert_eq!(prov["ecu_model_matches_vehicle"], true);
+    assert_eq!(prov["settings"]["plant_dt_s"], 0.001);
+    assert!(prov["inputs"]["command_line"][1] == "run", "{prov}");
     for key in [
         "regen_battery",
         "braking_total",
@@ -195,6 +215,9 @@ fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
         &["run", "--cycle", "us06", "--out", out.to_str().unwrap()],
         &["--force"],
     );
+    // --force replaces the result whole: nothing of the old folder survives, nothing is left
+    // beside it (lock, staging folder, old copy).
+    std::fs::write(out.join("stale.txt"), "from before").unwrap();
     let o = bb(&[
         "run",
         "--cycle",
@@ -206,6 +229,12 @@ fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
         "10",
     ]);
     assert!(o.status.success());
+    assert!(!out.join("stale.txt").exists());
+    let beside: Vec<_> = std::fs::read_dir(d.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(beside, vec![std::ffi::OsString::from("r")], "{beside:?}");
     assert_eq!(
         std::fs::read_to_string(out.join("timeseries.csv"))
             .unwrap()
