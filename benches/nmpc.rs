@@ -28,7 +28,7 @@ fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
     let cfg = VehicleConfig::default();
     let plant = Plant::new(&cfg, Road::Dry).unwrap();
     let settings = NmpcSettings {
-        time_budget_us: 1e9,
+        time_budget_us: None,
         max_iterations: 1000,
         ..NmpcSettings::default()
     };
@@ -61,7 +61,7 @@ fn options(kind: SolverKind) -> SolverOptions {
         kind,
         hessian: d.hessian,
         max_iterations: d.max_iterations,
-        time_budget_us: d.time_budget_us,
+        time_budget_us: d.time_budget_us.unwrap_or(f64::INFINITY),
         tolerance: d.tolerance,
     }
 }

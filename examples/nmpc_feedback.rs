@@ -74,7 +74,7 @@ fn main() -> brakeblend::Result<()> {
             for feedback in [true, false] {
                 let nmpc_settings = NmpcSettings {
                     error_feedback: feedback,
-                    time_budget_us: 1e9,
+                    time_budget_us: None,
                     ..NmpcSettings::default()
                 };
                 let mut s = Logged {

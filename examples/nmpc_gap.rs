@@ -126,7 +126,7 @@ fn main() -> brakeblend::Result<()> {
         nmpc: Nmpc::new(
             &model,
             NmpcSettings {
-                time_budget_us: 1e9,
+                time_budget_us: None,
                 ..NmpcSettings::default()
             },
         )?,

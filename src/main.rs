@@ -134,6 +134,11 @@ struct NmpcArgs {
     /// Switch off the NMPC's prediction-error feedback (SPEC §5.1 part b).
     #[arg(long)]
     no_error_feedback: bool,
+    /// Real-time option: a wall-clock budget per NMPC solve, µs (e.g. 10000, one control
+    /// period); a solve that runs out falls back. Off by default: the iteration budget alone
+    /// bounds a solve and results do not depend on the machine's load.
+    #[arg(long, value_name = "US")]
+    real_time_budget_us: Option<f64>,
 }
 
 #[derive(Args)]
@@ -294,7 +299,8 @@ fn spec(kind: StrategyKind, a: &NmpcArgs, control_dt_s: f64) -> Result<StrategyS
         nmpc.weights.w_p = w[2];
     }
     nmpc.error_feedback = !a.no_error_feedback;
-    nmpc.validate_in("command line", "nmpc")?;
+    nmpc.time_budget_us = a.real_time_budget_us;
+    nmpc.validate_in("command line", "nmpc.")?;
     Ok(StrategySpec { kind, nmpc })
 }
 
@@ -384,9 +390,17 @@ fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf
     let out = job.run(&car, &s, &spec)?;
     write_one(od.path(), &out, job.kind(), !common.no_figures)?;
     od.commit()?;
+    warn_about(&out.summary);
     say!("{}", report::human_summary(&out.summary));
     say!("  wrote {}", dir.display());
     out.check_energy_balance(ENERGY_BALANCE_TOLERANCE)
+}
+
+/// The run's warnings (`summary.json` `warnings`) on stderr.
+fn warn_about(s: &Summary) {
+    for w in &s.warnings {
+        eprintln!("warning: {} on {}: {w}", s.strategy, s.cycle);
+    }
 }
 
 fn job_from(scenario: &Option<String>, fallback: impl FnOnce() -> Result<Job>) -> Result<Job> {
@@ -440,6 +454,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         if let Err(e) = out.check_energy_balance(ENERGY_BALANCE_TOLERANCE) {
             broken.push(e.to_string());
         }
+        warn_about(&out.summary);
         outs.push(out);
     }
     let summaries: Vec<Summary> = outs.iter().map(|o| o.summary.clone()).collect();
@@ -507,6 +522,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         dt_control: None,
         weights: None,
         no_error_feedback: false,
+        real_time_budget_us: None,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
@@ -536,6 +552,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
                     bar.inc(1);
                     match r {
                         Ok(o) => {
+                            warn_about(&o.summary);
                             rows.push((k.name().to_string(), Ok(o.summary.clone())));
                             outs.push(o);
                         }

@@ -147,6 +147,10 @@ pub struct Summary {
     /// SAE J2951 drive quality and the speed tolerance band (cycle runs only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub drive_quality: Option<crate::drive_quality::DriveQuality>,
+    /// Anything a reader of the figures must know (e.g. a controller that fell back); empty
+    /// for a clean run.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
     /// What the run was made from: version, car and model hashes, settings, inputs.
     pub provenance: Provenance,
     /// Wall-clock figures: the only section that varies between identical runs.
@@ -179,6 +183,26 @@ pub struct RunContext {
     pub provenance: Provenance,
     /// Wall-clock figures.
     pub timing: Timing,
+}
+
+/// The warnings of a run with controller statistics `c`: a controller that fell back (its
+/// commands in those periods were a shifted plan or friction only, not a solution).
+fn warnings(c: Option<&ControllerStats>) -> Vec<String> {
+    let mut w = Vec::new();
+    if let Some(c) = c.filter(|c| c.fallbacks > 0) {
+        let s = &c.status_counts;
+        w.push(format!(
+            "the controller fell back in {} braking periods ({} of them to friction only): {} solves hit the iteration budget, {} the time budget ({} starved of compute time), {} had a failed line search, {} a non-finite result",
+            c.fallbacks,
+            c.fallbacks_friction_only,
+            s.max_iterations,
+            s.out_of_time - c.starved_periods,
+            c.starved_periods,
+            s.line_search_failed,
+            s.not_finite
+        ));
+    }
+    w
 }
 
 /// Running energies since the start of a run, kJ (time-series columns).
@@ -468,6 +492,7 @@ impl Metrics {
             battery_over_cycle_braking_demand: ratio(j_to_kj(e.regen_battery), ctx.cycle_braking_demand_kj),
         };
         let distance_km = (s.position_m - self.start_position) / 1000.0;
+        let warnings = warnings(ctx.controller.as_ref());
         Summary {
             schema_version: SCHEMA_VERSION,
             strategy: ctx.strategy,
@@ -537,6 +562,7 @@ impl Metrics {
             faults: ctx.faults,
             controller: ctx.controller,
             drive_quality: ctx.drive_quality,
+            warnings,
             provenance: ctx.provenance,
             timing: ctx.timing,
         }

@@ -67,18 +67,34 @@ fn the_same_run_twice_gives_the_same_summary() {
     }
 }
 
+/// Issue 10: with the default (no wall-clock) NMPC budget the results do not depend on the
+/// thread count or on the machine's load: the two suites run while two busy threads load
+/// every core of a 2-core machine.
 #[test]
 fn suite_results_do_not_depend_on_the_thread_count() {
     let d = tempfile::tempdir().unwrap();
     let one = d.path().join("one");
     let two = d.path().join("two");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let load: Vec<_> = (0..2)
+        .map(|_| {
+            let stop = stop.clone();
+            std::thread::spawn(move || {
+                let mut x = 1.0_f64;
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    x = (x * 1.000_000_1).sin() + 1.0;
+                }
+                x
+            })
+        })
+        .collect();
     for (dir, threads) in [(&one, "1"), (&two, "2")] {
         bb(&[
             "suite",
             "--scenarios",
             "stop,stop-mu-jump,fault-motor,fault-wheel-noise",
             "--strategies",
-            "friction,series",
+            "friction,series,nmpc",
             "--threads",
             threads,
             "--no-figures",
@@ -86,12 +102,16 @@ fn suite_results_do_not_depend_on_the_thread_count() {
             dir.to_str().unwrap(),
         ]);
     }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    for l in load {
+        l.join().unwrap();
+    }
     assert_eq!(
         std::fs::read_to_string(one.join("suite.csv")).unwrap(),
         std::fs::read_to_string(two.join("suite.csv")).unwrap()
     );
     for sc in ["stop", "stop-mu-jump", "fault-motor", "fault-wheel-noise"] {
-        for k in ["friction", "series"] {
+        for k in ["friction", "series", "nmpc"] {
             let rel = format!("{sc}/{k}/summary.json");
             assert_eq!(
                 without_wall_clock(&one.join(&rel)),
@@ -163,10 +183,8 @@ fn golden_wltc3b_totals_of_each_strategy() {
         );
     };
     for (kind, e_reg, e_brk, e_ff, e_m, soc, dt, km) in golden {
-        let mut spec = StrategySpec::new(kind);
-        // The NMPC's wall-clock budget is a safety net that a loaded machine could trip; the
-        // golden figures are those of the algorithm, so it is lifted here.
-        spec.nmpc.time_budget_us = 1e9;
+        // The default NMPC has no wall-clock budget: the golden figures are the algorithm's.
+        let spec = StrategySpec::new(kind);
         let mut s = spec.build(&VehicleModel::new(&car, settings.road).unwrap()).unwrap();
         let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
         let n = kind.name();

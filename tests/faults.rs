@@ -19,11 +19,10 @@ fn check(kinds: &[StrategyKind]) -> (usize, usize) {
             if matches!(fault.kind, FaultKind::NmpcBudgetExhausted) && k != StrategyKind::Nmpc {
                 continue;
             }
-            // The NMPC's wall-clock budget is lifted: a preempted solve on a loaded machine
-            // would fall back, and the fallback note would pass for a fault detection (the
-            // budget fault is injected whatever the budget).
-            let mut spec = StrategySpec::new(k);
-            spec.nmpc.time_budget_us = 1e9;
+            // The default NMPC has no wall-clock budget: a preempted solve on a loaded machine
+            // cannot fall back and pass for a fault detection (the budget fault is injected as
+            // the ECU granting no compute time).
+            let spec = StrategySpec::new(k);
             let out = sc.run(&car, &SimSettings::default(), &|p| spec.build(p)).unwrap();
             runs += 1;
             let s = &out.summary;

@@ -26,7 +26,7 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
     // The wall-clock budget (10 ms a solve) is a safety net that a loaded machine can trip;
     // "no fallback" is a property of the algorithm, so it is lifted here.
     let settings = NmpcSettings {
-        time_budget_us: 1e9,
+        time_budget_us: None,
         ..NmpcSettings::default()
     };
     let mut nmpc = Nmpc::new(&VehicleModel::of(&plant), settings).unwrap();
@@ -147,7 +147,7 @@ fn results_tables() {
         ),
     ];
     let lifted = |s: NmpcSettings| NmpcSettings {
-        time_budget_us: 1e9,
+        time_budget_us: None,
         ..s
     };
     for (l, s) in variants {

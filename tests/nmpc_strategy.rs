@@ -17,7 +17,7 @@ fn plant(road: Road) -> Plant {
 /// fallback (the budget tests set their budgets explicitly).
 fn settings() -> NmpcSettings {
     NmpcSettings {
-        time_budget_us: 1e9,
+        time_budget_us: None,
         ..NmpcSettings::default()
     }
 }

@@ -45,8 +45,9 @@ pub struct ProblemSolver {
     pub hessian: HessianKind,
     /// Iteration budget of the solve (30), ≥ 1.
     pub max_iterations: usize,
-    /// Wall-clock budget of the solve, µs (10 000), > 0.
-    pub time_budget_us: f64,
+    /// Wall-clock budget of the solve, µs, > 0; absent or `null` (default): none, the
+    /// iteration budget alone bounds the solve.
+    pub time_budget_us: Option<f64>,
     /// Convergence tolerance on ‖z − P(z − ∇_z J)‖_∞, z = T_m/100 N·m (1e-6), > 0.
     pub tolerance: f64,
     /// ε of the smoothed |ΔT_m|, N·m (1.0), > 0.
@@ -348,7 +349,7 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
             kind: settings.solver,
             hessian: settings.hessian,
             max_iterations: settings.max_iterations,
-            time_budget_us: settings.time_budget_us,
+            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
             tolerance: settings.tolerance,
         },
     );

@@ -99,11 +99,12 @@ pub struct NmpcSettings {
     pub hessian: HessianKind,
     /// Iteration budget per solve (30), ≥ 1. Reaching it is a fallback.
     pub max_iterations: usize,
-    /// Wall-clock budget per solve, µs (10 000 = one control period: running out means the
-    /// command would miss its deadline), > 0. Running out is a fallback. It is checked before
-    /// each iteration; as wall-clock time it makes a run depend on machine load only when it
-    /// binds, which the iteration budget (deterministic) normally prevents.
-    pub time_budget_us: f64,
+    /// Wall-clock budget per solve, µs, > 0, or `None` (the default): no wall-clock limit, the
+    /// iteration budget alone bounds a solve, and a run's results do not depend on the
+    /// machine's load. `Some(10 000)` (one control period) is the real-time option: running
+    /// out means the command would miss its deadline and is a fallback; checked before each
+    /// iteration, it makes results depend on the load wherever it binds.
+    pub time_budget_us: Option<f64>,
     /// Convergence: ‖z − P(z − ∇_z J)‖_∞ ≤ this, with z = T_m/100 N·m (1e-6), > 0.
     pub tolerance: f64,
 }
@@ -124,7 +125,7 @@ impl Default for NmpcSettings {
             solver: SolverKind::ProjectedNewton,
             hessian: HessianKind::Auto,
             max_iterations: 30,
-            time_budget_us: 10_000.0,
+            time_budget_us: None,
             tolerance: 1e-6,
         }
     }
@@ -209,13 +210,15 @@ impl NmpcSettings {
                 format!("{}: must be in 1..=100000", self.max_iterations),
             ));
         }
-        finite(
-            file,
-            &k("time_budget_us"),
-            self.time_budget_us,
-            self.time_budget_us > 0.0,
-            "> 0",
-        )?;
+        if let Some(t) = self.time_budget_us {
+            finite(
+                file,
+                &k("time_budget_us"),
+                t,
+                t > 0.0,
+                "> 0 µs (or absent: no wall-clock budget)",
+            )?;
+        }
         finite(file, &k("tolerance"), self.tolerance, self.tolerance > 0.0, "> 0")?;
         Ok(())
     }
@@ -311,7 +314,7 @@ mod tests {
         );
         bad(
             NmpcSettings {
-                time_budget_us: f64::INFINITY,
+                time_budget_us: Some(f64::INFINITY),
                 ..Default::default()
             },
             "time_budget_us",

@@ -85,6 +85,7 @@ pub struct SolverOptions {
     /// Iteration budget, ≥ 1; reaching it ends the solve with [`SolveStatus::MaxIterations`].
     pub max_iterations: usize,
     /// Wall-clock budget, µs; running out ends the solve with [`SolveStatus::OutOfTime`].
+    /// Wall-clock budget, µs (∞: none).
     pub time_budget_us: f64,
     /// On ‖z − P(z − ∇_z J)‖_∞.
     pub tolerance: f64,
@@ -477,11 +478,13 @@ impl Solver {
         };
         let bounds = Rectangle::new(Some(&self.lo[..]), Some(&self.hi[..]));
         let problem = Problem::new(&bounds, df, f);
-        let budget = (opts.time_budget_us - start.elapsed().as_secs_f64() * 1e6).max(1.0);
         let mut optimizer = PANOCOptimizer::new(problem, cache)
             .with_tolerance(opts.tolerance)
-            .with_max_iter(opts.max_iterations)
-            .with_max_duration(std::time::Duration::from_secs_f64(budget * 1e-6));
+            .with_max_iter(opts.max_iterations);
+        if opts.time_budget_us.is_finite() {
+            let budget = (opts.time_budget_us - start.elapsed().as_secs_f64() * 1e6).max(1.0);
+            optimizer = optimizer.with_max_duration(std::time::Duration::from_secs_f64(budget * 1e-6));
+        }
         let result = optimizer.solve(&mut self.z);
         let evals = evals.into_inner();
         let (status, iterations) = match result {

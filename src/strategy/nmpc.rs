@@ -181,7 +181,7 @@ impl Nmpc {
             kind: settings.solver,
             hessian: settings.hessian,
             max_iterations: settings.max_iterations,
-            time_budget_us: settings.time_budget_us,
+            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
             tolerance: settings.tolerance,
         };
         Ok(Self {
@@ -228,7 +228,7 @@ impl Nmpc {
     pub fn set_budget(&mut self, max_iterations: usize, time_budget_us: f64) {
         assert!(max_iterations >= 1 && time_budget_us > 0.0, "budgets must be positive");
         self.settings.max_iterations = max_iterations;
-        self.settings.time_budget_us = time_budget_us;
+        self.settings.time_budget_us = Some(time_budget_us);
         self.options.max_iterations = max_iterations;
         self.options.time_budget_us = time_budget_us;
     }
@@ -496,13 +496,10 @@ mod tests {
     use super::*;
     use crate::strategy::test_support::{input, model as plant};
 
-    /// Default settings without the wall-clock budget (a preempted solve on a loaded machine
-    /// would otherwise fall back and fail tests about the algorithm).
+    /// Default settings (no wall-clock budget: a preempted solve on a loaded machine cannot
+    /// fall back and fail tests about the algorithm).
     fn settings() -> NmpcSettings {
-        NmpcSettings {
-            time_budget_us: 1e9,
-            ..NmpcSettings::default()
-        }
+        NmpcSettings::default()
     }
 
     #[test]
