@@ -131,6 +131,24 @@ mod tests {
         Abs::new(&Brakes::default())
     }
 
+    /// The release ends only once the wheel spins back up (u̇ > 0): a wheel whose slip velocity
+    /// has stopped changing (u̇ = 0 exactly, e.g. held) stays released.
+    #[test]
+    fn a_wheel_not_yet_spinning_up_stays_released() {
+        let a = abs();
+        let mut ax = AbsAxle {
+            active: true,
+            releasing: true,
+            cap_nm: 500.0,
+            last_slip_velocity: Some(-2.0),
+        };
+        let depth = 0.5 * (a.min_slip + a.release_slip);
+        a.step(&mut ax, 0, -depth, -2.0, 20.0, 1500.0, 1e-3);
+        assert!(ax.releasing, "u̇ = 0: still releasing");
+        a.step(&mut ax, 0, -depth, -1.9, 20.0, 1500.0, 1e-3);
+        assert!(!ax.releasing, "u̇ > 0 below the release slip: re-apply");
+    }
+
     #[test]
     fn releases_on_fast_wheel_deceleration_then_reapplies_slowly() {
         let a = abs();

@@ -70,6 +70,19 @@ impl FrictionBrake {
 mod tests {
     use super::*;
 
+    /// The snap (issue 8): a lag reaches its command exactly; without it the state stalls an
+    /// ulp short of it (α·1 ulp rounds to nothing) and never settles.
+    #[test]
+    fn a_lag_settles_exactly_on_its_command() {
+        for u in [100.0, -37.5, 1e-3] {
+            let mut y = 0.0;
+            for _ in 0..20_000 {
+                y = lag_step(y, u, 0.08, 1e6, 1e-3);
+            }
+            assert_eq!(y, u);
+        }
+    }
+
     #[test]
     fn lag_reaches_63_percent_after_one_time_constant() {
         let b = FrictionBrake::new(&Brakes {

@@ -92,6 +92,37 @@ impl Body {
 mod tests {
     use super::*;
 
+    /// Issue 8 mutation testing: every grade term is 0 or 1 on the flat default road, so a
+    /// 10 % grade is what tells cos θ from 1/cos θ and sin θ from 0.
+    #[test]
+    fn on_a_ten_percent_grade_every_road_load_and_axle_load_by_hand() {
+        let mut cfg = VehicleConfig::default();
+        cfg.body.grade_pct = 10.0;
+        let body = Body::new(&cfg);
+        let (m, g) = (1928.0, 9.81);
+        let (cos, sin) = (1.0 / 1.01_f64.sqrt(), 0.1 / 1.01_f64.sqrt());
+        let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{what}: {a} vs {b}");
+        // f_r·m·g·cosθ = 0.009·1928·9.81·0.995037 = 169.38 N; m·g·sinθ = 1882.0 N.
+        close(body.rolling_force(1.0), 0.009 * m * g * cos, "rolling");
+        close(body.grade_force(), m * g * sin, "grade");
+        // Axle loads under 0.5 g braking: m·g·cosθ/l·(b ∓ h·a/g).
+        let (l, a, b, h) = (2.675, 1.263, 1.412, cfg.body.cg_height_m);
+        let (f, r) = body.axle_loads(-0.5 * g);
+        close(f, m * g * cos / l * (b + 0.5 * h), "front load");
+        close(r, m * g * cos / l * (a - 0.5 * h), "rear load");
+        // The closed-form v̇ satisfies its defining equation m·v̇ = μ₁F_z1(v̇) + μ₂F_z2(v̇) −
+        // F_res − m·g·sinθ (SPEC §3), uphill and downhill.
+        for grade in [10.0, -10.0] {
+            cfg.body.grade_pct = grade;
+            let body = Body::new(&cfg);
+            let (mu1, mu2, resist) = (-0.8, -0.6, 300.0);
+            let acc = body.load_transfer_accel(mu1, mu2, resist);
+            let (fz1, fz2) = body.axle_loads(acc);
+            let rhs = mu1 * fz1 + mu2 * fz2 - resist - body.grade_force();
+            close(m * acc, rhs, "m·v̇ against the forces");
+        }
+    }
+
     #[test]
     fn static_axle_loads_by_hand() {
         // 1928 kg × 9.81 / 2.675 × b(1.412) = 9983.6 N front; × a(1.263) = 8930.0 N rear.
