@@ -143,6 +143,18 @@ impl Cycle {
             if v < 0.0 {
                 return Err(bad("speed_mps", format!("sample {i}: negative speed {v}")));
             }
+            if v > MAX_CYCLE_SPEED_MPS {
+                return Err(bad(
+                    "speed_mps",
+                    format!("sample {i}: speed {v} m/s above {MAX_CYCLE_SPEED_MPS} m/s (500 km/h: no road vehicle)"),
+                ));
+            }
+            if t > MAX_CYCLE_TIME_S {
+                return Err(bad(
+                    "time_s",
+                    format!("sample {i}: time {t} s beyond {MAX_CYCLE_TIME_S} s (one week)"),
+                ));
+            }
             if i > 0 {
                 let prev = time_s[i - 1];
                 if t == prev {
@@ -414,6 +426,18 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
         if v < 0.0 {
             return Err(csv_err(line, format!("column `{speed_name}`: negative speed {v}")));
         }
+        if to_mps(v) > MAX_CYCLE_SPEED_MPS {
+            return Err(csv_err(
+                line,
+                format!("column `{speed_name}`: speed {v} above 500 km/h (no road vehicle)"),
+            ));
+        }
+        if t > MAX_CYCLE_TIME_S {
+            return Err(csv_err(
+                line,
+                format!("column `{TIME_COLUMN}`: time {t} s beyond {MAX_CYCLE_TIME_S} s (one week)"),
+            ));
+        }
         if let Some((prev_line, prev_t)) = prev {
             if t == prev_t {
                 return Err(csv_err(
@@ -444,6 +468,12 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
     }
     Ok(Cycle::from_checked(file_stem(file_name), time_s, speed_mps))
 }
+
+/// Highest speed a cycle may ask for, m/s (500 km/h: beyond any road vehicle).
+pub const MAX_CYCLE_SPEED_MPS: f64 = 500.0 / 3.6;
+/// Latest sample time a cycle may have, s (one week; the recorded time series is bounded
+/// separately by [`crate::sim::MAX_RECORDED_SAMPLES`]).
+pub const MAX_CYCLE_TIME_S: f64 = 7.0 * 86_400.0;
 
 /// What a cycle file's header must name (error messages).
 const HEADER_EXPECTED: &str =

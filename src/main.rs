@@ -242,6 +242,8 @@ struct BenchArgs {
     runs: usize,
 }
 
+/// The vehicle file (or the defaults), validated as every command validates it: the values,
+/// and the car built once (which reads and checks a loss-map CSV it names).
 fn load_vehicle(path: &Option<PathBuf>, no_abs: bool) -> Result<VehicleConfig> {
     let mut car = match path {
         Some(p) => VehicleConfig::from_file(p)?,
@@ -250,6 +252,7 @@ fn load_vehicle(path: &Option<PathBuf>, no_abs: bool) -> Result<VehicleConfig> {
     if no_abs {
         car.brakes.abs_enabled = false;
     }
+    brakeblend::plant::Plant::new(&car, Road::Dry)?;
     Ok(car)
 }
 
@@ -637,7 +640,7 @@ fn cmd_cycles() -> Result<()> {
 
 fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
     if let Some(p) = &a.check {
-        let car = VehicleConfig::from_file(p)?;
+        let car = load_vehicle(&Some(p.clone()), false)?;
         say_raw!("{}", toml::to_string(&car).map_err(|e| Error::Usage(e.to_string()))?);
         return Ok(());
     }

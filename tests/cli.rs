@@ -124,6 +124,48 @@ fn bad_loss_map_and_flags_are_clear_errors() {
     assert!(stderr(&o).contains("nosuch"));
 }
 
+/// Issue 10: the impossible cars and demands a hostile user tried (each used to run to
+/// garbage with exit 0) are refused, naming the field and its range.
+#[test]
+fn impossible_cars_and_demands_are_refused_naming_the_field() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o").display().to_string();
+    let cars = [
+        (
+            "[wheels]\nwheel_inertia_kgm2 = 1e-300\n[driveline]\nrotor_inertia_kgm2 = 0.0\n",
+            "wheels.wheel_inertia_kgm2",
+        ),
+        ("[body]\ndrag_coefficient = 1e6\n", "body.drag_coefficient"),
+        ("[body]\nmass_kg = 1.0\n", "body.mass_kg"),
+        ("[body]\nmass_kg = 1e300\n", "body.mass_kg"),
+        ("[motor]\nloss_constant_w = 1e12\n", "motor.loss_constant_w"),
+        ("[battery]\ncells_in_series = 4000000000\n", "battery.cells_in_series"),
+        ("[wheels]\nwheel_inertia_kgm2 = 15.0\n", "rotating parts"),
+        // A loss map that is not there: `vehicle --check` reads it too.
+        ("[motor]\nloss_map_csv = \"no_such_map.csv\"\n", "no_such_map.csv"),
+    ];
+    for (i, (toml, key)) in cars.iter().enumerate() {
+        let f = write(d.path(), &format!("car{i}.toml"), toml);
+        fails_with(&["run", "--cycle", "us06", "--vehicle", &f, "--out", &out], &[&f, key]);
+        // `vehicle --check` shares the validation.
+        fails_with(&["vehicle", "--check", &f], &[key]);
+    }
+    let fast = write(d.path(), "fast.csv", "time_s,speed_kmh\n0,0\n10,1e308\n");
+    fails_with(
+        &["run", "--cycle", &fast, "--out", &out],
+        &["fast.csv", "line 3", "500 km/h"],
+    );
+    let too_fast = write(d.path(), "too_fast.csv", "time_s,speed_kmh\n0,0\n10,200\n20,0\n");
+    fails_with(
+        &["run", "--cycle", &too_fast, "--out", &out],
+        &["top speed", "motor.max_speed_rpm"],
+    );
+    fails_with(
+        &["stop", "--from-kmh", "300", "--out", &out],
+        &["--from-kmh", "top speed"],
+    );
+}
+
 #[test]
 fn a_suite_naming_a_scenario_twice_is_refused() {
     let d = tempfile::tempdir().unwrap();

@@ -31,11 +31,17 @@ fn run(text: &str) -> brakeblend::Result<usize> {
 
 #[test]
 fn a_huge_recorded_run_is_a_usage_error() {
-    for text in [
-        INPUT,
-        "time_s,speed_kmh\n0,0\n1e300,0\n",
-        "time_s,speed_kmh\n0,0\n100001,0\n",
-    ] {
+    // A time beyond a week (the fuzzer's 1e12 s, or 1e300 s) is refused when the cycle is read
+    // (issue 10), naming the line.
+    for text in [INPUT, "time_s,speed_kmh\n0,0\n1e300,0\n"] {
+        let e = Cycle::from_csv_str(text, "long.csv").unwrap_err().to_string();
+        assert!(
+            e.contains("long.csv") && e.contains("line 3") && e.contains("one week"),
+            "{e}"
+        );
+    }
+    // Within a week but more samples than the recorder holds: a usage error before any work.
+    for text in ["time_s,speed_kmh\n0,0\n100001,0\n", "time_s,speed_kmh\n0,0\n600000,0\n"] {
         match run(text) {
             Err(Error::Usage(m)) => assert!(m.contains("samples") && m.contains("--record-hz"), "{m}"),
             other => panic!("{text:?}: expected a usage error, got {other:?}"),

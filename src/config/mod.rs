@@ -311,9 +311,10 @@ pub struct RoadConfig {
     pub slip_limit: f64,
 }
 
-/// Road presets.
+/// Road presets. A file may give any subset of a road's keys (`[roads.wet]` with only
+/// `slip_limit`): the others keep that road's defaults.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(from = "RoadsPartial")]
 pub struct Roads {
     /// Dry road (defaults B, C, D, E = 10, 1.9, 1.0, 0.97; s_max 0.15).
     pub dry: RoadConfig,
@@ -323,6 +324,52 @@ pub struct Roads {
     pub snow: RoadConfig,
     /// Ice (defaults 4, 2.0, 0.1, 1.0; s_max 0.3).
     pub ice: RoadConfig,
+}
+
+/// One road as a file may give it: any subset of the keys.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct RoadPartial {
+    b: Option<f64>,
+    c: Option<f64>,
+    d: Option<f64>,
+    e: Option<f64>,
+    slip_limit: Option<f64>,
+}
+
+impl RoadPartial {
+    /// `base` with the keys given here replaced.
+    fn over(self, base: RoadConfig) -> RoadConfig {
+        RoadConfig {
+            b: self.b.unwrap_or(base.b),
+            c: self.c.unwrap_or(base.c),
+            d: self.d.unwrap_or(base.d),
+            e: self.e.unwrap_or(base.e),
+            slip_limit: self.slip_limit.unwrap_or(base.slip_limit),
+        }
+    }
+}
+
+/// The `[roads]` tables as a file may give them.
+#[derive(Debug, Clone, Copy, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct RoadsPartial {
+    dry: RoadPartial,
+    wet: RoadPartial,
+    snow: RoadPartial,
+    ice: RoadPartial,
+}
+
+impl From<RoadsPartial> for Roads {
+    fn from(p: RoadsPartial) -> Self {
+        let d = Roads::default();
+        Roads {
+            dry: p.dry.over(d.dry),
+            wet: p.wet.over(d.wet),
+            snow: p.snow.over(d.snow),
+            ice: p.ice.over(d.ice),
+        }
+    }
 }
 
 impl Default for Roads {
@@ -440,6 +487,11 @@ pub(crate) fn check(file: &str, key: &str, value: f64, ok: bool, what: &str) -> 
     Ok(())
 }
 
+/// `v` within [lo, hi] (finite), the range a car or van can have: `reason` says why.
+fn within(file: &str, key: &str, v: f64, lo: f64, hi: f64, reason: &str) -> Result<()> {
+    check(file, key, v, v >= lo && v <= hi, &format!("in [{lo}, {hi}] ({reason})"))
+}
+
 fn positive(file: &str, key: &str, v: f64) -> Result<()> {
     check(file, key, v, v > 0.0, "> 0")
 }
@@ -490,6 +542,13 @@ impl VehicleConfig {
                     cfg.motor.loss_map_csv = dir.join(p).display().to_string();
                 }
             }
+            if let Err(e) = std::fs::metadata(&cfg.motor.loss_map_csv) {
+                return Err(Error::invalid(
+                    &name,
+                    "motor.loss_map_csv",
+                    format!("cannot read {}: {e}", cfg.motor.loss_map_csv),
+                ));
+            }
         }
         Ok(cfg)
     }
@@ -502,6 +561,12 @@ impl VehicleConfig {
         })?;
         cfg.validate(file)?;
         Ok(cfg)
+    }
+
+    /// The car's top speed through the gear, m/s: the motor's top speed
+    /// (`motor.max_speed_rpm`) / `driveline.gear_ratio` · `wheels.tire_radius_m`.
+    pub fn top_speed_mps(&self) -> f64 {
+        crate::units::rpm_to_radps(self.motor.max_speed_rpm) / self.driveline.gear_ratio * self.wheels.tire_radius_m
     }
 
     /// Checks every value for physical sense; `file` names the source in errors.
@@ -518,8 +583,22 @@ impl VehicleConfig {
     /// Checks the body (mass, geometry, aero, rolling resistance, grade) and the wheels.
     fn validate_body_and_wheels(&self, file: &str) -> Result<()> {
         let b = &self.body;
-        positive(file, "body.mass_kg", b.mass_kg)?;
-        positive(file, "body.wheelbase_m", b.wheelbase_m)?;
+        within(
+            file,
+            "body.mass_kg",
+            b.mass_kg,
+            300.0,
+            10000.0,
+            "a microcar to a heavy van",
+        )?;
+        within(
+            file,
+            "body.wheelbase_m",
+            b.wheelbase_m,
+            1.5,
+            5.0,
+            "passenger cars and vans",
+        )?;
         check(
             file,
             "body.cg_to_front_axle_m",
@@ -531,12 +610,33 @@ impl VehicleConfig {
             file,
             "body.cg_height_m",
             b.cg_height_m,
-            b.cg_height_m > 0.0 && b.cg_height_m < b.wheelbase_m,
-            "> 0 and below the wheelbase",
+            b.cg_height_m > 0.0 && b.cg_height_m < b.wheelbase_m && b.cg_height_m <= 2.0,
+            "> 0, below the wheelbase and at most 2 m",
         )?;
-        non_negative(file, "body.drag_coefficient", b.drag_coefficient)?;
-        non_negative(file, "body.frontal_area_m2", b.frontal_area_m2)?;
-        non_negative(file, "body.air_density_kgpm3", b.air_density_kgpm3)?;
+        within(
+            file,
+            "body.drag_coefficient",
+            b.drag_coefficient,
+            0.0,
+            2.0,
+            "a flat plate is about 1.2",
+        )?;
+        within(
+            file,
+            "body.frontal_area_m2",
+            b.frontal_area_m2,
+            0.0,
+            10.0,
+            "a van is about 4 m²",
+        )?;
+        within(
+            file,
+            "body.air_density_kgpm3",
+            b.air_density_kgpm3,
+            0.0,
+            2.0,
+            "sea level at −40 °C is 1.5 kg/m³",
+        )?;
         check(
             file,
             "body.rolling_resistance",
@@ -552,15 +652,36 @@ impl VehicleConfig {
             "within ±30 %",
         )?;
 
-        positive(file, "wheels.wheel_inertia_kgm2", self.wheels.wheel_inertia_kgm2)?;
-        positive(file, "wheels.tire_radius_m", self.wheels.tire_radius_m)?;
+        within(
+            file,
+            "wheels.wheel_inertia_kgm2",
+            self.wheels.wheel_inertia_kgm2,
+            0.05,
+            20.0,
+            "one wheel and tyre; a truck wheel is about 15 kg·m²",
+        )?;
+        within(
+            file,
+            "wheels.tire_radius_m",
+            self.wheels.tire_radius_m,
+            0.15,
+            0.6,
+            "rolling radius of car and van tyres",
+        )?;
         Ok(())
     }
 
     /// Checks the driveline (ratio, efficiency, rotor inertia) and the friction brakes and ABS.
     fn validate_driveline_and_brakes(&self, file: &str) -> Result<()> {
         let d = &self.driveline;
-        positive(file, "driveline.gear_ratio", d.gear_ratio)?;
+        within(
+            file,
+            "driveline.gear_ratio",
+            d.gear_ratio,
+            1.0,
+            25.0,
+            "single-speed EV reductions are 7–12",
+        )?;
         check(
             file,
             "driveline.efficiency",
@@ -568,7 +689,14 @@ impl VehicleConfig {
             d.efficiency > 0.0 && d.efficiency <= 1.0,
             "in (0, 1]",
         )?;
-        non_negative(file, "driveline.rotor_inertia_kgm2", d.rotor_inertia_kgm2)?;
+        within(
+            file,
+            "driveline.rotor_inertia_kgm2",
+            d.rotor_inertia_kgm2,
+            0.0,
+            2.0,
+            "EV rotors are 0.02–0.2 kg·m²",
+        )?;
 
         let br = &self.brakes;
         check(
@@ -578,9 +706,30 @@ impl VehicleConfig {
             br.front_share > 0.0 && br.front_share <= 1.0,
             "in (0, 1]",
         )?;
-        positive(file, "brakes.time_constant_s", br.time_constant_s)?;
-        positive(file, "brakes.rate_limit_nmps", br.rate_limit_nmps)?;
-        positive(file, "brakes.max_front_torque_nm", br.max_front_torque_nm)?;
+        within(
+            file,
+            "brakes.time_constant_s",
+            br.time_constant_s,
+            0.005,
+            1.0,
+            "hydraulic brakes respond in 0.05–0.3 s",
+        )?;
+        within(
+            file,
+            "brakes.rate_limit_nmps",
+            br.rate_limit_nmps,
+            100.0,
+            1000000.0,
+            "N·m/s of a hydraulic unit",
+        )?;
+        within(
+            file,
+            "brakes.max_front_torque_nm",
+            br.max_front_torque_nm,
+            100.0,
+            30000.0,
+            "front axle brake torque of cars and vans",
+        )?;
         check(
             file,
             "brakes.abs_min_slip",
@@ -595,26 +744,138 @@ impl VehicleConfig {
             br.abs_release_slip > br.abs_min_slip && br.abs_release_slip < 1.0,
             "above brakes.abs_min_slip and below 1",
         )?;
-        positive(file, "brakes.abs_wheel_decel_mps2", br.abs_wheel_decel_mps2)?;
-        positive(file, "brakes.abs_release_rate_nmps", br.abs_release_rate_nmps)?;
-        positive(file, "brakes.abs_reapply_rate_nmps", br.abs_reapply_rate_nmps)?;
-        non_negative(file, "brakes.abs_min_speed_mps", br.abs_min_speed_mps)?;
+        within(
+            file,
+            "brakes.abs_wheel_decel_mps2",
+            br.abs_wheel_decel_mps2,
+            0.5,
+            200.0,
+            "m/s² of slip-velocity rate",
+        )?;
+        within(
+            file,
+            "brakes.abs_release_rate_nmps",
+            br.abs_release_rate_nmps,
+            100.0,
+            10000000.0,
+            "N·m/s",
+        )?;
+        within(
+            file,
+            "brakes.abs_reapply_rate_nmps",
+            br.abs_reapply_rate_nmps,
+            100.0,
+            10000000.0,
+            "N·m/s",
+        )?;
+        within(
+            file,
+            "brakes.abs_min_speed_mps",
+            br.abs_min_speed_mps,
+            0.0,
+            10.0,
+            "ABS works down to walking pace",
+        )?;
+        // Rotating parts: their equivalent mass (4·J_w + J_rotor·i_t²)/R_t² at most 30 % of the
+        // car's (a car is 3–5 %).
+        let r = self.wheels.tire_radius_m;
+        let rotating_kg =
+            (4.0 * self.wheels.wheel_inertia_kgm2 + d.rotor_inertia_kgm2 * d.gear_ratio * d.gear_ratio) / (r * r);
+        check(
+            file,
+            "wheels.wheel_inertia_kgm2",
+            self.wheels.wheel_inertia_kgm2,
+            rotating_kg <= 0.3 * self.body.mass_kg,
+            &format!(
+                "small enough that the rotating parts' equivalent mass ({rotating_kg:.0} kg, with driveline.rotor_inertia_kgm2) stays below 30 % of body.mass_kg"
+            ),
+        )?;
         Ok(())
     }
 
     /// Checks the motor: envelope, lag, loss map or its parametric model.
     fn validate_motor(&self, file: &str) -> Result<()> {
         let m = &self.motor;
-        positive(file, "motor.peak_torque_nm", m.peak_torque_nm)?;
-        positive(file, "motor.peak_power_w", m.peak_power_w)?;
-        non_negative(file, "motor.regen_peak_torque_nm", m.regen_peak_torque_nm)?;
-        non_negative(file, "motor.regen_peak_power_w", m.regen_peak_power_w)?;
-        positive(file, "motor.max_speed_rpm", m.max_speed_rpm)?;
-        positive(file, "motor.time_constant_s", m.time_constant_s)?;
-        non_negative(file, "motor.loss_copper_w_per_nm2", m.loss_copper_w_per_nm2)?;
-        non_negative(file, "motor.loss_iron_w_per_radps", m.loss_iron_w_per_radps)?;
-        non_negative(file, "motor.loss_windage_w_per_radps3", m.loss_windage_w_per_radps3)?;
-        non_negative(file, "motor.loss_constant_w", m.loss_constant_w)?;
+        within(
+            file,
+            "motor.peak_torque_nm",
+            m.peak_torque_nm,
+            1.0,
+            5000.0,
+            "traction motors of cars and vans",
+        )?;
+        within(
+            file,
+            "motor.peak_power_w",
+            m.peak_power_w,
+            1000.0,
+            1000000.0,
+            "1 kW to 1 MW",
+        )?;
+        within(
+            file,
+            "motor.regen_peak_torque_nm",
+            m.regen_peak_torque_nm,
+            0.0,
+            5000.0,
+            "as the drive torque",
+        )?;
+        within(
+            file,
+            "motor.regen_peak_power_w",
+            m.regen_peak_power_w,
+            0.0,
+            1000000.0,
+            "as the drive power",
+        )?;
+        within(
+            file,
+            "motor.max_speed_rpm",
+            m.max_speed_rpm,
+            1000.0,
+            30000.0,
+            "EV motors run to 12 000–20 000 rpm",
+        )?;
+        within(
+            file,
+            "motor.time_constant_s",
+            m.time_constant_s,
+            0.0001,
+            0.5,
+            "motor torque responds in milliseconds",
+        )?;
+        within(
+            file,
+            "motor.loss_copper_w_per_nm2",
+            m.loss_copper_w_per_nm2,
+            0.0,
+            10.0,
+            "W/(N·m)²; 10 would lose 900 kW at 300 N·m",
+        )?;
+        within(
+            file,
+            "motor.loss_iron_w_per_radps",
+            m.loss_iron_w_per_radps,
+            0.0,
+            100.0,
+            "W/(rad/s); 100 would lose 125 kW at 12 000 rpm",
+        )?;
+        within(
+            file,
+            "motor.loss_windage_w_per_radps3",
+            m.loss_windage_w_per_radps3,
+            0.0,
+            0.0001,
+            "W/(rad/s)³; 1e-4 would lose 200 kW at 12 000 rpm",
+        )?;
+        within(
+            file,
+            "motor.loss_constant_w",
+            m.loss_constant_w,
+            0.0,
+            20000.0,
+            "standby loss of inverter and motor, W",
+        )?;
         // The generated table holds torque × speed points: bounded so that it fits in memory.
         const MAX_LOSS_MAP_POINTS: usize = 1000;
         if !(2..=MAX_LOSS_MAP_POINTS).contains(&m.loss_map_torque_points) {
@@ -631,8 +892,19 @@ impl VehicleConfig {
                 "must be in 2..=1000",
             ));
         }
-        let top_speed_mps =
-            crate::units::rpm_to_radps(m.max_speed_rpm) / self.driveline.gear_ratio * self.wheels.tire_radius_m;
+        let top_speed_mps = self.top_speed_mps();
+        // The motor idling at top speed must not need more than its rated power.
+        let w_max = crate::units::rpm_to_radps(m.max_speed_rpm);
+        let idle_w = m.loss_constant_w + m.loss_iron_w_per_radps * w_max + m.loss_windage_w_per_radps3 * w_max.powi(3);
+        check(
+            file,
+            "motor.loss_constant_w",
+            m.loss_constant_w,
+            idle_w <= m.peak_power_w,
+            &format!(
+                "small enough that the idle loss at top speed ({idle_w:.0} W: constant + iron + windage terms) stays below motor.peak_power_w"
+            ),
+        )?;
         check(
             file,
             "motor.max_speed_rpm",
@@ -665,11 +937,32 @@ impl VehicleConfig {
     /// Checks the battery: cells, capacity, resistance, OCV curve, charge-limit table, temperature.
     fn validate_battery(&self, file: &str) -> Result<()> {
         let bt = &self.battery;
-        if bt.cells_in_series == 0 {
-            return Err(Error::invalid(file, "battery.cells_in_series", "must be at least 1"));
+        if bt.cells_in_series == 0 || bt.cells_in_series > 1000 {
+            return Err(Error::invalid(
+                file,
+                "battery.cells_in_series",
+                format!(
+                    "{}: must be in 1..=1000 (an 800 V pack has about 200)",
+                    bt.cells_in_series
+                ),
+            ));
         }
-        positive(file, "battery.capacity_ah", bt.capacity_ah)?;
-        non_negative(file, "battery.internal_resistance_ohm", bt.internal_resistance_ohm)?;
+        within(
+            file,
+            "battery.capacity_ah",
+            bt.capacity_ah,
+            0.1,
+            2000.0,
+            "cell capacity of traction packs",
+        )?;
+        within(
+            file,
+            "battery.internal_resistance_ohm",
+            bt.internal_resistance_ohm,
+            0.0,
+            5.0,
+            "pack resistance; traction packs are 0.05–0.5 Ω",
+        )?;
         check_axis(file, "battery.ocv_soc", &bt.ocv_soc)?;
         if bt.ocv_cell_v.len() != bt.ocv_soc.len() {
             return Err(Error::invalid(
@@ -704,8 +997,22 @@ impl VehicleConfig {
             vmax >= *bt.ocv_cell_v.last().unwrap(),
             "at least the OCV at full charge",
         )?;
-        positive(file, "battery.max_discharge_current_a", bt.max_discharge_current_a)?;
-        non_negative(file, "battery.max_charge_current_a", bt.max_charge_current_a)?;
+        within(
+            file,
+            "battery.max_discharge_current_a",
+            bt.max_discharge_current_a,
+            1.0,
+            5000.0,
+            "A",
+        )?;
+        within(
+            file,
+            "battery.max_charge_current_a",
+            bt.max_charge_current_a,
+            0.0,
+            5000.0,
+            "A",
+        )?;
         check_axis(file, "battery.charge_limit_soc", &bt.charge_limit_soc)?;
         if bt.charge_limit_temperature_c.len() == 1 {
             check(
@@ -788,10 +1095,13 @@ impl VehicleConfig {
             c.series_slip_threshold_fraction > 0.0 && c.series_slip_threshold_fraction < 1.0,
             "in (0, 1)",
         )?;
-        positive(
+        within(
             file,
             "calibration.series_recovery_rate_per_s",
             c.series_recovery_rate_per_s,
+            0.01,
+            1000.0,
+            "1/s",
         )?;
         Ok(())
     }
@@ -801,7 +1111,7 @@ impl VehicleConfig {
         for road in Road::ALL {
             let r = self.roads.get(road);
             let k = |f: &str| format!("roads.{}.{}", road.name(), f);
-            positive(file, &k("b"), r.b)?;
+            within(file, &k("b"), r.b, 0.1, 100.0, "Pacejka stiffness factor of car tyres")?;
             check(file, &k("c"), r.c, r.c > 0.0 && r.c < 3.0, "in (0, 3)")?;
             check(file, &k("d"), r.d, r.d > 0.0 && r.d <= 2.0, "in (0, 2]")?;
             check(file, &k("e"), r.e, r.e <= 1.0, "<= 1")?;
@@ -872,6 +1182,24 @@ mod tests {
         let e = err("[battery]\ncharge_limit_temperature_c = [10.0, 25.0]\n\
              charge_limit_fraction = [[1, 1, 1, 1, 1, 0], [1, 1, 0.8, 0.9, 0.36, 0]]\n");
         assert!(e.contains("battery.charge_limit_fraction[1][3]"), "{e}");
+    }
+
+    #[test]
+    fn a_partial_road_table_keeps_that_roads_other_defaults() {
+        let cfg = VehicleConfig::from_toml_str("[roads.wet]\nslip_limit = 0.1\n", "x.toml").unwrap();
+        let d = Roads::default();
+        assert_eq!(
+            cfg.roads.wet,
+            RoadConfig {
+                slip_limit: 0.1,
+                ..d.wet
+            }
+        );
+        assert_eq!(cfg.roads.dry, d.dry);
+        let e = VehicleConfig::from_toml_str("[roads.wet]\nmu = 0.1\n", "x.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.toml") && e.contains("mu"), "{e}");
     }
 
     #[test]

@@ -128,6 +128,7 @@ impl ClosedLoop {
 
     /// Runs `strategy` on `cycle`, followed by the SPEC §4 driver from the cycle's first speed.
     pub fn run_cycle(self, cycle: &Cycle, strategy: &mut dyn Strategy) -> Result<RunOutput> {
+        self.check_within_top_speed(cycle.max_speed_mps(), &format!("cycle {}", cycle.name()))?;
         let t0 = cycle.time_s()[0];
         let t_end = *cycle.time_s().last().unwrap_or(&t0);
         let mut driver = CycleDriver::new(cycle, &self.plant, self.settings.driver);
@@ -143,6 +144,7 @@ impl ClosedLoop {
     pub fn run_stop(self, stop: &StopSpec, strategy: &mut dyn Strategy) -> Result<RunOutput> {
         stop.validate()?;
         let v0 = crate::units::kmh_to_mps(stop.from_kmh);
+        self.check_within_top_speed(v0, "the stop's start speed (--from-kmh)")?;
         let mut demand = ScriptedStop::new(stop, &self.plant, 0.0);
         let label = Label {
             cycle: format!("stop {} km/h z={}", stop.from_kmh, stop.intensity),
@@ -168,6 +170,24 @@ impl ClosedLoop {
             stop: None,
         };
         Ok(self.simulate(v0_mps, t0_s, t_end_s, demand, strategy, label)?.0)
+    }
+
+    /// Err unless `v_mps` is within the car's top speed through the gear (a faster demand
+    /// would run the motor beyond its `max_speed_rpm`).
+    fn check_within_top_speed(&self, v_mps: f64, what: &str) -> Result<()> {
+        let cfg = self.plant.config();
+        let top = cfg.top_speed_mps();
+        if v_mps > top * (1.0 + 1e-9) {
+            return Err(Error::Usage(format!(
+                "{what} reaches {:.1} km/h, above the car's top speed of {:.1} km/h (motor.max_speed_rpm {} through driveline.gear_ratio {} and wheels.tire_radius_m {})",
+                crate::units::mps_to_kmh(v_mps),
+                crate::units::mps_to_kmh(top),
+                cfg.motor.max_speed_rpm,
+                cfg.driveline.gear_ratio,
+                cfg.wheels.tire_radius_m
+            )));
+        }
+        Ok(())
     }
 
     /// The loop. Returns the output and the final plant.
