@@ -149,10 +149,12 @@ impl Cycle {
                     format!("sample {i}: speed {v} m/s above {MAX_CYCLE_SPEED_MPS} m/s (500 km/h: no road vehicle)"),
                 ));
             }
-            if t > MAX_CYCLE_TIME_S {
+            if t - time_s[0] > MAX_CYCLE_DURATION_S {
                 return Err(bad(
                     "time_s",
-                    format!("sample {i}: time {t} s beyond {MAX_CYCLE_TIME_S} s (one week)"),
+                    format!(
+                        "sample {i}: time {t} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample"
+                    ),
                 ));
             }
             if i > 0 {
@@ -432,11 +434,15 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
                 format!("column `{speed_name}`: speed {v} above 500 km/h (no road vehicle)"),
             ));
         }
-        if t > MAX_CYCLE_TIME_S {
-            return Err(csv_err(
-                line,
-                format!("column `{TIME_COLUMN}`: time {t} s beyond {MAX_CYCLE_TIME_S} s (one week)"),
-            ));
+        if let Some(&t0) = time_s.first() {
+            if t - t0 > MAX_CYCLE_DURATION_S {
+                return Err(csv_err(
+                    line,
+                    format!(
+                        "column `{TIME_COLUMN}`: time {t} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample"
+                    ),
+                ));
+            }
         }
         if let Some((prev_line, prev_t)) = prev {
             if t == prev_t {
@@ -471,9 +477,10 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
 
 /// Highest speed a cycle may ask for, m/s (500 km/h: beyond any road vehicle).
 pub const MAX_CYCLE_SPEED_MPS: f64 = 500.0 / 3.6;
-/// Latest sample time a cycle may have, s (one week; the recorded time series is bounded
-/// separately by [`crate::sim::MAX_RECORDED_SAMPLES`]).
-pub const MAX_CYCLE_TIME_S: f64 = 7.0 * 86_400.0;
+/// Longest a cycle may last, s (one week; its samples may carry any time stamps, e.g. epoch
+/// seconds; the recorded time series is bounded separately by
+/// [`crate::sim::MAX_RECORDED_SAMPLES`]).
+pub const MAX_CYCLE_DURATION_S: f64 = 7.0 * 86_400.0;
 
 /// What a cycle file's header must name (error messages).
 const HEADER_EXPECTED: &str =

@@ -173,6 +173,16 @@ proptest! {
         soc0 in 0.05..=0.95f64,
     ) {
         car.validate("proptest car").map_err(|e| TestCaseError::fail(e.to_string()))?;
+        // A cycle the car cannot follow (faster than its top speed) is refused by design: scale
+        // the random trace into the car's reach.
+        let top = 0.95 * car.top_speed_mps();
+        let cycle = if cycle.max_speed_mps() > top {
+            let k = top / cycle.max_speed_mps();
+            let v: Vec<f64> = cycle.speed_mps().iter().map(|v| v * k).collect();
+            Cycle::new("proptest", cycle.time_s().to_vec(), v).unwrap()
+        } else {
+            cycle
+        };
         let settings = SimSettings {
             road,
             soc0,

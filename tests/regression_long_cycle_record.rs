@@ -36,7 +36,10 @@ fn a_huge_recorded_run_is_a_usage_error() {
     for text in [INPUT, "time_s,speed_kmh\n0,0\n1e300,0\n"] {
         let e = Cycle::from_csv_str(text, "long.csv").unwrap_err().to_string();
         assert!(
-            e.contains("long.csv") && e.contains("line 3") && e.contains("one week"),
+            e.contains("long.csv")
+                && e.contains("line 3")
+                && e.contains("one week")
+                && e.contains("after the first sample"),
             "{e}"
         );
     }

@@ -31,16 +31,28 @@ fn interp_of_nan_is_nan() {
 
 #[test]
 fn the_fuzz_inputs_are_validation_errors() {
-    for text in INPUTS {
+    // Since issue 10 the plausible ranges refuse them before the loss-model overflow check
+    // (which stays for the corner of the accepted ranges): the message names the field and
+    // its range, with the value in short scientific notation.
+    for (text, key) in INPUTS.iter().zip(["motor.max_speed_rpm", "motor.peak_torque_nm"]) {
         let e = VehicleConfig::from_toml_str(text, "car.toml").unwrap_err().to_string();
         assert!(
-            e.contains("car.toml") && e.contains("`motor`") && e.contains("overflows"),
+            e.contains("car.toml") && e.contains(key) && e.contains("must be in ["),
             "{e}"
         );
+        assert!(e.len() < 200, "the value is echoed short: {e}");
     }
-    // A bench map replaces the generated one: the parametric model is then not checked.
-    let cfg = VehicleConfig::from_toml_str(
+    // A bench map replaces the generated one: the parametric model is then not checked, but
+    // the motor's top speed still must be a motor's.
+    let e = VehicleConfig::from_toml_str(
         "[motor]\nloss_map_csv = \"map.csv\"\nmax_speed_rpm = 1e300\n",
+        "car.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("motor.max_speed_rpm"), "{e}");
+    let cfg = VehicleConfig::from_toml_str(
+        "[motor]\nloss_map_csv = \"map.csv\"\nmax_speed_rpm = 20000\nloss_windage_w_per_radps3 = 1e-6\n",
         "car.toml",
     );
     assert!(cfg.is_ok(), "{cfg:?}");

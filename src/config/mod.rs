@@ -482,9 +482,19 @@ pub(crate) fn check(file: &str, key: &str, value: f64, ok: bool, what: &str) -> 
         return Err(Error::invalid(file, key, format!("{value} is not a finite number")));
     }
     if !ok {
-        return Err(Error::invalid(file, key, format!("{value}: must be {what}")));
+        return Err(Error::invalid(file, key, format!("{}: must be {what}", short(value))));
     }
     Ok(())
+}
+
+/// `x` as a reader wants it echoed: plain for ordinary magnitudes, scientific notation
+/// beyond (1e300 is `1e300`, not three hundred digits).
+pub(crate) fn short(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e9).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
 }
 
 /// `v` within [lo, hi] (finite), the range a car or van can have: `reason` says why.
