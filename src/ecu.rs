@@ -7,7 +7,9 @@
 //!    supervisor's friction handover when degraded; a non-finite command is replaced by
 //!    friction for the whole demand);
 //! 3. hands regeneration over to friction while ABS modulates an axle (the withdrawn wheel
-//!    torque goes to the friction brakes by β, as eq. 11 would place it) and back after;
+//!    torque goes to the friction brakes by β, as eq. 11 would place it) and back after, and
+//!    compensates a degraded motor: the torque it is measured not to deliver against the
+//!    supervisor's model of its response goes to friction as well;
 //! 4. runs traction control on the driven front axle for a drive demand;
 //! 5. sends one [`ActuatorCommand`] and updates the supervisor's model of the motor response.
 //!
@@ -112,6 +114,11 @@ impl BrakeEcu {
         let motor_brake = asked_motor * self.handover;
         let withdrawn = m.motor_wheel_torque(motor_brake) - m.motor_wheel_torque(asked_motor);
         brake.friction_front_nm += beta * withdrawn.max(0.0);
+        // Torque compensation: what a degraded motor does not deliver (commanded against
+        // measured, once the supervisor has seen it) goes to the friction brakes by β.
+        if t_total > 0.0 {
+            brake.friction_front_nm += beta * m.wheel_for_motor(self.supervisor.motor_deficit_nm(frame));
+        }
         // Traction control on the driven (front) axle: cut at once, recover slowly.
         let s1 = slip(frame.omega_front, m.tire_radius_m(), frame.v_mps);
         let tcs_target = ((TCS_SLIP_FULL - s1) / (TCS_SLIP_FULL - TCS_SLIP_ON)).clamp(0.0, 1.0);

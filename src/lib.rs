@@ -101,6 +101,7 @@ pub mod drive_quality;
 pub mod driver;
 pub mod ecu;
 pub mod fault;
+pub mod fault_sweep;
 pub mod figures;
 pub mod html;
 pub mod metrics;

@@ -71,6 +71,25 @@ enum Command {
     Bench(BenchArgs),
     /// Solve one NMPC problem instance and print the solution as JSON (docs/nmpc.md).
     Solve(SolveArgs),
+    /// The fault sweep: every fault kind × severity × onset × strategy on hard stops, each
+    /// against the same stop without the fault; prints the worst cases, writes faults.csv.
+    Faults(FaultsArgs),
+}
+
+#[derive(Args)]
+struct FaultsArgs {
+    /// Run the reduced grid (one stop, three onsets) instead of the full one.
+    #[arg(long)]
+    reduced: bool,
+    /// Output folder for faults.csv.
+    #[arg(long, value_name = "DIR", default_value = "runs/faults")]
+    out: PathBuf,
+    /// Overwrite an earlier sweep in --out.
+    #[arg(long)]
+    force: bool,
+    /// How many of the worst cases to print.
+    #[arg(long, default_value_t = 10)]
+    worst: usize,
 }
 
 #[derive(Args)]
@@ -651,6 +670,80 @@ fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
     Err(Error::Usage("vehicle: pass --print-default or --check FILE".into()))
 }
 
+fn cmd_faults(a: FaultsArgs) -> Result<()> {
+    use brakeblend::fault_sweep::{run, SweepGrid};
+    let car = VehicleConfig::default();
+    let grid = if a.reduced {
+        SweepGrid::reduced()
+    } else {
+        SweepGrid::full()
+    };
+    let od = OutputDir::create(&a.out, "faults.csv", a.force)?;
+    let bar = progress_bar(grid.len() as u64, "faults");
+    let t = std::time::Instant::now();
+    let mut cases = run(&car, &grid, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    cases.sort_by(|x, y| y.recovered_after_s.total_cmp(&x.recovered_after_s));
+    let limit = 3.0 * car.brakes.time_constant_s;
+    let beyond = cases.iter().filter(|c| c.recovered_after_s > limit).count();
+    let mut csv = String::from(
+        "stop,strategy,fault,severity,onset_after_brake_s,excess_short_s,recovered_after_s,max_excess_nm,detected_after_s,stopping_distance_m,baseline_stopping_distance_m\n",
+    );
+    for c in &cases {
+        let kind = serde_json::to_value(c.fault.kind).unwrap_or_default();
+        let severity: Vec<String> = kind
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .filter(|(k, _)| *k != "kind")
+                    .map(|(k, v)| format!("{k}={v}"))
+                    .collect()
+            })
+            .unwrap_or_default();
+        csv.push_str(&format!(
+            "{},{},{},{},{},{:.3},{:.3},{:.1},{},{:.2},{:.2}\n",
+            c.stop,
+            c.strategy,
+            c.fault.kind.name(),
+            severity.join(" ").replace(',', ";"),
+            c.onset_after_brake_s,
+            c.excess_short_s,
+            c.recovered_after_s,
+            c.max_excess_nm,
+            c.detected_after_s.map_or(String::new(), |d| format!("{d:.3}")),
+            c.stopping_distance_m[0],
+            c.stopping_distance_m[1]
+        ));
+    }
+    brakeblend::output::write_atomic(&od.path().join("faults.csv"), csv.as_bytes())?;
+    od.commit()?;
+    say!(
+        "{} cases in {:.0} s: {beyond} recover later than 3·τ_h = {limit:.2} s after the onset; worst {}:",
+        cases.len(),
+        t.elapsed().as_secs_f64(),
+        a.worst.min(cases.len())
+    );
+    say!("| stop | strategy | fault | onset after brake s | short beyond baseline s | recovered after s | max missing N·m | detected after s |");
+    say!("|---|---|---|---:|---:|---:|---:|---:|");
+    for c in cases.iter().take(a.worst) {
+        say!(
+            "| {} | {} | {} | {:+.2} | {:.3} | {:.3} | {:.0} | {} |",
+            c.stop,
+            c.strategy,
+            serde_json::to_string(&c.fault.kind)
+                .unwrap_or_default()
+                .replace('"', ""),
+            c.onset_after_brake_s,
+            c.excess_short_s,
+            c.recovered_after_s,
+            c.max_excess_nm,
+            c.detected_after_s.map_or("–".to_string(), |d| format!("{d:.3}"))
+        );
+    }
+    say!("  wrote {}/faults.csv", a.out.display());
+    Ok(())
+}
+
 fn cmd_bench(a: BenchArgs) -> Result<()> {
     if a.runs == 0 {
         return Err(Error::Usage("--runs must be at least 1".into()));
@@ -705,6 +798,7 @@ fn main() -> ExitCode {
         Command::Cycles => cmd_cycles(),
         Command::Vehicle(a) => cmd_vehicle(a),
         Command::Bench(a) => cmd_bench(a),
+        Command::Faults(a) => cmd_faults(a),
         Command::Solve(a) => cmd_solve(a),
     };
     match result {

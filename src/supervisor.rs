@@ -53,6 +53,9 @@ pub struct Supervisor {
     motor_trusted: bool,
     handover: f64,
     held_motor_nm: f64,
+    /// Set once the motor has been seen not to achieve its command: from then on its deficit
+    /// is compensated by friction.
+    motor_limited: bool,
 }
 
 const PLAUSIBLE_SLIP: f64 = 0.25;
@@ -61,6 +64,10 @@ const CHECK_TIME_S: f64 = 0.1;
 const MAX_WHEEL_ACCEL: f64 = 1000.0;
 const MOTOR_TOLERANCE_NM: f64 = 15.0;
 const MOTOR_TOLERANCE_REL: f64 = 0.15;
+/// Motor torque deficit below which a motor not yet seen to fail is not compensated, N·m
+/// (motor shaft): the ECU's model of the motor's response matches a healthy motor to well
+/// below it, so healthy runs are untouched.
+const DEFICIT_DEADBAND_NM: f64 = 1.0;
 
 impl Supervisor {
     /// A supervisor calibrated with `model` (the ECU's healthy model of the car).
@@ -82,12 +89,31 @@ impl Supervisor {
             motor_trusted: true,
             handover: 1.0,
             held_motor_nm: 0.0,
+            motor_limited: false,
         }
     }
 
     /// Whether regeneration has been withdrawn for a detected fault.
     pub fn degraded(&self) -> bool {
         self.degraded
+    }
+
+    /// The regenerative motor torque the motor is missing now, N·m ≥ 0 (motor shaft): the
+    /// ECU's model of its response to the commands sent minus what `input` measures, once the
+    /// motor has been seen not to achieve its command (two periods beyond the tolerance);
+    /// 0 before that and for a healthy motor. The ECU asks friction for its wheel torque.
+    pub fn motor_deficit_nm(&self, input: &SensorFrame) -> f64 {
+        let measured = input.motor_torque_nm;
+        if !measured.is_finite() {
+            return 0.0;
+        }
+        // Both ≤ 0 while braking: a deficit is a measured torque less negative than expected.
+        let deficit = (measured.min(0.0) - self.expected_motor_nm.min(0.0)).max(0.0);
+        if self.motor_limited || deficit > DEFICIT_DEADBAND_NM {
+            deficit
+        } else {
+            0.0
+        }
     }
 
     fn detect(&mut self, t: f64, reason: String, motor_failed: bool) {
@@ -199,7 +225,11 @@ impl Supervisor {
                 self.mismatch_periods = 0;
             }
             if self.mismatch_periods >= 2 {
-                self.detect(t, "motor torque not achieved (commanded vs measured)".into(), true);
+                // A degraded motor is still used within what it gives: the ECU's torque
+                // compensation ([`Supervisor::motor_deficit_nm`]) hands the rest to friction;
+                // the mode is not latched, so a still-working motor is never dropped.
+                self.motor_limited = true;
+                self.note(t, "motor torque not achieved (commanded vs measured)");
             }
         }
     }

@@ -65,3 +65,65 @@ fn every_fault_scenario_keeps_braking_for_every_strategy() {
     // Detection is checked in every run but friction's two motor faults (its motor is idle).
     assert_eq!(detections, runs - 2);
 }
+
+/// Issue 10's fault sweep, reduced (both stops, every fault kind and strategy, onsets during
+/// the demand ramp, just after it and mid-stop), each case against the same stop without the
+/// fault at the same speed (src/fault_sweep.rs).
+#[test]
+fn the_reduced_fault_sweep_recovers_actuator_faults_within_the_friction_response() {
+    use brakeblend::fault_sweep::{run, SweepGrid};
+    let car = VehicleConfig::default();
+    let grid = SweepGrid::reduced();
+    let cases = run(&car, &grid, &|| {}).unwrap();
+    assert!(cases.len() > 400, "{} cases", cases.len());
+    let tau3 = 3.0 * car.brakes.time_constant_s;
+    let period = SimSettings::default().control_dt_s;
+    for c in &cases {
+        assert!(
+            c.excess_short_s.is_finite() && c.recovered_after_s.is_finite() && c.max_excess_nm.is_finite(),
+            "{c:?}"
+        );
+        let actuator = matches!(
+            c.fault.kind,
+            FaultKind::MotorUnavailable
+                | FaultKind::MotorCapped { .. }
+                | FaultKind::ChargeRefused
+                | FaultKind::NmpcBudgetExhausted
+                | FaultKind::SensorNan { .. }
+                | FaultKind::WheelSpeedStuck { .. }
+        );
+        if !actuator {
+            continue;
+        }
+        // After the ramp a degraded or failed motor (and the detected sensor faults) is made
+        // up by friction within its own response: 3·τ_h and one control period. Before,
+        // friction alone lags the rising demand (the baseline's motor does not), up to 0.7 s.
+        let limit = if c.onset_after_brake_s >= 0.3 {
+            tau3 + period + 1e-9
+        } else {
+            0.7
+        };
+        assert!(
+            c.recovered_after_s <= limit,
+            "{} {} {:?} at {:+} s: short beyond the baseline until {} s after the onset (limit {limit} s)",
+            c.stop,
+            c.strategy,
+            c.fault.kind,
+            c.onset_after_brake_s,
+            c.recovered_after_s
+        );
+    }
+    // A capped motor is compensated, not dropped: even a 200 N·m cap on the 0.8 g stop, which
+    // the ECU detects late (the deficit is within the mismatch tolerance for a while), loses
+    // less than 3·τ_h of braking.
+    let capped = cases
+        .iter()
+        .find(|c| {
+            c.stop.starts_with("100")
+                && c.strategy == "series"
+                && c.fault.kind == FaultKind::MotorCapped { cap_nm: 200.0 }
+                && c.onset_after_brake_s == 0.4
+        })
+        .unwrap();
+    assert!(capped.recovered_after_s <= tau3, "{capped:?}");
+}

@@ -1,0 +1,248 @@
+//! The fault sweep (issue 10): every fault kind at several severities and onsets, with every
+//! strategy, on hard stops, each judged against the same stop without the fault.
+//!
+//! Per case a control period is *short beyond the baseline* when the braking torque missing
+//! at the wheels (demand − friction front − friction rear − the motor's braking wheel torque)
+//! exceeds what the baseline misses by more than 5 % of the demand, while the car is above the
+//! regen fade band (> 3 m/s), the demand exceeds 50 N·m and ABS is idle. The baseline is the same stop without
+//! the fault, matched *at the same speed* (every stop is briefly short near standstill, where the regen
+//! fade hands the last of the motor's share to the lagging friction brakes; a fault shifts
+//! when that happens, not at which speed). Before brake onset the baseline is matched by
+//! time (the speed is constant there).
+//! - `excess_short_s`: time short beyond the baseline after the onset, s;
+//! - `recovered_after_s`: from the onset to the end of the last such period, s (the goal:
+//!   within 3·τ_h, the friction brake's own response);
+//! - `max_excess_nm`: the largest torque missing beyond the baseline's, N·m.
+
+use crate::config::{Road, VehicleConfig};
+use crate::error::Result;
+use crate::fault::{Axle, Fault, FaultKind, Signal};
+use crate::settings::{SimSettings, StopSpec};
+use crate::sim::{run_stop, Sample};
+use crate::strategy::StrategyKind;
+use crate::units::kmh_to_mps;
+use crate::vehicle_model::VehicleModel;
+use serde::Serialize;
+
+/// Braking demand above which a shortfall counts, N·m.
+const MIN_DEMAND_NM: f64 = 50.0;
+/// Speed above which a shortfall counts, m/s: the top of the regen fade band (SPEC §8). Below
+/// it every stop hands the motor's share to the lagging friction brakes, and a fault only
+/// shifts that hand-over by a period or two; the sweep does not judge it.
+const MIN_SPEED_MPS: f64 = 3.0;
+/// Delivered share of the demand below which a period is short.
+const SHORT_SHARE: f64 = 0.95;
+
+/// One case of the sweep and what it did.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SweepCase {
+    /// The stop, e.g. `80 km/h z=0.3`.
+    pub stop: String,
+    /// Strategy name.
+    pub strategy: String,
+    /// The fault (kind, severity, onset).
+    pub fault: Fault,
+    /// Onset relative to brake onset, s (negative: before the demand rises).
+    pub onset_after_brake_s: f64,
+    /// Time short beyond the baseline after the onset, s.
+    pub excess_short_s: f64,
+    /// From the onset to the end of the last period short beyond the baseline, s.
+    pub recovered_after_s: f64,
+    /// Largest torque missing beyond the baseline's, N·m.
+    pub max_excess_nm: f64,
+    /// When the brake ECU detected a fault, s since the onset (`None`: not detected).
+    pub detected_after_s: Option<f64>,
+    /// Stopping distance, m, and the baseline's.
+    pub stopping_distance_m: [f64; 2],
+}
+
+/// The sweep's grid: faults (kind and severities), onsets, strategies, stops.
+#[derive(Debug, Clone)]
+pub struct SweepGrid {
+    /// The fault kinds with their severities.
+    pub faults: Vec<FaultKind>,
+    /// Onsets relative to brake onset, s.
+    pub onsets_s: Vec<f64>,
+    /// Strategies.
+    pub strategies: Vec<StrategyKind>,
+    /// Stops (start speed km/h, intensity z) on a dry road at SOC 0.5.
+    pub stops: Vec<(f64, f64)>,
+}
+
+impl SweepGrid {
+    /// The full sweep: 18 fault cases × 6 onsets (before, during and just after the 0.3 s
+    /// demand ramp, mid-stop, late, near standstill) × 4 strategies × 2 stops.
+    pub fn full() -> Self {
+        use FaultKind::*;
+        let mut faults = vec![MotorUnavailable, ChargeRefused, NmpcBudgetExhausted];
+        faults.extend([30.0, 100.0, 200.0].map(|cap_nm| MotorCapped { cap_nm }));
+        for axle in [Axle::Front, Axle::Rear] {
+            faults.push(WheelSpeedStuck { axle });
+            faults.extend([0.8, 1.1].map(|factor| WheelSpeedBias { axle, factor }));
+            faults.extend([0.3, 1.0].map(|std_radps| WheelSpeedNoise {
+                axle,
+                std_radps,
+                seed: 3,
+            }));
+        }
+        faults.extend([0.8, 1.2].map(|factor| SpeedEstimateFactor { factor }));
+        faults.push(SensorNan {
+            signal: Signal::WheelFront,
+        });
+        Self {
+            faults,
+            onsets_s: vec![-0.2, 0.15, 0.4, 1.5, 3.0, 5.0],
+            strategies: StrategyKind::ALL.to_vec(),
+            stops: vec![(80.0, 0.3), (100.0, 0.8)],
+        }
+    }
+
+    /// A reduced sweep for the test suite: both stops, every fault kind, three onsets (during
+    /// the ramp, just after it, mid-stop).
+    pub fn reduced() -> Self {
+        let mut g = Self::full();
+        g.onsets_s = vec![0.15, 0.4, 1.5];
+        g
+    }
+
+    /// Number of cases.
+    pub fn len(&self) -> usize {
+        self.stops.len() * self.strategies.len() * self.onsets_s.len() * self.faults.len()
+    }
+
+    /// Whether the grid is empty.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// Per control-period sample: (time s, shortfall N·m or `None` where it does not count).
+fn shortfalls(series: &[Sample]) -> Vec<(f64, Option<f64>)> {
+    series
+        .iter()
+        .map(|s| {
+            let counts = s.demand_nm > MIN_DEMAND_NM
+                && kmh_to_mps(s.speed_kmh) > MIN_SPEED_MPS
+                && s.abs_front == 0.0
+                && s.abs_rear == 0.0;
+            let delivered = s.friction_front_nm + s.friction_rear_nm + (-s.motor_wheel_torque_nm).max(0.0);
+            (s.time_s, counts.then(|| s.demand_nm - delivered))
+        })
+        .collect()
+}
+
+/// One stop with `strategy` and `faults`, recorded at the control period.
+fn stop_run(
+    car: &VehicleConfig,
+    spec: &StopSpec,
+    strategy: StrategyKind,
+    faults: Vec<Fault>,
+) -> Result<crate::sim::RunOutput> {
+    let settings = SimSettings {
+        soc0: 0.5,
+        road: Road::Dry,
+        faults,
+        ..SimSettings::default()
+    };
+    let mut s = strategy.build(&VehicleModel::new(car, settings.road)?);
+    run_stop(car, spec, s.as_mut(), &settings)
+}
+
+/// Runs `grid` on `car` (in parallel over its cases with rayon); each case with its baseline.
+pub fn run(car: &VehicleConfig, grid: &SweepGrid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCase>> {
+    use rayon::prelude::*;
+    let mut jobs = Vec::new();
+    for &(kmh, z) in &grid.stops {
+        for &k in &grid.strategies {
+            jobs.push((kmh, z, k));
+        }
+    }
+    let per_job: Vec<Result<Vec<SweepCase>>> = jobs
+        .par_iter()
+        .map(|&(kmh, z, k)| {
+            let spec = StopSpec {
+                from_kmh: kmh,
+                intensity: z,
+                ..StopSpec::default()
+            };
+            let base = stop_run(car, &spec, k, Vec::new())?;
+            let base_short = shortfalls(&base.series);
+            // The baseline's braking phase by speed (falling): (v, shortfall) after onset.
+            let braking: Vec<(f64, Option<f64>)> = base
+                .series
+                .iter()
+                .zip(&base_short)
+                .filter(|(s, _)| s.time_s >= spec.onset_s)
+                .map(|(s, b)| (kmh_to_mps(s.speed_kmh), b.1))
+                .collect();
+            let at_speed = |v: f64| -> Option<f64> {
+                // First sample at or below v (the speed falls monotonically while braking).
+                let i = braking.partition_point(|b| b.0 > v);
+                braking.get(i.min(braking.len().saturating_sub(1))).and_then(|b| b.1)
+            };
+            let base_dist = base.summary.stop.as_ref().map_or(0.0, |s| s.stopping_distance_m);
+            let mut cases = Vec::new();
+            for &onset in &grid.onsets_s {
+                for &kind in &grid.faults {
+                    if matches!(kind, FaultKind::NmpcBudgetExhausted) && k != StrategyKind::Nmpc {
+                        continue;
+                    }
+                    let fault = Fault {
+                        at_s: spec.onset_s + onset,
+                        kind,
+                    };
+                    let out = stop_run(car, &spec, k, vec![fault])?;
+                    progress();
+                    let short = shortfalls(&out.series);
+                    let (mut excess_s, mut last, mut worst) = (0.0, None, 0.0_f64);
+                    for (i, &(t, d)) in short.iter().enumerate() {
+                        if t < fault.at_s {
+                            continue;
+                        }
+                        let Some(d) = d else { continue };
+                        let base_d = if t < spec.onset_s {
+                            base_short.get(i).and_then(|b| b.1)
+                        } else {
+                            at_speed(kmh_to_mps(out.series[i].speed_kmh))
+                        }
+                        .unwrap_or(0.0);
+                        let demand = out.series[i].demand_nm;
+                        // Short beyond the baseline: the fault takes away more than 5 % of the
+                        // demand on top of what the baseline misses at that speed.
+                        if d - base_d.max(0.0) > (1.0 - SHORT_SHARE) * demand {
+                            excess_s += settings_dt();
+                            last = Some(t);
+                        }
+                        worst = worst.max(d - base_d.max(0.0));
+                    }
+                    let f = &out.summary.faults[0];
+                    cases.push(SweepCase {
+                        stop: format!("{kmh} km/h z={z}"),
+                        strategy: k.name().to_string(),
+                        fault,
+                        onset_after_brake_s: onset,
+                        excess_short_s: excess_s,
+                        recovered_after_s: last.map_or(0.0, |t| t - fault.at_s),
+                        max_excess_nm: worst.max(0.0),
+                        detected_after_s: f.detected_at_s.map(|d| d - fault.at_s),
+                        stopping_distance_m: [
+                            out.summary.stop.as_ref().map_or(0.0, |s| s.stopping_distance_m),
+                            base_dist,
+                        ],
+                    });
+                }
+            }
+            Ok(cases)
+        })
+        .collect();
+    let mut all = Vec::new();
+    for r in per_job {
+        all.extend(r?);
+    }
+    Ok(all)
+}
+
+/// The control (and recording) period of the sweep's runs, s.
+fn settings_dt() -> f64 {
+    SimSettings::default().record_dt_s
+}
