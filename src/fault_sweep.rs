@@ -126,7 +126,7 @@ fn shortfalls(series: &[Sample]) -> Vec<(f64, Option<f64>)> {
                 && s.abs_front == 0.0
                 && s.abs_rear == 0.0;
             let delivered = s.friction_front_nm + s.friction_rear_nm + (-s.motor_wheel_torque_nm).max(0.0);
-            (s.time_s, counts.then(|| s.demand_nm - delivered))
+            (s.time_s, counts.then_some(s.demand_nm - delivered))
         })
         .collect()
 }
