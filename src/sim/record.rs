@@ -279,13 +279,44 @@ impl StopTracker {
 /// Braking demand above which a shortfall is counted, N·m (below it the delivered torque is
 /// within the actuators' resolution of nothing).
 pub const SHORTFALL_MIN_DEMAND_NM: f64 = 50.0;
-/// Speed above which a shortfall is counted, m/s (near standstill the wheels' holding torque,
-/// not the brakes' delivery, sets the torque).
-pub const SHORTFALL_MIN_SPEED_MPS: f64 = 1.0;
+/// Speed above which a shortfall is counted, m/s: the top of the regen fade band (SPEC §8).
+/// Below it every stop, with or without a fault, hands the motor's last share to the lagging
+/// friction brakes; counting it would charge that to the fault (the fault sweep,
+/// `brakeblend faults`, uses the same floor and compares with the fault-free stop).
+pub const SHORTFALL_MIN_SPEED_MPS: f64 = 3.0;
 /// Share of the demand below which the delivered braking torque counts as short, fraction.
 pub const SHORTFALL_THRESHOLD: f64 = 0.95;
 /// Window after a fault's onset within which braking must be back for good, s.
 pub const RECOVERY_WINDOW_S: f64 = 5.0;
+
+/// Whether a detection with `reason` (the supervisor's wording) can be the ECU seeing a fault
+/// of `kind`: motor faults the torque check, the battery the BMS check, a wheel sensor its
+/// axle's checks, the speed estimate the plausibility checks, a NaN the non-finite check, a
+/// starved controller its fallbacks.
+pub fn explains(kind: &crate::fault::FaultKind, reason: &str) -> bool {
+    use crate::fault::{Axle, FaultKind::*, Signal};
+    let axle = |a: &Axle| match a {
+        Axle::Front => "front",
+        Axle::Rear => "rear",
+    };
+    match kind {
+        MotorUnavailable | MotorCapped { .. } => reason.starts_with("motor torque"),
+        ChargeRefused => reason.starts_with("battery"),
+        WheelSpeedStuck { axle: a } | WheelSpeedBias { axle: a, .. } | WheelSpeedNoise { axle: a, .. } => {
+            reason.starts_with(axle(a)) || reason.contains("both wheel speeds")
+        }
+        SpeedEstimateFactor { .. } => reason.contains("implausible"),
+        NmpcBudgetExhausted => reason.starts_with("controller fell back"),
+        SensorNan { signal } => {
+            reason.starts_with("non-finite")
+                && match signal {
+                    Signal::VehicleSpeed => reason.contains("vehicle speed"),
+                    Signal::WheelFront => reason.contains("front wheel"),
+                    Signal::WheelRear => reason.contains("rear wheel"),
+                }
+        }
+    }
+}
 
 /// What each injected fault did to the braking (`summary.json` `faults`).
 #[derive(Debug, Clone)]
@@ -324,15 +355,84 @@ impl FaultTracker {
         }
     }
 
-    /// The reports, each with the first of the ECU's `detections` at or after its onset (run
-    /// started at `t_start_s`).
+    /// The reports, each with the first of the ECU's `detections` at or after its onset that
+    /// the fault explains ([`explains`]; run started at `t_start_s`), so that with several
+    /// faults each is credited with its own detection.
     pub fn finish(mut self, detections: &[Detection], t_start_s: f64) -> Vec<FaultReport> {
         for r in &mut self.reports {
-            if let Some(d) = detections.iter().find(|d| d.at_s - t_start_s >= r.fault.at_s - 1e-9) {
+            if let Some(d) = detections
+                .iter()
+                .find(|d| d.at_s - t_start_s >= r.fault.at_s - 1e-9 && explains(&r.fault.kind, &d.reason))
+            {
                 r.detected_at_s = Some(d.at_s - t_start_s);
                 r.detection = Some(d.reason.clone());
             }
         }
         self.reports
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fault::{Axle, Fault, FaultKind, Signal};
+
+    #[test]
+    fn each_fault_is_credited_with_its_own_detection() {
+        // A battery fault at 1 s and a motor fault at 2 s; the ECU sees the battery at 1.0 s
+        // and the motor at 2.02 s. The motor fault must not be credited with the battery's
+        // detection (the first after its onset in time order was "battery" before).
+        let faults = [
+            Fault {
+                at_s: 1.0,
+                kind: FaultKind::ChargeRefused,
+            },
+            Fault {
+                at_s: 2.0,
+                kind: FaultKind::MotorUnavailable,
+            },
+        ];
+        let detections = vec![
+            Detection {
+                at_s: 1.0,
+                reason: "battery accepts no charge (BMS charge limit 0 below full)".into(),
+            },
+            Detection {
+                at_s: 2.5,
+                reason: "battery accepts no charge again".into(),
+            },
+            Detection {
+                at_s: 2.02,
+                reason: "motor torque not achieved (commanded vs measured)".into(),
+            },
+        ];
+        let r = FaultTracker::new(&faults).finish(&detections, 0.0);
+        assert_eq!(r[0].detected_at_s, Some(1.0));
+        assert_eq!(r[1].detected_at_s, Some(2.02));
+        assert!(r[1].detection.as_deref().unwrap().starts_with("motor"));
+    }
+
+    #[test]
+    fn sensor_faults_are_explained_by_their_axle_and_signal() {
+        let front = FaultKind::WheelSpeedNoise {
+            axle: Axle::Front,
+            std_radps: 1.0,
+            seed: 1,
+        };
+        assert!(explains(&front, "front wheel-speed sensor noisy"));
+        assert!(!explains(&front, "rear wheel-speed sensor noisy"));
+        assert!(explains(
+            &front,
+            "vehicle speed estimate implausible against both wheel speeds"
+        ));
+        let nan = FaultKind::SensorNan {
+            signal: Signal::WheelRear,
+        };
+        assert!(explains(&nan, "non-finite rear wheel speed measurement"));
+        assert!(!explains(&nan, "non-finite front wheel speed measurement"));
+        assert!(!explains(
+            &FaultKind::ChargeRefused,
+            "motor torque not achieved (commanded vs measured)"
+        ));
     }
 }
