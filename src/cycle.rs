@@ -199,7 +199,7 @@ impl Cycle {
     /// Reads and parses a cycle CSV file; the cycle is named after the file stem.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Cycle> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::input::read_text(path)?;
         Self::from_csv_str(&text, &path.display().to_string())
     }
 

@@ -255,7 +255,7 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<Fault>> {
 
 /// Reads a fault schedule file.
 pub fn from_file(path: &Path) -> Result<Vec<Fault>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::input::read_text(path)?;
     parse(&text, &path.display().to_string())
 }
 

@@ -104,6 +104,7 @@ pub mod fault;
 pub mod fault_sweep;
 pub mod figures;
 pub mod html;
+pub mod input;
 pub mod metrics;
 pub mod optimizer;
 pub mod output;

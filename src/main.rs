@@ -546,6 +546,11 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         no_error_feedback: false,
         real_time_budget_us: None,
     };
+    if let Some(n) = a.threads.filter(|&n| n == 0 || n > MAX_THREADS) {
+        return Err(Error::Usage(format!(
+            "--threads {n}: must be in 1..={MAX_THREADS} (leave it out for one per core)"
+        )));
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()
@@ -813,6 +818,9 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// Most worker threads `suite --threads` accepts (a suite has at most a few hundred runs).
+const MAX_THREADS: usize = 256;
 
 /// A progress bar on stderr when it is a terminal; hidden otherwise (CI, pipes).
 pub fn progress_bar(total: u64, label: &str) -> indicatif::ProgressBar {

@@ -541,7 +541,7 @@ pub(crate) fn check_axis(file: &str, key: &str, xs: &[f64]) -> Result<()> {
 impl VehicleConfig {
     /// Loads a (partial) vehicle TOML file over the defaults and validates it.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::input::read_text(path)?;
         let name = path.display().to_string();
         let mut cfg = Self::from_toml_str(&text, &name)?;
         // A loss map path is relative to the vehicle file.

@@ -294,7 +294,7 @@ pub fn example_json() -> String {
 
 /// Reads and solves `path`; relative vehicle paths are relative to its folder.
 pub fn solve_file(path: &Path) -> Result<ProblemSolution> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::input::read_text(path)?;
     solve_str(&text, &path.display().to_string())
 }
 

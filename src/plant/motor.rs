@@ -162,7 +162,7 @@ impl LossMap {
 
     /// Reads a bench map CSV file (see [`LossMap::from_csv_str`]).
     pub fn from_file(path: &std::path::Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::input::read_text(path)?;
         Self::from_csv_str(&text, &path.display().to_string())
     }
 
