@@ -497,6 +497,28 @@ pub(crate) fn short(x: f64) -> String {
     }
 }
 
+/// The 1-based line of `key` (dotted, e.g. `body.mass_kg`, `roads.dry.b`,
+/// `battery.ocv_cell_v[3]`) in TOML `text`, if the file gives it: the `key = ...` line under
+/// its `[section]` header.
+fn line_of(text: &str, key: &str) -> Option<usize> {
+    let key = key.split('[').next()?;
+    let (section, field) = key.rsplit_once('.')?;
+    let mut in_section = false;
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if let Some(h) = l.strip_prefix('[') {
+            in_section = h.trim_end_matches(']').trim() == section;
+        } else if in_section {
+            if let Some((k, _)) = l.split_once('=') {
+                if k.trim() == field {
+                    return Some(i + 1);
+                }
+            }
+        }
+    }
+    None
+}
+
 /// `v` within [lo, hi] (finite), the range a car or van can have: `reason` says why.
 fn within(file: &str, key: &str, v: f64, lo: f64, hi: f64, reason: &str) -> Result<()> {
     check(file, key, v, v >= lo && v <= hi, &format!("in [{lo}, {hi}] ({reason})"))
@@ -569,7 +591,18 @@ impl VehicleConfig {
             file: file.to_string(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        cfg.validate(file)?;
+        // A value the file gives is named with its line (`car.toml:7`), as an editor shows it.
+        cfg.validate(file).map_err(|e| match e {
+            Error::Invalid { file, key, message } => match line_of(text, &key) {
+                Some(n) => Error::Invalid {
+                    file: format!("{file}:{n}"),
+                    key,
+                    message,
+                },
+                None => Error::Invalid { file, key, message },
+            },
+            other => other,
+        })?;
         Ok(cfg)
     }
 
@@ -1192,6 +1225,25 @@ mod tests {
         let e = err("[battery]\ncharge_limit_temperature_c = [10.0, 25.0]\n\
              charge_limit_fraction = [[1, 1, 1, 1, 1, 0], [1, 1, 0.8, 0.9, 0.36, 0]]\n");
         assert!(e.contains("battery.charge_limit_fraction[1][3]"), "{e}");
+    }
+
+    #[test]
+    fn an_invalid_value_is_named_with_its_line() {
+        let text = "# my car\n[body]\nwheelbase_m = 2.7\nmass_kg = -5.0\n\n[roads.wet]\nb = 1e6\n";
+        let e = VehicleConfig::from_toml_str(text, "car.toml").unwrap_err().to_string();
+        assert!(e.starts_with("car.toml:4: invalid value for `body.mass_kg`"), "{e}");
+        let text = "[roads.dry]\nc = 1.9\n[roads.wet]\nb = 1e6\n";
+        let e = VehicleConfig::from_toml_str(text, "car.toml").unwrap_err().to_string();
+        assert!(e.starts_with("car.toml:4: invalid value for `roads.wet.b`"), "{e}");
+        // A cross-field check on a key the file does not give (a gear so long that the motor's
+        // top speed is under 20 m/s at the wheels) keeps the file's name alone.
+        let e = VehicleConfig::from_toml_str("[driveline]\ngear_ratio = 25.0\n", "car.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("car.toml: invalid value for `motor.max_speed_rpm`"),
+            "{e}"
+        );
     }
 
     #[test]
