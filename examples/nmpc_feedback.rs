@@ -88,7 +88,11 @@ fn main() -> brakeblend::Result<()> {
                 let c = s.nmpc.counters();
                 let why = format!(
                     "{} ({}/{}/{}/{})",
-                    c.fallbacks, c.line_search_failed, c.max_iterations, c.out_of_time, c.not_finite
+                    c.fallbacks,
+                    c.status.line_search_failed,
+                    c.status.max_iterations,
+                    c.status.out_of_time,
+                    c.status.not_finite
                 );
                 println!(
                     "| {name} | {:+.0} % | {} | {:.2} % | {:.3} | {:.3} | {:.0} | {:.2} | {why} | {:.4} | {:.3} |",

@@ -118,19 +118,8 @@ pub struct NmpcStats {
     pub fallbacks: u64,
     /// Fallbacks that had no plan left and braked with friction only.
     pub fallbacks_friction_only: u64,
-    /// Solves that ended [`SolveStatus::Converged`].
-    pub converged: u64,
-    /// Solves that ended [`SolveStatus::Stalled`] (applied: a minimum where the cost is not
-    /// smooth).
-    pub stalled: u64,
-    /// Solves that ended [`SolveStatus::LineSearchFailed`] (a failed solve).
-    pub line_search_failed: u64,
-    /// Solves that ended [`SolveStatus::MaxIterations`] (the count, not the budget).
-    pub max_iterations: u64,
-    /// Solves that ended [`SolveStatus::OutOfTime`], including periods granted no compute time.
-    pub out_of_time: u64,
-    /// Solves that ended [`SolveStatus::NotFinite`].
-    pub not_finite: u64,
+    /// How the solves ended, by [`SolveStatus`] (`out_of_time` includes the starved periods).
+    pub status: StatusCounts,
     /// Braking periods with no regen possible (fade, zero envelope): no solve, T_m = 0.
     pub no_regen_periods: u64,
     /// Calls whose `dt_s` differed from the settings' period.
@@ -273,12 +262,12 @@ impl Nmpc {
         s.iterations += rep.iterations as u64;
         s.times.record(rep.solve_time_us);
         match rep.status {
-            SolveStatus::Converged => s.converged += 1,
-            SolveStatus::Stalled => s.stalled += 1,
-            SolveStatus::LineSearchFailed => s.line_search_failed += 1,
-            SolveStatus::MaxIterations => s.max_iterations += 1,
-            SolveStatus::OutOfTime => s.out_of_time += 1,
-            SolveStatus::NotFinite => s.not_finite += 1,
+            SolveStatus::Converged => s.status.converged += 1,
+            SolveStatus::Stalled => s.status.stalled += 1,
+            SolveStatus::LineSearchFailed => s.status.line_search_failed += 1,
+            SolveStatus::MaxIterations => s.status.max_iterations += 1,
+            SolveStatus::OutOfTime => s.status.out_of_time += 1,
+            SolveStatus::NotFinite => s.status.not_finite += 1,
         }
     }
 
@@ -309,7 +298,7 @@ impl Nmpc {
             };
             // Not a solve: counted apart, out of the solve counts and times.
             self.stats.starved_periods += 1;
-            self.stats.out_of_time += 1;
+            self.stats.status.out_of_time += 1;
             self.last_report = Some(rep);
             return None;
         }
@@ -461,14 +450,7 @@ impl Strategy for Nmpc {
             fallbacks_friction_only: s.fallbacks_friction_only,
             max_slip_violation: s.max_slip_violation.max(0.0),
             max_current_violation_a: s.max_current_violation_a.max(0.0),
-            status_counts: StatusCounts {
-                converged: s.converged,
-                stalled: s.stalled,
-                line_search_failed: s.line_search_failed,
-                max_iterations: s.max_iterations,
-                out_of_time: s.out_of_time,
-                not_finite: s.not_finite,
-            },
+            status_counts: s.status,
             no_regen_periods: s.no_regen_periods,
             starved_periods: s.starved_periods,
             period_mismatches: s.period_mismatches,
