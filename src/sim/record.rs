@@ -412,6 +412,12 @@ mod tests {
         assert!(r[1].detection.as_deref().unwrap().starts_with("motor"));
     }
 
+    /// The README's memory figure for a recorded run: a sample is 35 f64 columns.
+    #[test]
+    fn a_sample_is_280_bytes() {
+        assert_eq!(std::mem::size_of::<Sample>(), 280);
+    }
+
     #[test]
     fn sensor_faults_are_explained_by_their_axle_and_signal() {
         let front = FaultKind::WheelSpeedNoise {
