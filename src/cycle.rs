@@ -357,7 +357,22 @@ impl<'a> LineCounter<'a> {
 
 /// The cells of `rec` joined by commas, for messages.
 fn join(rec: &csv::StringRecord) -> String {
-    rec.iter().collect::<Vec<_>>().join(",")
+    cut(&rec.iter().collect::<Vec<_>>().join(","))
+}
+
+/// Longest piece of a user's file echoed in a message, characters.
+const MAX_ECHO_CHARS: usize = 80;
+
+/// `text` cut to [`MAX_ECHO_CHARS`] characters (with an ellipsis and the full length), so a
+/// huge cell does not flood the terminal.
+fn cut(text: &str) -> String {
+    let n = text.chars().count();
+    if n <= MAX_ECHO_CHARS {
+        text.to_string()
+    } else {
+        let head: String = text.chars().take(MAX_ECHO_CHARS).collect();
+        format!("{head}… ({n} characters)")
+    }
 }
 
 /// Parses a cycle CSV; see the module documentation for the format and the errors.
@@ -533,7 +548,7 @@ fn header_columns(header: &csv::StringRecord, line: usize, file: &str) -> Result
         } else if cell.is_empty() {
             unknown_cols.push(format!("(empty name, column {})", i + 1));
         } else {
-            unknown_cols.push(format!("`{cell}`"));
+            unknown_cols.push(format!("`{}`", cut(cell)));
         }
     }
     if !unknown_cols.is_empty() {
@@ -766,6 +781,19 @@ mod tests {
         let e = Cycle::load(missing.to_str().unwrap()).unwrap_err();
         assert!(matches!(e, Error::Io { .. }), "{e:?}");
         assert!(e.to_string().contains("nope.csv"));
+    }
+
+    #[test]
+    fn a_huge_column_name_is_echoed_cut() {
+        let name = "x".repeat(10_000_000);
+        let e = Cycle::from_csv_str(&format!("time_s,speed_kmh,{name}\n0,0,1\n1,1,1\n"), "big.csv")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.len() < 400 && e.contains("10000000 characters") && e.contains("big.csv"),
+            "{}",
+            &e[..200.min(e.len())]
+        );
     }
 
     #[test]
