@@ -4,7 +4,7 @@
 //! over random stops and roads), and outputs without NaN, infinity or subnormal numbers.
 //!
 //! The phantom-force test (a force the audit does not know about must show in its residual)
-//! needs a test-only hook inside the plant and lives in `src/sim.rs`'s unit tests.
+//! needs a test-only hook inside the plant and lives in `src/sim/mod.rs`'s unit tests.
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::plant::{ActuatorCommand, Plant};

@@ -3,7 +3,7 @@
 //! `time_s,speed_kmh\n0,0\n1e12,0\n` (a valid cycle) made `brakeblend run --cycle` die with
 //! "memory allocation of 23200000000000464 bytes failed" (and `n_control * per_control`
 //! could overflow). Found reviewing what the `cycle_csv` fuzz target's accepted inputs do
-//! downstream. Fixed in `simulate` (src/sim.rs): a recorded run of more than
+//! downstream. Fixed in `ClosedLoop::simulate` (src/sim/mod.rs): a recorded run of more than
 //! `MAX_RECORDED_SAMPLES` samples is an `Error::Usage` (exit status 2) before it starts.
 
 use brakeblend::config::VehicleConfig;
