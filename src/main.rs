@@ -11,7 +11,7 @@ use brakeblend::optimizer::NmpcSettings;
 use brakeblend::output::OutputDir;
 use brakeblend::provenance::RunInputs;
 use brakeblend::scenario::{self, Scenario};
-use brakeblend::sim::{run_cycle, run_stop, RunOutput, SimSettings, StopSpec};
+use brakeblend::sim::{run_cycle, ClosedLoop, RunOutput, SampleSink, SimSettings, StopSpec};
 use brakeblend::strategy::{StrategyKind, StrategySpec};
 use brakeblend::{html, report};
 use clap::{Args, Parser, Subcommand};
@@ -370,17 +370,31 @@ impl Job {
         }
     }
 
-    fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec) -> Result<RunOutput> {
+    /// Runs the job; a recorded run streams its time series into `dir/timeseries.csv`.
+    fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec, dir: &Path) -> Result<RunOutput> {
+        let sink = || -> Result<Option<Box<dyn SampleSink>>> {
+            Ok(if settings.record {
+                Some(Box::new(report::TimeseriesCsv::create(dir)?))
+            } else {
+                None
+            })
+        };
+        let with_sink = |cl: ClosedLoop, sink: Option<Box<dyn SampleSink>>| match sink {
+            Some(s) => cl.with_sink(s),
+            None => cl,
+        };
         match self {
             Job::Cycle(c) => {
-                let mut s = spec.build(&brakeblend::vehicle_model::VehicleModel::new(car, settings.road)?)?;
-                run_cycle(car, c, s.as_mut(), settings)
+                let cl = with_sink(ClosedLoop::new(car, settings)?, sink()?);
+                let mut s = spec.build(cl.ecu_model())?;
+                cl.run_cycle(c, s.as_mut())
             }
             Job::Stop(st) => {
-                let mut s = spec.build(&brakeblend::vehicle_model::VehicleModel::new(car, settings.road)?)?;
-                run_stop(car, st, s.as_mut(), settings)
+                let cl = with_sink(ClosedLoop::new(car, settings)?, sink()?);
+                let mut s = spec.build(cl.ecu_model())?;
+                cl.run_stop(st, s.as_mut())
             }
-            Job::Scenario(sc) => sc.run(car, settings, &|p| spec.build(p)),
+            Job::Scenario(sc) => sc.run_with_sink(car, settings, &|p| spec.build(p), sink()?),
         }
     }
 
@@ -393,10 +407,9 @@ impl Job {
     }
 }
 
-/// One run's files: the time series, the figures, and `summary.json` last (its presence
-/// means the run's folder is complete).
+/// One run's files after the run (its time series was streamed during it): the figures, and
+/// `summary.json` last (its presence means the run's folder is complete).
 fn write_one(dir: &Path, out: &RunOutput, kind: RunKind, figures: bool) -> Result<()> {
-    report::write_timeseries(dir, out)?;
     if figures && !out.series.is_empty() {
         figures::run_figures(dir, &out.series, &out.summary, kind)?;
     }
@@ -409,7 +422,7 @@ fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf
     let spec = spec(kind, &common.nmpc, s.control_dt_s)?;
     let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", kind, job.label())));
     let od = OutputDir::create(&dir, "summary.json", common.force)?;
-    let out = job.run(&car, &s, &spec)?;
+    let out = job.run(&car, &s, &spec, od.path())?;
     write_one(od.path(), &out, job.kind(), !common.no_figures)?;
     od.commit()?;
     warn_about(&out.summary);
@@ -471,8 +484,9 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     let mut broken = Vec::new();
     for kind in &a.strategies {
         eprintln!("running {kind} on {} ...", job.label());
-        let out = spec(*kind, &a.common.nmpc, s.control_dt_s).and_then(|sp| job.run(&car, &s, &sp))?;
-        write_one(&work.join(kind.name()), &out, job.kind(), !a.common.no_figures)?;
+        let dir = work.join(kind.name());
+        let out = spec(*kind, &a.common.nmpc, s.control_dt_s).and_then(|sp| job.run(&car, &s, &sp, &dir))?;
+        write_one(&dir, &out, job.kind(), !a.common.no_figures)?;
         if let Err(e) = out.check_energy_balance(ENERGY_BALANCE_TOLERANCE) {
             broken.push(e.to_string());
         }
@@ -570,7 +584,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
                 let mut outs = Vec::new();
                 for &k in &a.strategies {
                     let r = spec(k, &nmpc, base.control_dt_s)
-                        .and_then(|sp| job.run(&car, &base, &sp))
+                        .and_then(|sp| job.run(&car, &base, &sp, &dir.join(k.name())))
                         .and_then(|o| {
                             write_one(&dir.join(k.name()), &o, job.kind(), !a.no_figures)?;
                             o.check_energy_balance(ENERGY_BALANCE_TOLERANCE)?;

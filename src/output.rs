@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
 /// A name for a temporary sibling of `name`, unique to this process and call.
-fn temp_name(name: &str, what: &str) -> String {
+pub(crate) fn temp_name(name: &str, what: &str) -> String {
     let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
     format!(".{name}.{what}-{}-{n}", std::process::id())
 }

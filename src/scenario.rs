@@ -5,7 +5,7 @@ use crate::config::{Road, VehicleConfig};
 use crate::cycle::Cycle;
 use crate::error::{Error, Result};
 use crate::fault::{Axle, Fault, FaultKind, Signal};
-use crate::sim::{ClosedLoop, RoadSwitch, RunOutput, SimSettings, StopSpec};
+use crate::sim::{ClosedLoop, RoadSwitch, RunOutput, SampleSink, SimSettings, StopSpec};
 use crate::strategy::Strategy;
 use crate::vehicle_model::VehicleModel;
 
@@ -255,9 +255,24 @@ impl Scenario {
         base: &SimSettings,
         build: &dyn Fn(&VehicleModel) -> Result<Box<dyn Strategy>>,
     ) -> Result<RunOutput> {
+        self.run_with_sink(base_car, base, build, None)
+    }
+
+    /// As [`Scenario::run`], with the recorded samples also sent to `sink` as they come
+    /// ([`ClosedLoop::with_sink`]).
+    pub fn run_with_sink(
+        &self,
+        base_car: &VehicleConfig,
+        base: &SimSettings,
+        build: &dyn Fn(&VehicleModel) -> Result<Box<dyn Strategy>>,
+        sink: Option<Box<dyn SampleSink>>,
+    ) -> Result<RunOutput> {
         let car = self.vehicle(base_car);
         let settings = self.settings(base);
-        let run = ClosedLoop::new(&car, &settings)?.with_scenario(self.name);
+        let mut run = ClosedLoop::new(&car, &settings)?.with_scenario(self.name);
+        if let Some(sink) = sink {
+            run = run.with_sink(sink);
+        }
         let mut strategy = build(run.ecu_model())?;
         match &self.kind {
             ScenarioKind::Cycle(name) => run.run_cycle(&Cycle::embedded(name)?, strategy.as_mut()),

@@ -37,7 +37,8 @@ use record::{FaultTracker, StopTracker};
 pub struct RunOutput {
     /// Every figure of the run (`summary.json`).
     pub summary: Summary,
-    /// Decimated time series (empty when `record` is off).
+    /// The time series at the recording period (empty when `record` is off); with a
+    /// [`SampleSink`] at most [`KEPT_SAMPLES_WITH_SINK`] of it, thinned evenly.
     pub series: Vec<Sample>,
 }
 
@@ -58,6 +59,20 @@ impl RunOutput {
     }
 }
 
+/// Where a run's samples go as they are recorded (e.g. straight into a CSV file), so that a
+/// long run does not hold its whole time series in memory.
+pub trait SampleSink: Send {
+    /// One recorded sample.
+    fn push(&mut self, sample: &Sample) -> Result<()>;
+    /// The run is complete (called once, after its last sample; not called if it failed).
+    fn finish(&mut self) -> Result<()>;
+}
+
+/// How many samples a run with a [`SampleSink`] keeps in memory ([`RunOutput::series`], for
+/// figures): beyond it the kept copy is thinned to every 2nd, 4th, ... sample (the sink gets
+/// every one).
+pub const KEPT_SAMPLES_WITH_SINK: usize = 200_000;
+
 /// The closed loop: the simulated car (plant), the brake ECU's model of it and the settings.
 ///
 /// ```
@@ -74,12 +89,12 @@ impl RunOutput {
 /// let out = run.run_cycle(&cycle, series.as_mut()).unwrap();
 /// assert!(out.summary.recovery_rate > 0.5);
 /// ```
-#[derive(Debug, Clone)]
 pub struct ClosedLoop {
     plant: Plant,
     ecu_model: VehicleModel,
     settings: SimSettings,
     scenario: Option<String>,
+    sink: Option<Box<dyn SampleSink>>,
 }
 
 impl ClosedLoop {
@@ -94,7 +109,16 @@ impl ClosedLoop {
             ecu_model,
             settings: settings.clone(),
             scenario: None,
+            sink: None,
         })
+    }
+
+    /// Sends every recorded sample to `sink` as the run goes; the run's own
+    /// [`RunOutput::series`] then keeps at most [`KEPT_SAMPLES_WITH_SINK`] of them (thinned
+    /// evenly), so its memory does not grow with the run's duration.
+    pub fn with_sink(mut self, sink: Box<dyn SampleSink>) -> Self {
+        self.sink = Some(sink);
+        self
     }
 
     /// Calibrates the brake ECU (its supervisor) with `model` instead of the nominal one; build
@@ -206,6 +230,7 @@ impl ClosedLoop {
             ecu_model,
             settings,
             scenario,
+            mut sink,
         } = self;
         let (per_control, per_record) = settings.validate()?;
         let dt = settings.plant_dt_s;
@@ -215,8 +240,12 @@ impl ClosedLoop {
         let t_start = t0_s;
         let n_control = ((t_end - t_start) / control_dt).round().max(0.0) as usize;
         let mut series = Vec::new();
+        // Every `keep_stride`-th recorded sample is kept in memory (1 without a sink).
+        let mut keep_stride: usize = 1;
+        let mut recorded: usize = 0;
         if settings.record {
-            // The series is reserved whole: refuse one that cannot fit rather than abort on it.
+            // Refuse a run that would record more than the limit rather than fill the memory
+            // (without a sink) or the disk (with one) with it.
             let n_samples = n_control.saturating_mul(per_control) / per_record + 2;
             if n_samples > MAX_RECORDED_SAMPLES {
                 return Err(Error::Usage(format!(
@@ -224,7 +253,11 @@ impl ClosedLoop {
                      shorten the cycle or record at a lower rate (--record-hz)"
                 )));
             }
-            series.reserve(n_samples);
+            series.reserve(if sink.is_some() {
+                KEPT_SAMPLES_WITH_SINK.min(n_samples)
+            } else {
+                n_samples
+            });
         }
         let mut metrics = Metrics::new(&plant, &state);
         let mut stop_tracker = label.stop.map(|_| StopTracker::new(v0_mps));
@@ -291,7 +324,25 @@ impl ClosedLoop {
                     }
                 }
                 if settings.record && step_count.is_multiple_of(per_record) {
-                    series.push(Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics));
+                    let sample = Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics);
+                    if let Some(sink) = sink.as_mut() {
+                        sink.push(&sample)?;
+                        if series.len() >= KEPT_SAMPLES_WITH_SINK {
+                            // Thin the kept copy to every other sample and keep half as often.
+                            let mut i = 0;
+                            series.retain(|_| {
+                                i += 1;
+                                i % 2 == 1
+                            });
+                            keep_stride *= 2;
+                        }
+                        if recorded.is_multiple_of(keep_stride) {
+                            series.push(sample);
+                        }
+                    } else {
+                        series.push(sample);
+                    }
+                    recorded += 1;
                 }
             }
             if stop_tracker.as_ref().is_some_and(|s| s.stopped()) {
@@ -332,6 +383,9 @@ impl ClosedLoop {
             },
         };
         let summary = metrics.finish(&plant, &state, context);
+        if let Some(sink) = sink.as_mut() {
+            sink.finish()?;
+        }
         Ok((RunOutput { summary, series }, plant))
     }
 }
@@ -413,6 +467,96 @@ mod tests {
         run.plant_mut().phantom.torque_nm = torque_nm;
         let mut strategy = StrategyKind::Series.build(run.ecu_model());
         run.run_cycle(&cycle, strategy.as_mut()).unwrap()
+    }
+
+    /// Counts what it is sent (and keeps each 1000th time stamp).
+    struct Counter {
+        n: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+        finished: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    }
+
+    impl SampleSink for Counter {
+        fn push(&mut self, _: &Sample) -> Result<()> {
+            self.n.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        }
+        fn finish(&mut self) -> Result<()> {
+            self.finished.store(true, std::sync::atomic::Ordering::Relaxed);
+            Ok(())
+        }
+    }
+
+    /// Issue 10: with a sink a long run's memory does not grow with its duration: the sink gets
+    /// every sample, the run keeps an evenly thinned copy of at most KEPT_SAMPLES_WITH_SINK.
+    #[test]
+    fn a_sink_gets_every_sample_and_the_run_keeps_a_bounded_even_copy() {
+        let cfg = VehicleConfig::default();
+        let cycle = Cycle::new("cruise", vec![0.0, 300.0], vec![20.0, 20.0]).unwrap();
+        let settings = SimSettings {
+            record_dt_s: 1e-3,
+            ..SimSettings::default()
+        };
+        let n = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let finished = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let run = ClosedLoop::new(&cfg, &settings).unwrap().with_sink(Box::new(Counter {
+            n: n.clone(),
+            finished: finished.clone(),
+        }));
+        let mut s = StrategyKind::Series.build(run.ecu_model());
+        let out = run.run_cycle(&cycle, s.as_mut()).unwrap();
+        // 300 s at 1 kHz: 300 000 samples, every one to the sink.
+        assert_eq!(n.load(std::sync::atomic::Ordering::Relaxed), 300_000);
+        assert!(finished.load(std::sync::atomic::Ordering::Relaxed));
+        // Kept: thinned once (200 000 reached) to every 2nd sample: 150 000, 2 ms apart.
+        assert_eq!(out.series.len(), 150_000);
+        for w in out.series.windows(2) {
+            assert!(
+                (w[1].time_s - w[0].time_s - 2e-3).abs() < 1e-9,
+                "{} {}",
+                w[0].time_s,
+                w[1].time_s
+            );
+        }
+        // Without a sink the same run keeps them all.
+        let mut s = StrategyKind::Series.build(&VehicleModel::new(&cfg, settings.road).unwrap());
+        let all = run_cycle(&cfg, &cycle, s.as_mut(), &settings).unwrap();
+        assert_eq!(all.series.len(), 300_000);
+        assert_eq!(all.summary.energy_kj, out.summary.energy_kj);
+    }
+
+    /// The streamed `timeseries.csv` is the file the in-memory series would give, byte for
+    /// byte; a run that fails leaves no file.
+    #[test]
+    fn the_streamed_csv_equals_the_written_one() {
+        let cfg = VehicleConfig::default();
+        let cycle = Cycle::new("brake", vec![0.0, 5.0, 12.0], vec![15.0, 15.0, 0.0]).unwrap();
+        let settings = SimSettings::default();
+        let d = tempfile::tempdir().unwrap();
+        let run = ClosedLoop::new(&cfg, &settings)
+            .unwrap()
+            .with_sink(Box::new(crate::report::TimeseriesCsv::create(d.path()).unwrap()));
+        let mut s = StrategyKind::Series.build(run.ecu_model());
+        let streamed = run.run_cycle(&cycle, s.as_mut()).unwrap();
+        let file = std::fs::read(d.path().join("timeseries.csv")).unwrap();
+        assert_eq!(file, crate::report::timeseries_csv(&streamed.series).unwrap());
+        let names: Vec<_> = std::fs::read_dir(d.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 1, "{names:?}");
+        // A run refused before it starts (too many samples) leaves nothing behind.
+        let e = tempfile::tempdir().unwrap();
+        let huge = SimSettings {
+            record_dt_s: 1e-3,
+            ..SimSettings::default()
+        };
+        let long = Cycle::new("long", vec![0.0, 20_000.0], vec![0.0, 0.0]).unwrap();
+        let run = ClosedLoop::new(&cfg, &huge)
+            .unwrap()
+            .with_sink(Box::new(crate::report::TimeseriesCsv::create(e.path()).unwrap()));
+        let mut s = StrategyKind::Series.build(run.ecu_model());
+        assert!(run.run_cycle(&long, s.as_mut()).is_err());
+        assert_eq!(std::fs::read_dir(e.path()).unwrap().count(), 0);
     }
 
     /// Issue 8: a force or torque the bookkeeping does not know about must show in the audit.
