@@ -146,7 +146,9 @@ impl OutputDir {
             )));
         }
         let non_empty = std::fs::read_dir(dir).is_ok_and(|mut d| d.next().is_some());
-        let work = if force && non_empty {
+        // A folder named by its own path (`.`, `..`, `/`) cannot be swapped: written in place.
+        let named = dir.file_name().is_some();
+        let work = if force && non_empty && named {
             parent.join(temp_name(&name, "staging"))
         } else {
             dir.to_path_buf()

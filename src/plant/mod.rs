@@ -711,3 +711,104 @@ impl Plant {
         0.5 * (self.inertia_front * s.omega_front * s.omega_front + self.inertia_rear * s.omega_rear * s.omega_rear)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn plant(cfg: &VehicleConfig) -> Plant {
+        Plant::new(cfg, Road::Dry).unwrap()
+    }
+
+    /// Holds `cmd` for `n` steps of 1 ms from free rolling at `v` and SOC `soc`; returns the
+    /// last step's outputs and the state.
+    fn hold(p: &Plant, v: f64, soc: f64, cmd: ActuatorCommand, n: usize) -> (StepOutputs, PlantState) {
+        let mut s = p.rolling_state(v, soc);
+        let mut o = StepOutputs::default();
+        for _ in 0..n {
+            o = p.step(&mut s, &cmd, 1e-3);
+        }
+        (o, s)
+    }
+
+    /// The motor torque follows its command through the first-order lag τ_m (SPEC §3): one
+    /// 1 ms step from 0 towards −50 N·m gives −50·(1 − e^(−1 ms/τ_m)) exactly.
+    #[test]
+    fn the_motor_follows_its_command_through_its_lag() {
+        let p = plant(&VehicleConfig::default());
+        let cmd = ActuatorCommand {
+            motor_torque_nm: -50.0,
+            friction_front_nm: 0.0,
+        };
+        let (o, s) = hold(&p, 15.0, 0.5, cmd, 1);
+        let alpha = 1.0 - (-1e-3 / p.motor.time_constant_s).exp();
+        assert!(
+            (o.motor_torque_nm + 50.0 * alpha).abs() < 1e-12,
+            "{}",
+            o.motor_torque_nm
+        );
+        assert_eq!(s.motor_torque_nm, o.motor_torque_nm);
+        // Settled after 40 τ_m: exactly on the command (the snap, `brake::LAG_SNAP`).
+        let (o, _) = hold(&p, 15.0, 0.5, cmd, 400);
+        assert_eq!(o.motor_torque_nm, -50.0);
+    }
+
+    /// Regeneration beyond the BMS charge limit is held at it (eq. 27–28): at SOC 0.9 the
+    /// table (0.36·360 A) and the cell voltage limit leave I_max ≈ 104 A, and the pack then
+    /// takes P = (OCV + I·R)·I.
+    #[test]
+    fn regeneration_beyond_the_charge_limit_is_held_at_it() {
+        let p = plant(&VehicleConfig::default());
+        let cmd = ActuatorCommand {
+            motor_torque_nm: -300.0,
+            friction_front_nm: 0.0,
+        };
+        let (o, s) = hold(&p, 20.0, 0.9, cmd, 100);
+        let ocv = p.battery.ocv(s.soc);
+        let i_max = p.battery.max_charge_current_at(s.soc, ocv);
+        assert!(i_max > 50.0 && i_max < 0.36 * 360.0, "I_max {i_max}");
+        let p_chg = (ocv + i_max * p.battery.resistance_ohm()) * i_max;
+        assert!(
+            (o.electrical_power_w + p_chg).abs() < 1e-3 * p_chg,
+            "P_e {} W against the limit −{p_chg} W",
+            o.electrical_power_w
+        );
+        assert!(
+            (-o.battery_current_a - i_max).abs() < 0.5e-2 * i_max,
+            "I {}",
+            o.battery_current_a
+        );
+        // The motor sits on the bound (within the lag behind it as the speed falls).
+        assert!(
+            o.motor_torque_min_nm > -300.0 && (o.motor_torque_nm - o.motor_torque_min_nm).abs() < 0.5,
+            "{o:?}"
+        );
+    }
+
+    /// Driving beyond the pack's discharge limit is held at it: with I_dis = 50 A the motor
+    /// gives the torque whose P_e is the discharge power the BMS allows (the bisection of
+    /// `motor_bounds`), far below its 300 N·m envelope.
+    #[test]
+    fn driving_beyond_the_discharge_limit_is_held_at_it() {
+        let mut cfg = VehicleConfig::default();
+        cfg.battery.max_discharge_current_a = 50.0;
+        let p = plant(&cfg);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 300.0,
+            friction_front_nm: 0.0,
+        };
+        let (o, s) = hold(&p, 20.0, 0.5, cmd, 100);
+        let p_max = p.battery.max_discharge_power_at(s.soc, p.battery.ocv(s.soc));
+        assert!(p_max > 10e3 && p_max < 30e3, "{p_max}");
+        assert!(
+            (o.electrical_power_w - p_max).abs() < 1e-3 * p_max,
+            "P_e {} W against the limit {p_max} W",
+            o.electrical_power_w
+        );
+        assert!(
+            o.motor_torque_nm > 10.0 && o.motor_torque_nm < 100.0,
+            "{}",
+            o.motor_torque_nm
+        );
+    }
+}
