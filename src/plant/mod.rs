@@ -785,6 +785,42 @@ mod tests {
         );
     }
 
+    /// An empty pack delivers no more than it holds: driving from SOC 1e-10 the step's current
+    /// is cut to SOC·Q/Δt, the SOC lands on 0 (to round-off), and the power is the terminal
+    /// power of that current, (OCV − I·R)·I (SPEC §3).
+    #[test]
+    fn an_empty_pack_gives_no_more_than_it_holds() {
+        let p = plant(&VehicleConfig::default());
+        let mut s = p.rolling_state(10.0, 1e-10);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 100.0,
+            friction_front_nm: 0.0,
+        };
+        let ocv = p.battery.ocv(s.soc);
+        let available = 1e-10 * p.battery.capacity_c() / 1e-3;
+        let o = p.step(&mut s, &cmd, 1e-3);
+        assert!(
+            (o.battery_current_a - available).abs() < 1e-9 * available,
+            "{} vs {available}",
+            o.battery_current_a
+        );
+        assert!(s.soc.abs() < 1e-15, "SOC {}", s.soc);
+        let r = p.battery.resistance_ohm();
+        assert!(
+            (o.electrical_power_w - (ocv - available * r) * available).abs() < 1e-6,
+            "{}",
+            o.electrical_power_w
+        );
+        assert!((o.battery_voltage_v - (ocv - available * r)).abs() < 1e-9);
+        // A pack with charge to spare is not cut: the same command at SOC 0.5 draws more.
+        let mut full = p.rolling_state(10.0, 0.5);
+        for _ in 0..50 {
+            p.step(&mut full, &cmd, 1e-3);
+        }
+        let o = p.step(&mut full, &cmd, 1e-3);
+        assert!(o.battery_current_a > 10.0 * available, "{}", o.battery_current_a);
+    }
+
     /// Driving beyond the pack's discharge limit is held at it: with I_dis = 50 A the motor
     /// gives the torque whose P_e is the discharge power the BMS allows (the bisection of
     /// `motor_bounds`), far below its 300 N·m envelope.
