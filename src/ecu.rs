@@ -114,9 +114,11 @@ impl BrakeEcu {
         let motor_brake = asked_motor * self.handover;
         let withdrawn = m.motor_wheel_torque(motor_brake) - m.motor_wheel_torque(asked_motor);
         brake.friction_front_nm += beta * withdrawn.max(0.0);
-        // Torque compensation: what a degraded motor does not deliver (commanded against
-        // measured, once the supervisor has seen it) goes to the friction brakes by β.
-        if t_total > 0.0 {
+        // Torque compensation: what the motor does not deliver of what the ECU's model of its
+        // response expects (beyond a 1 N·m deadband, or all of it once the supervisor has seen
+        // the motor fail) goes to the friction brakes by β. Not in the degraded mode, whose
+        // friction command is already the whole demand.
+        if t_total > 0.0 && !self.supervisor.degraded() {
             brake.friction_front_nm += beta * m.wheel_for_motor(self.supervisor.motor_deficit_nm(frame));
         }
         // Traction control on the driven (front) axle: cut at once, recover slowly.
