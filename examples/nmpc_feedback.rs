@@ -7,7 +7,7 @@
 //! plant's mass, so the model under-predicts the heavier car's speed and over-predicts the
 //! lighter one's), on the paper's hard stop (100 km/h, z = 0.8, open-loop demand) on dry and
 //! wet, and on `stop-mu-jump` (dry, then ice from v₀/√2: the model keeps the dry tyre). Each
-//! case runs `nmpc` with and without feedback correction (b), the NMPC solve budget lifted
+//! case runs `nmpc` with and without feedback correction (b), the NMPC without a wall-clock budget (the default)
 //! (the figures are the algorithm's, not the machine load's). Columns: η_reg (SPEC §6 (a)),
 //! time with |s₁| > s_max, min s₁, Σ|ΔT_m|, stopping distance from brake onset, fallbacks
 //! with the failed solves' statuses, and the mean |e_v|, |e_ω₁| of the one-step prediction
@@ -74,7 +74,6 @@ fn main() -> brakeblend::Result<()> {
             for feedback in [true, false] {
                 let nmpc_settings = NmpcSettings {
                     error_feedback: feedback,
-                    time_budget_us: None,
                     ..NmpcSettings::default()
                 };
                 let mut s = Logged {

@@ -122,14 +122,8 @@ fn main() -> brakeblend::Result<()> {
     let s = figures(&s_out, dt);
     drop(s_out);
     let mut shadow = Shadow {
-        // The solve budget lifted: the figures are the algorithm's, not the machine load's.
-        nmpc: Nmpc::new(
-            &model,
-            NmpcSettings {
-                time_budget_us: None,
-                ..NmpcSettings::default()
-            },
-        )?,
+        // The default has no wall-clock budget: the figures are the algorithm's, not the load's.
+        nmpc: Nmpc::new(&model, NmpcSettings::default())?,
         series: Series::new(&model),
         model: model.clone(),
         log: Vec::new(),

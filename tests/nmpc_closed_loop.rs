@@ -23,13 +23,9 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
         ..SimSettings::default()
     };
     let series = run_cycle(&cfg, &cycle, &mut Series::new(&VehicleModel::of(&plant)), &sim).unwrap();
-    // The wall-clock budget (10 ms a solve) is a safety net that a loaded machine can trip;
-    // "no fallback" is a property of the algorithm, so it is lifted here.
-    let settings = NmpcSettings {
-        time_budget_us: None,
-        ..NmpcSettings::default()
-    };
-    let mut nmpc = Nmpc::new(&VehicleModel::of(&plant), settings).unwrap();
+    // The default NMPC has no wall-clock budget: "no fallback" is a property of the
+    // algorithm, not of the machine's load.
+    let mut nmpc = Nmpc::new(&VehicleModel::of(&plant), NmpcSettings::default()).unwrap();
     let out = run_cycle(&cfg, &cycle, &mut nmpc, &sim).unwrap();
     out.check_energy_balance(0.005).unwrap();
     let (s, n) = (&series.summary, &out.summary);
@@ -54,8 +50,8 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
 
 /// Prints the tables of docs/nmpc.md §6 (`cargo test --release --test nmpc_closed_loop --
 /// --ignored --nocapture`); ignored by default because it runs 13 WLTC cycles and 16 stops.
-/// The NMPC's wall-clock budget is lifted (as in the golden test): on a shared machine a
-/// preempted solve would run out of time and fall back, so the table would measure the load;
+/// The NMPC runs without a wall-clock budget (the default): on a shared machine a preempted
+/// solve would otherwise run out of time and fall back, so the table would measure the load;
 /// the solve-time columns still show what each solve took.
 #[test]
 #[ignore]
@@ -146,15 +142,8 @@ fn results_tables() {
             },
         ),
     ];
-    let lifted = |s: NmpcSettings| NmpcSettings {
-        time_budget_us: None,
-        ..s
-    };
     for (l, s) in variants {
-        rows.push((
-            l.into(),
-            Box::new(Nmpc::new(&VehicleModel::of(&plant), lifted(s)).unwrap()),
-        ));
+        rows.push((l.into(), Box::new(Nmpc::new(&VehicleModel::of(&plant), s).unwrap())));
     }
     for (l, s) in rows.iter_mut() {
         let o = run_cycle(&cfg, &cyc, s.as_mut(), &sim).unwrap().summary;
@@ -189,17 +178,17 @@ fn results_tables() {
             ("series", Box::new(Series::new(&VehicleModel::of(&plant)))),
             (
                 "nmpc",
-                Box::new(Nmpc::new(&VehicleModel::of(&plant), lifted(NmpcSettings::default())).unwrap()),
+                Box::new(Nmpc::new(&VehicleModel::of(&plant), NmpcSettings::default()).unwrap()),
             ),
             (
                 "nmpc, gauss_newton",
                 Box::new(
                     Nmpc::new(
                         &VehicleModel::of(&plant),
-                        lifted(NmpcSettings {
+                        NmpcSettings {
                             hessian: HessianKind::GaussNewton,
                             ..NmpcSettings::default()
-                        }),
+                        },
                     )
                     .unwrap(),
                 ),
@@ -209,10 +198,10 @@ fn results_tables() {
                 Box::new(
                     Nmpc::new(
                         &VehicleModel::of(&plant),
-                        lifted(NmpcSettings {
+                        NmpcSettings {
                             solver: SolverKind::Panoc,
                             ..NmpcSettings::default()
-                        }),
+                        },
                     )
                     .unwrap(),
                 ),

@@ -12,14 +12,10 @@ fn plant(road: Road) -> Plant {
     Plant::new(&VehicleConfig::default(), road).unwrap()
 }
 
-/// Default settings with the wall-clock budget lifted: it is a safety net against a slow
-/// machine, and these tests check the algorithm, so a preempted solve must not turn into a
-/// fallback (the budget tests set their budgets explicitly).
+/// Default settings: no wall-clock budget, so a preempted solve cannot turn into a fallback
+/// (the budget tests set their budgets explicitly).
 fn settings() -> NmpcSettings {
-    NmpcSettings {
-        time_budget_us: None,
-        ..NmpcSettings::default()
-    }
+    NmpcSettings::default()
 }
 
 fn input(p: &Plant, s: &PlantState, demand: f64) -> SensorFrame {
