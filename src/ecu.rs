@@ -10,8 +10,16 @@
 //!    torque goes to the friction brakes by β, as eq. 11 would place it) and back after, and
 //!    compensates a degraded motor: the torque it is measured not to deliver against the
 //!    supervisor's model of its response goes to friction as well;
-//! 4. runs traction control on the driven front axle for a drive demand;
-//! 5. sends one [`ActuatorCommand`] and updates the supervisor's model of the motor response.
+//! 4. slows a withdrawal of regeneration to the friction brakes' response
+//!    (`calibration.regen_withdrawal_follows_friction`, on by default): when the strategy
+//!    hands motor torque to friction faster than the hydraulic lag τ_h lets friction build up
+//!    (a slip cut-back on a wrong wheel speed, a hand-over), the motor keeps braking the part
+//!    of the demand its model of the friction brakes says is not there yet, within the motor's
+//!    limits and the fade and never above what it braked the period before, so that a
+//!    withdrawal never leaves the demand short (issue 10). Not under ABS, whose handover above
+//!    has its own rate, nor in the degraded mode;
+//! 5. runs traction control on the driven front axle for a drive demand;
+//! 6. sends one [`ActuatorCommand`] and updates the supervisor's model of the motor response.
 //!
 //! It sees the car only through [`SensorFrame`]s and its [`VehicleModel`]: it runs as well
 //! on recorded sensor data as in the closed loop.
@@ -42,8 +50,8 @@ pub struct EcuOutput {
     /// The command sent to the actuators (motor torque T_m, N·m, < 0 generating; front
     /// friction T_f1 ≥ 0, N·m).
     pub command: ActuatorCommand,
-    /// Regenerative motor command after the ABS handover, N·m ≤ 0 (0 without a braking
-    /// demand): the braking part of `command.motor_torque_nm`.
+    /// Regenerative motor command after the ABS handover and the withdrawal floor, N·m ≤ 0
+    /// (0 without a braking demand): the braking part of `command.motor_torque_nm`.
     pub motor_brake_nm: f64,
 }
 
@@ -57,6 +65,13 @@ pub struct BrakeEcu {
     /// Share of the drive torque let through by traction control, fraction.
     tcs: f64,
     fallbacks_seen: u64,
+    /// The ECU's model of the front friction torque the brakes deliver, N·m: the commands sent
+    /// through the brake's first-order lag and rate limit, one period at a time.
+    friction_model_nm: f64,
+    /// The regenerative motor command sent last period, N·m ≤ 0 (0 when not braking).
+    last_motor_brake_nm: f64,
+    /// `calibration.regen_withdrawal_follows_friction`.
+    withdrawal_follows_friction: bool,
 }
 
 impl BrakeEcu {
@@ -68,7 +83,31 @@ impl BrakeEcu {
             handover: 1.0,
             tcs: 1.0,
             fallbacks_seen: 0,
+            friction_model_nm: 0.0,
+            last_motor_brake_nm: 0.0,
+            withdrawal_follows_friction: model.calibration().regen_withdrawal_follows_friction,
         }
+    }
+
+    /// Regenerative motor torque magnitude (N·m ≥ 0, motor shaft) below which the motor may not
+    /// fall this period while regeneration is withdrawn: the wheel torque the friction brakes
+    /// are not expected to deliver yet, T_total − T_f,model/β (`friction_total_nm` = the
+    /// model's front friction at the period's end over β, eq. 9), converted to the motor
+    /// (|T_m| = T_wheel·η_g/i_t), and never more than the motor braked the period before
+    /// (the floor only slows a withdrawal, it never adds regeneration the strategy did not
+    /// use) nor more than the motor may give now ([`VehicleModel::max_regen_motor_torque`]:
+    /// envelope, BMS charge power, low-speed fade).
+    fn withdrawal_floor(&self, t_total_nm: f64, friction_total_nm: f64, frame: &SensorFrame) -> f64 {
+        let m = &self.model;
+        let gap = (t_total_nm - friction_total_nm).max(0.0);
+        if self.supervisor.motor_limited() {
+            // A motor seen not to achieve its command: its deficit already goes to friction.
+            return 0.0;
+        }
+        m.motor_for_wheel(gap)
+            .min(-self.last_motor_brake_nm)
+            .min(m.max_regen_motor_torque(frame))
+            .max(0.0)
     }
 
     /// The supervisor (its detections, its mode).
@@ -111,7 +150,7 @@ impl BrakeEcu {
             (self.handover + ABS_HANDOVER_IN_PER_S * dt).min(1.0)
         };
         let asked_motor = brake.motor_torque_nm.min(0.0);
-        let motor_brake = asked_motor * self.handover;
+        let mut motor_brake = asked_motor * self.handover;
         let withdrawn = m.motor_wheel_torque(motor_brake) - m.motor_wheel_torque(asked_motor);
         brake.friction_front_nm += beta * withdrawn.max(0.0);
         // Torque compensation: what the motor does not deliver of what the ECU's model of its
@@ -131,6 +170,18 @@ impl BrakeEcu {
             0.0
         };
         let braking = t_total > 0.0;
+        let friction_cmd = if braking {
+            brake.friction_front_nm.clamp(0.0, m.brake().max_front_torque_nm)
+        } else {
+            0.0
+        };
+        // The ECU's model of the delivered front friction at the end of the coming period.
+        let friction_next = m.brake().step(self.friction_model_nm, friction_cmd, dt);
+        if braking && self.withdrawal_follows_friction && !abs_now && !self.supervisor.degraded() {
+            motor_brake = motor_brake.min(-self.withdrawal_floor(t_total, friction_next / beta, frame));
+        }
+        self.friction_model_nm = friction_next;
+        self.last_motor_brake_nm = if braking { motor_brake } else { 0.0 };
         let command = ActuatorCommand {
             motor_torque_nm: if braking { motor_brake } else { traction },
             friction_front_nm: if braking { brake.friction_front_nm.max(0.0) } else { 0.0 },
@@ -203,6 +254,90 @@ mod tests {
         let out = period(&mut f, &mut ecu);
         assert!((out.command.motor_torque_nm + 0.01 * motor).abs() < 1e-9, "{out:?}");
         assert!(!ecu.supervisor().degraded());
+    }
+
+    /// The withdrawal floor: a slip cut-back (or a wheel-speed sensor reading low) makes
+    /// `series` hand its regeneration to friction at once; the ECU lets the motor go only as
+    /// fast as its model of the friction brake (τ_h = 80 ms, 30 000 N·m/s) builds up.
+    #[test]
+    fn a_withdrawal_of_regeneration_follows_the_friction_brakes_response() {
+        let (m, mut ecu, mut s) = setup();
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
+        let mut period = |f: &mut SensorFrame, ecu: &mut BrakeEcu| {
+            let out = ecu.control(f, 0.0, s.as_mut());
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+            out
+        };
+        let motor = 1000.0 * 0.97 / 8.28; // all regenerative: 117.15 N·m
+        for _ in 0..30 {
+            period(&mut f, &mut ecu);
+        }
+        // Front slip −0.15 = s_max: the cut-back factor drops to 0, series asks friction for
+        // 0.7·1000 N·m and the motor for nothing.
+        f.omega_front = 15.0 * (1.0 - 0.15) / m.tire_radius_m();
+        let out = period(&mut f, &mut ecu);
+        // The model's front friction after 10 ms: 700·(1 − e^(−0.01/0.08)) = 82.24 N·m, i.e.
+        // 117.49 N·m at both axles; the motor keeps (1000 − 117.49)·0.97/8.28 = 103.39 N·m.
+        let f1 = 700.0 * (1.0 - (-0.01f64 / 0.08).exp());
+        let floor = (1000.0 - f1 / 0.7) * 0.97 / 8.28;
+        assert!((floor - 103.39).abs() < 0.01, "{floor}");
+        assert!((out.command.motor_torque_nm + floor).abs() < 1e-9, "{out:?}");
+        assert!((out.command.friction_front_nm - 700.0).abs() < 1e-9, "{out:?}");
+        // Period by period the floor follows the friction's first-order response down.
+        let mut friction = f1;
+        let mut last = out;
+        for k in 2..=40 {
+            friction += (1.0 - (-0.01f64 / 0.08).exp()) * (700.0 - friction);
+            let out = period(&mut f, &mut ecu);
+            let expect = ((1000.0 - friction / 0.7) * 0.97 / 8.28).max(0.0);
+            assert!(
+                (out.command.motor_torque_nm + expect).abs() < 1e-6,
+                "period {k}: {out:?}, expected −{expect}"
+            );
+            last = out;
+        }
+        // After 5·τ_h the motor is down to 1 % of what it gave.
+        assert!(last.command.motor_torque_nm.abs() < 0.01 * motor, "{last:?}");
+        assert!(!ecu.supervisor().degraded());
+
+        // Off: the strategy's split goes through as it is.
+        let mut cfg = VehicleConfig::default();
+        cfg.calibration.regen_withdrawal_follows_friction = false;
+        let m = VehicleModel::new(&cfg, Road::Dry).unwrap();
+        let (mut ecu, mut s) = (BrakeEcu::new(&m), StrategyKind::Series.build(&m));
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        for _ in 0..30 {
+            ecu.control(&f, 0.0, s.as_mut());
+        }
+        f.omega_front = 15.0 * (1.0 - 0.15) / m.tire_radius_m();
+        assert_eq!(ecu.control(&f, 0.0, s.as_mut()).command.motor_torque_nm, 0.0);
+    }
+
+    /// The floor never adds regeneration: `friction` (no motor) and a rising demand stay as
+    /// the strategy asks, and under ABS the handover's own rate applies.
+    #[test]
+    fn the_withdrawal_floor_adds_no_regeneration_and_leaves_abs_alone() {
+        let (m, mut ecu, _) = setup();
+        let mut friction = StrategyKind::Friction.build(&m);
+        for k in 1..=30 {
+            let f = m.rolling_frame(15.0, 0.5, 100.0 * k as f64);
+            let out = ecu.control(&f, 0.0, friction.as_mut());
+            assert_eq!(out.command.motor_torque_nm, 0.0, "{out:?}");
+        }
+        // Regeneration at 117 N·m, then ABS on the front axle with the slip at s_max: the
+        // handover withdraws 10 % per period, the floor does not hold the motor.
+        let (m, mut ecu, mut s) = setup();
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
+        for _ in 0..30 {
+            let out = ecu.control(&f, 0.0, s.as_mut());
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+        }
+        assert!(!ecu.supervisor().motor_limited());
+        f.omega_front = 15.0 * (1.0 - 0.15) / m.tire_radius_m();
+        f.abs_active = [true, false];
+        assert_eq!(ecu.control(&f, 0.0, s.as_mut()).command.motor_torque_nm, 0.0);
     }
 
     #[test]

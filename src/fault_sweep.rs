@@ -54,6 +54,20 @@ pub struct SweepCase {
     pub detected_after_s: Option<f64>,
     /// Stopping distance, m, and the baseline's.
     pub stopping_distance_m: [f64; 2],
+    /// What a car braking with friction alone (the `friction` strategy, no fault) is short in
+    /// the same stop, s (more than 5 % of the demand, counted as above): the lag of its
+    /// hydraulic brakes behind the rising demand. A fault that leaves only friction braking
+    /// from brake onset on cannot do better than this.
+    pub friction_only_short_s: f64,
+}
+
+impl SweepCase {
+    /// Whether this case is short no longer than the friction-only car in the same stop (plus
+    /// one control period): a fault at or before brake onset that leaves the car braking as a
+    /// conventional one does.
+    pub fn within_friction_only(&self) -> bool {
+        self.excess_short_s <= self.friction_only_short_s + settings_dt() + 1e-9
+    }
 }
 
 /// The sweep's grid: faults (kind and severities), onsets, strategies, stops.
@@ -151,20 +165,33 @@ fn stop_run(
 /// Runs `grid` on `car` (in parallel over its cases with rayon); each case with its baseline.
 pub fn run(car: &VehicleConfig, grid: &SweepGrid, progress: &(dyn Fn() + Sync)) -> Result<Vec<SweepCase>> {
     use rayon::prelude::*;
-    let mut jobs = Vec::new();
+    let stop_spec = |kmh: f64, z: f64| StopSpec {
+        from_kmh: kmh,
+        intensity: z,
+        ..StopSpec::default()
+    };
+    // The friction-only car's own shortfall per stop (the reference for faults that leave
+    // friction alone braking).
+    let mut friction_only = Vec::new();
     for &(kmh, z) in &grid.stops {
+        let out = stop_run(car, &stop_spec(kmh, z), StrategyKind::Friction, Vec::new())?;
+        let n = shortfalls(&out.series)
+            .iter()
+            .zip(&out.series)
+            .filter(|((_, d), s)| d.is_some_and(|d| d > (1.0 - SHORT_SHARE) * s.demand_nm))
+            .count();
+        friction_only.push(n as f64 * settings_dt());
+    }
+    let mut jobs = Vec::new();
+    for (i, &(kmh, z)) in grid.stops.iter().enumerate() {
         for &k in &grid.strategies {
-            jobs.push((kmh, z, k));
+            jobs.push((kmh, z, k, friction_only[i]));
         }
     }
     let per_job: Vec<Result<Vec<SweepCase>>> = jobs
         .par_iter()
-        .map(|&(kmh, z, k)| {
-            let spec = StopSpec {
-                from_kmh: kmh,
-                intensity: z,
-                ..StopSpec::default()
-            };
+        .map(|&(kmh, z, k, friction_only_short_s)| {
+            let spec = stop_spec(kmh, z);
             let base = stop_run(car, &spec, k, Vec::new())?;
             let base_short = shortfalls(&base.series);
             // The baseline's braking phase by speed (falling): (v, shortfall) after onset.
@@ -229,6 +256,7 @@ pub fn run(car: &VehicleConfig, grid: &SweepGrid, progress: &(dyn Fn() + Sync)) 
                             out.summary.stop.as_ref().map_or(0.0, |s| s.stopping_distance_m),
                             base_dist,
                         ],
+                        friction_only_short_s,
                     });
                 }
             }

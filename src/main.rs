@@ -78,9 +78,14 @@ enum Command {
 
 #[derive(Args)]
 struct FaultsArgs {
-    /// Run the reduced grid (one stop, three onsets) instead of the full one.
+    /// Run the reduced grid (three onsets: during, just after and well after the demand ramp)
+    /// instead of the full one.
     #[arg(long)]
     reduced: bool,
+    /// Vehicle TOML (any subset of the keys of `vehicle --print-default`); default: the
+    /// embedded car.
+    #[arg(long, value_name = "FILE")]
+    vehicle: Option<PathBuf>,
     /// Output folder for faults.csv.
     #[arg(long, value_name = "DIR", default_value = "runs/faults")]
     out: PathBuf,
@@ -691,7 +696,7 @@ fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
 
 fn cmd_faults(a: FaultsArgs) -> Result<()> {
     use brakeblend::fault_sweep::{run, SweepGrid};
-    let car = VehicleConfig::default();
+    let car = load_vehicle(&a.vehicle, false)?;
     let grid = if a.reduced {
         SweepGrid::reduced()
     } else {
@@ -704,9 +709,17 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
     bar.finish_and_clear();
     cases.sort_by(|x, y| y.recovered_after_s.total_cmp(&x.recovered_after_s));
     let limit = 3.0 * car.brakes.time_constant_s;
-    let beyond = cases.iter().filter(|c| c.recovered_after_s > limit).count();
+    // Onsets and recovery ends are sums of 10 ms periods: compare with a round-off margin.
+    let late = |c: &brakeblend::fault_sweep::SweepCase| c.recovered_after_s > limit + 1e-9;
+    let ramp_end = brakeblend::settings::StopSpec::default().ramp_s;
+    let beyond = cases.iter().filter(|c| late(c)).count();
+    // Beyond 3·τ_h with the fault at or before the end of the demand ramp, but short no longer
+    // than a car braking with friction alone is in the same stop: a conventional car's lag.
+    let as_friction_only =
+        |c: &brakeblend::fault_sweep::SweepCase| c.onset_after_brake_s <= ramp_end && c.within_friction_only();
+    let conventional = cases.iter().filter(|c| late(c) && as_friction_only(c)).count();
     let mut csv = String::from(
-        "stop,strategy,fault,severity,onset_after_brake_s,excess_short_s,recovered_after_s,max_excess_nm,detected_after_s,stopping_distance_m,baseline_stopping_distance_m\n",
+        "stop,strategy,fault,severity,onset_after_brake_s,excess_short_s,recovered_after_s,max_excess_nm,detected_after_s,stopping_distance_m,baseline_stopping_distance_m,friction_only_short_s\n",
     );
     for c in &cases {
         let kind = serde_json::to_value(c.fault.kind).unwrap_or_default();
@@ -720,7 +733,7 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
             })
             .unwrap_or_default();
         csv.push_str(&format!(
-            "{},{},{},{},{},{:.3},{:.3},{:.1},{},{:.2},{:.2}\n",
+            "{},{},{},{},{},{:.3},{:.3},{:.1},{},{:.2},{:.2},{:.3}\n",
             c.stop,
             c.strategy,
             c.fault.kind.name(),
@@ -731,15 +744,31 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
             c.max_excess_nm,
             c.detected_after_s.map_or(String::new(), |d| format!("{d:.3}")),
             c.stopping_distance_m[0],
-            c.stopping_distance_m[1]
+            c.stopping_distance_m[1],
+            c.friction_only_short_s
         ));
     }
     brakeblend::output::write_atomic(&od.path().join("faults.csv"), csv.as_bytes())?;
     od.commit()?;
+    let mut reference: Vec<String> = Vec::new();
+    for c in &cases {
+        let r = format!("{} {:.2} s", c.stop, c.friction_only_short_s);
+        if !reference.contains(&r) {
+            reference.push(r);
+        }
+    }
+    reference.sort();
+    // The rest first, worst first.
+    cases.sort_by_key(|c| !late(c) || as_friction_only(c));
     say!(
-        "{} cases in {:.0} s: {beyond} recover later than 3·τ_h = {limit:.2} s after the onset; worst {}:",
+        "{} cases in {:.0} s: {beyond} recover later than 3·τ_h = {limit:.2} s after the onset.\n  \
+         {conventional} of them start at or before the end of the {ramp_end} s demand ramp and are short no longer \
+         than a car braking with friction alone is in the same stop ({}): a conventional car's brake lag.\n  \
+         The other {}; worst {} of all:",
         cases.len(),
         t.elapsed().as_secs_f64(),
+        reference.join(", "),
+        beyond - conventional,
         a.worst.min(cases.len())
     );
     say!("| stop | strategy | fault | onset after brake s | short beyond baseline s | recovered after s | max missing N·m | detected after s |");

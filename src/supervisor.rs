@@ -98,6 +98,12 @@ impl Supervisor {
         self.degraded
     }
 
+    /// Whether the motor has been seen not to achieve its command (two periods beyond the
+    /// tolerance): from then on its deficit goes to friction.
+    pub fn motor_limited(&self) -> bool {
+        self.motor_limited
+    }
+
     /// The regenerative motor torque the motor is missing now, N·m ≥ 0 (motor shaft): the
     /// ECU's model of its response to the commands sent minus what `input` measures, once the
     /// motor has been seen not to achieve its command (two periods beyond the tolerance);

@@ -68,7 +68,8 @@ fn every_fault_scenario_keeps_braking_for_every_strategy() {
 
 /// Issue 10's fault sweep, reduced (both stops, every fault kind and strategy, onsets during
 /// the demand ramp, just after it and mid-stop), each case against the same stop without the
-/// fault at the same speed (src/fault_sweep.rs).
+/// fault at the same speed (src/fault_sweep.rs). Every kind is checked: actuator and detected
+/// sensor faults by their recovery time, undetected sensor errors by the braking they cost.
 #[test]
 fn the_reduced_fault_sweep_recovers_actuator_faults_within_the_friction_response() {
     use brakeblend::fault_sweep::{run, SweepGrid};
@@ -92,26 +93,37 @@ fn the_reduced_fault_sweep_recovers_actuator_faults_within_the_friction_response
                 | FaultKind::SensorNan { .. }
                 | FaultKind::WheelSpeedStuck { .. }
         );
-        if !actuator {
-            continue;
-        }
-        // After the ramp a degraded or failed motor (and the detected sensor faults) is made
-        // up by friction within its own response: 3·τ_h and one control period. Before,
-        // friction alone lags the rising demand (the baseline's motor does not), up to 0.7 s.
-        let limit = if c.onset_after_brake_s >= 0.3 {
-            tau3 + period + 1e-9
-        } else {
-            0.7
-        };
-        assert!(
-            c.recovered_after_s <= limit,
-            "{} {} {:?} at {:+} s: short beyond the baseline until {} s after the onset (limit {limit} s)",
-            c.stop,
-            c.strategy,
-            c.fault.kind,
-            c.onset_after_brake_s,
-            c.recovered_after_s
+        let tag = format!(
+            "{} {} {:?} at {:+} s: short beyond the baseline for {} s, until {} s after the onset",
+            c.stop, c.strategy, c.fault.kind, c.onset_after_brake_s, c.excess_short_s, c.recovered_after_s
         );
+        if c.onset_after_brake_s < 0.3 {
+            // At or during the ramp a fault can leave friction alone braking the rising demand
+            // (the baseline's motor does not lag): never worse than the friction-only car in
+            // the same stop, plus the period a detection takes.
+            assert!(
+                c.within_friction_only(),
+                "{tag}; friction-only {} s",
+                c.friction_only_short_s
+            );
+        } else if actuator {
+            // After the ramp a degraded or failed motor (and the detected sensor faults) is
+            // made up by friction within its own response: 3·τ_h and one control period.
+            assert!(c.recovered_after_s <= tau3 + period + 1e-9, "{tag}");
+        } else {
+            // Wheel-speed and speed-estimate errors the ECU may never detect: the blending
+            // then works on wrong slips, but a withdrawal of regeneration follows the friction
+            // brake's response, so braking is never starved: at most two periods short beyond
+            // the baseline with `series` and `nmpc` (a speed estimate 20 % low moves the regen
+            // fade's hand-over above 3 m/s), and with `parallel`, which by SPEC §5 does not make
+            // up a motor shortfall, less than 3·τ_h in all.
+            let bound = if c.strategy == "parallel" {
+                tau3
+            } else {
+                2.0 * period + 1e-9
+            };
+            assert!(c.excess_short_s <= bound, "{tag}");
+        }
     }
     // A capped motor is compensated, not dropped: even a 200 N·m cap on the 0.8 g stop, which
     // the ECU detects late (the deficit is within the mismatch tolerance for a while), loses
@@ -126,4 +138,33 @@ fn the_reduced_fault_sweep_recovers_actuator_faults_within_the_friction_response
         })
         .unwrap();
     assert!(capped.recovered_after_s <= tau3, "{capped:?}");
+}
+
+/// What the withdrawal floor (`calibration.regen_withdrawal_follows_friction`) is for: with
+/// 1 rad/s of noise on the front wheel speed, which the ECU does not detect, `series` cuts its
+/// regeneration back on every apparent slip excursion. Without the floor each cut leaves the
+/// demand short while friction builds up (0.79 s in all in this stop when it was measured);
+/// with it, not once beyond the baseline.
+#[test]
+fn an_undetected_noisy_wheel_speed_starves_braking_only_without_the_withdrawal_floor() {
+    use brakeblend::fault::Axle;
+    use brakeblend::fault_sweep::{run, SweepGrid};
+    let grid = SweepGrid {
+        faults: vec![FaultKind::WheelSpeedNoise {
+            axle: Axle::Front,
+            std_radps: 1.0,
+            seed: 3,
+        }],
+        onsets_s: vec![0.15],
+        strategies: vec![StrategyKind::Series],
+        stops: vec![(80.0, 0.3)],
+    };
+    let mut car = VehicleConfig::default();
+    let with = run(&car, &grid, &|| {}).unwrap();
+    car.calibration.regen_withdrawal_follows_friction = false;
+    let without = run(&car, &grid, &|| {}).unwrap();
+    assert_eq!((with.len(), without.len()), (1, 1));
+    assert!(with[0].detected_after_s.is_none() && without[0].detected_after_s.is_none());
+    assert!(with[0].excess_short_s <= 1e-9, "{:?}", with[0]);
+    assert!(without[0].excess_short_s > 0.5, "{:?}", without[0]);
 }

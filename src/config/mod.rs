@@ -273,6 +273,10 @@ pub struct Calibration {
     pub series_slip_threshold_fraction: f64,
     /// Series strategy: recovery rate of the cut-back factor, 1/s (2.0).
     pub series_recovery_rate_per_s: f64,
+    /// Brake ECU: a withdrawal of regeneration follows the friction brakes' response (the
+    /// motor keeps braking what the lagging friction has not built up yet; `ecu` module docs).
+    /// Off: the strategy's split goes to the actuators as it is (true).
+    pub regen_withdrawal_follows_friction: bool,
 }
 
 impl Calibration {
@@ -291,6 +295,7 @@ impl Default for Calibration {
             parallel_regen_share: 0.5,
             series_slip_threshold_fraction: 0.6,
             series_recovery_rate_per_s: 2.0,
+            regen_withdrawal_follows_friction: true,
         }
     }
 }
