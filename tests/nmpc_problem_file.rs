@@ -109,3 +109,35 @@ fn bad_files_name_the_file_and_the_field() {
     let e = err(&with(v, &["demand_nm"], "lots".into()));
     assert!(e.contains("problem.json") && e.contains("line"), "{e}");
 }
+
+/// A problem with every cost parameter at its bound (and the state and demand at theirs)
+/// still gives finite numbers: the bounds of `NmpcSettings::validate_in` do what they say
+/// (issue 10: weights of 1e308 used to end every solve `not_finite`, with exit 0).
+#[test]
+fn a_solve_with_every_cost_parameter_at_its_bound_stays_finite() {
+    use brakeblend::optimizer::settings::{MAX_PENALTY, MAX_WEIGHT};
+    let mut p: serde_json::Value = serde_json::from_str(&example_json()).unwrap();
+    for w in ["w_u", "w_s", "w_p"] {
+        p["weights"][w] = MAX_WEIGHT.into();
+    }
+    p["solver"]["slip_penalty"] = MAX_PENALTY.into();
+    p["solver"]["current_penalty"] = MAX_PENALTY.into();
+    p["solver"]["smoothing_nm"] = 1e-6.into();
+    p["solver"]["penalty_smoothing"] = 1e-9.into();
+    p["state"]["v_mps"] = 100.0.into();
+    p["state"]["omega_front_radps"] = 100.0.into();
+    p["state"]["omega_rear_radps"] = 400.0.into();
+    p["demand_nm"] = 100_000.0.into();
+    let sol = solve_str(&p.to_string(), "extreme.json").unwrap();
+    assert_ne!(sol.status, "not_finite", "{sol:?}");
+    assert!(sol
+        .motor_torque_nm
+        .iter()
+        .chain(&sol.friction_front_nm)
+        .all(|x| x.is_finite()));
+    assert!(sol.projected_gradient.is_finite(), "{sol:?}");
+    // One past a bound is refused, naming the key and the file.
+    p["weights"]["w_u"] = 1e308.into();
+    let e = solve_str(&p.to_string(), "extreme.json").unwrap_err().to_string();
+    assert!(e.contains("extreme.json") && e.contains("`weights.w_u`"), "{e}");
+}

@@ -134,6 +134,11 @@ impl Default for NmpcSettings {
 /// A finite value that passes its range check, else an error naming the key.
 use crate::config::check as finite;
 
+/// Largest cost weight w_u, w_s, w_p accepted (see [`NmpcSettings::validate_in`]).
+pub const MAX_WEIGHT: f64 = 1e6;
+/// Largest soft-constraint penalty ρ accepted.
+pub const MAX_PENALTY: f64 = 1e9;
+
 impl NmpcSettings {
     /// Checks every field; the error names it (source "nmpc settings").
     pub fn validate(&self) -> Result<()> {
@@ -157,37 +162,53 @@ impl NmpcSettings {
             self.dt_s > 0.0 && self.dt_s <= MAX_DT_S,
             "in (0, 0.1] s",
         )?;
+        // Upper bounds keep every cost term finite for any state the problem admits (|ΔT_m|
+        // ≤ 2·10⁴ N·m, P_reg ≤ 10⁶ W, squared constraint terms ≤ 10⁴): a cost of ≈ 10³⁰⁸ would
+        // overflow and the solve end `not_finite`. Each bound is far beyond any useful weight.
         let w = &self.weights;
-        finite(file, &k("weights.w_u"), w.w_u, w.w_u >= 0.0, ">= 0")?;
-        finite(file, &k("weights.w_s"), w.w_s, w.w_s >= 0.0, ">= 0")?;
-        finite(file, &k("weights.w_p"), w.w_p, w.w_p >= 0.0, ">= 0")?;
+        let weight = |v: f64| (0.0..=MAX_WEIGHT).contains(&v);
+        finite(
+            file,
+            &k("weights.w_u"),
+            w.w_u,
+            weight(w.w_u),
+            "in [0, 1e6] (per N·m of |ΔT_m|)",
+        )?;
+        finite(file, &k("weights.w_s"), w.w_s, weight(w.w_s), "in [0, 1e6] (per slip²)")?;
+        finite(
+            file,
+            &k("weights.w_p"),
+            w.w_p,
+            weight(w.w_p),
+            "in [0, 1e6] (per W of regeneration)",
+        )?;
         finite(
             file,
             &k("smoothing_nm"),
             self.smoothing_nm,
-            self.smoothing_nm > 0.0,
-            "> 0",
+            (1e-6..=1e3).contains(&self.smoothing_nm),
+            "in [1e-6, 1000] N·m (the smooth |ΔT_m| = √(ΔT² + ε²) − ε; a smaller ε² underflows)",
         )?;
         finite(
             file,
             &k("slip_penalty"),
             self.slip_penalty,
-            self.slip_penalty >= 0.0,
-            ">= 0",
+            (0.0..=MAX_PENALTY).contains(&self.slip_penalty),
+            "in [0, 1e9]",
         )?;
         finite(
             file,
             &k("current_penalty"),
             self.current_penalty,
-            self.current_penalty >= 0.0,
-            ">= 0",
+            (0.0..=MAX_PENALTY).contains(&self.current_penalty),
+            "in [0, 1e9]",
         )?;
         finite(
             file,
             &k("penalty_smoothing"),
             self.penalty_smoothing,
-            self.penalty_smoothing > 0.0,
-            "> 0 (the smooth max(y, 0) of the soft constraints divides by it)",
+            (1e-9..=1.0).contains(&self.penalty_smoothing),
+            "in [1e-9, 1] (the smooth max(y, 0) of the soft constraints divides by it; y is a fraction of its limit)",
         )?;
         finite(
             file,
@@ -219,7 +240,13 @@ impl NmpcSettings {
                 "> 0 µs (or absent: no wall-clock budget)",
             )?;
         }
-        finite(file, &k("tolerance"), self.tolerance, self.tolerance > 0.0, "> 0")?;
+        finite(
+            file,
+            &k("tolerance"),
+            self.tolerance,
+            self.tolerance > 0.0 && self.tolerance <= 1.0,
+            "in (0, 1] (projected-gradient norm; looser accepts a warm start that is not an optimum)",
+        )?;
         Ok(())
     }
 
@@ -238,6 +265,42 @@ impl NmpcSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Upper bounds (issue 10): a weight or penalty of 1e308 made every solve `not_finite`.
+    /// Each bound is accepted, one step past it is refused with the key named (that a solve at
+    /// all the bounds at once stays finite: `tests/nmpc_problem_file.rs`).
+    #[test]
+    fn every_cost_parameter_has_an_upper_bound_that_keeps_the_cost_finite() {
+        type Set = fn(&mut NmpcSettings, f64);
+        let cases: [(&str, Set, f64, f64); 8] = [
+            ("weights.w_u", |s, v| s.weights.w_u = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
+            ("weights.w_s", |s, v| s.weights.w_s = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
+            ("weights.w_p", |s, v| s.weights.w_p = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
+            (
+                "slip_penalty",
+                |s, v| s.slip_penalty = v,
+                MAX_PENALTY,
+                1.01 * MAX_PENALTY,
+            ),
+            (
+                "current_penalty",
+                |s, v| s.current_penalty = v,
+                MAX_PENALTY,
+                1.01 * MAX_PENALTY,
+            ),
+            ("smoothing_nm", |s, v| s.smoothing_nm = v, 1e-6, 0.99e-6),
+            ("penalty_smoothing", |s, v| s.penalty_smoothing = v, 1e-9, 0.99e-9),
+            ("tolerance", |s, v| s.tolerance = v, 1.0, 1.01),
+        ];
+        for (key, set, ok, bad) in cases {
+            let mut s = NmpcSettings::default();
+            set(&mut s, ok);
+            s.validate().unwrap_or_else(|e| panic!("{key} = {ok}: {e}"));
+            set(&mut s, bad);
+            let e = s.validate().unwrap_err().to_string();
+            assert!(e.contains(&format!("`{key}`")), "{e}");
+        }
+    }
 
     #[test]
     fn defaults_validate_and_bad_fields_are_named() {
