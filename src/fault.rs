@@ -249,8 +249,53 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<Fault>> {
     f.fault
         .into_iter()
         .enumerate()
-        .map(|(i, e)| e.into_fault(file, i))
+        .map(|(i, e)| {
+            // A bad value is named with its line (`faults.toml:4`), as an editor shows it.
+            e.into_fault(file, i).map_err(|err| match err {
+                Error::Invalid { file, key, message } => match entry_line(text, i, &key) {
+                    Some(n) => Error::Invalid {
+                        file: format!("{file}:{n}"),
+                        key,
+                        message,
+                    },
+                    None => Error::Invalid { file, key, message },
+                },
+                other => other,
+            })
+        })
         .collect()
+}
+
+/// The 1-based line of the field of `key` (`fault[i].field`) inside the `index`-th (0-based)
+/// `[[fault]]` table of `text`, if the file gives it there; else the table's header line.
+fn entry_line(text: &str, index: usize, key: &str) -> Option<usize> {
+    let field = key.rsplit_once('.').map(|(_, f)| f)?;
+    let mut seen = None;
+    let mut header = None;
+    for (n, line) in text.lines().enumerate() {
+        let l = line.trim();
+        if l.starts_with("[[") && l.trim_start_matches("[[").trim_end_matches("]]").trim() == "fault" {
+            seen = Some(seen.map_or(0, |k| k + 1));
+            if seen == Some(index) {
+                header = Some(n + 1);
+            }
+            continue;
+        }
+        if l.starts_with('[') {
+            if seen == Some(index) {
+                break;
+            }
+            continue;
+        }
+        if seen == Some(index) {
+            if let Some((k, _)) = l.split_once('=') {
+                if k.trim() == field {
+                    return Some(n + 1);
+                }
+            }
+        }
+    }
+    header
 }
 
 /// Reads a fault schedule file.
@@ -370,6 +415,19 @@ impl Sensors {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_bad_value_is_named_with_its_line_in_its_own_entry() {
+        // The second entry's cap_nm (line 8), not the first entry's (line 4).
+        let text = "[[fault]]\nkind = \"motor_capped\"\nat_s = 1.0\ncap_nm = 40.0\n\
+                    [[fault]]\nkind = \"motor_capped\"\nat_s = 2.0\ncap_nm = -5.0\n";
+        let e = parse(text, "f.toml").unwrap_err().to_string();
+        assert!(e.contains("f.toml:8") && e.contains("`fault[1].cap_nm`"), "{e}");
+        // A missing field names its entry's header line.
+        let text = "[[fault]]\nkind = \"charge_refused\"\nat_s = 1.0\n[[fault]]\nkind = \"motor_capped\"\nat_s = 1.0\n";
+        let e = parse(text, "f.toml").unwrap_err().to_string();
+        assert!(e.contains("f.toml:4") && e.contains("`fault[1].cap_nm`"), "{e}");
+    }
 
     #[test]
     fn parses_every_kind_and_names_bad_fields() {
