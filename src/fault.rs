@@ -251,17 +251,8 @@ pub fn parse(text: &str, file: &str) -> Result<Vec<Fault>> {
         .enumerate()
         .map(|(i, e)| {
             // A bad value is named with its line (`faults.toml:4`), as an editor shows it.
-            e.into_fault(file, i).map_err(|err| match err {
-                Error::Invalid { file, key, message } => match entry_line(text, i, &key) {
-                    Some(n) => Error::Invalid {
-                        file: format!("{file}:{n}"),
-                        key,
-                        message,
-                    },
-                    None => Error::Invalid { file, key, message },
-                },
-                other => other,
-            })
+            e.into_fault(file, i)
+                .map_err(|err| crate::config::with_line(err, |key| entry_line(text, i, key)))
         })
         .collect()
 }

@@ -502,6 +502,22 @@ pub(crate) fn short(x: f64) -> String {
     }
 }
 
+/// `e` with its file named as `file:line` when it is an invalid value whose key `line` finds
+/// in the file (as an editor shows it); any other error unchanged.
+pub(crate) fn with_line(e: Error, line: impl FnOnce(&str) -> Option<usize>) -> Error {
+    match e {
+        Error::Invalid { file, key, message } => match line(&key) {
+            Some(n) => Error::Invalid {
+                file: format!("{file}:{n}"),
+                key,
+                message,
+            },
+            None => Error::Invalid { file, key, message },
+        },
+        other => other,
+    }
+}
+
 /// The 1-based line of `key` (dotted, e.g. `body.mass_kg`, `roads.dry.b`,
 /// `battery.ocv_cell_v[3]`) in TOML `text`, if the file gives it: the `key = ...` line under
 /// its `[section]` header.
@@ -597,17 +613,7 @@ impl VehicleConfig {
             message: e.to_string().trim_end().to_string(),
         })?;
         // A value the file gives is named with its line (`car.toml:7`), as an editor shows it.
-        cfg.validate(file).map_err(|e| match e {
-            Error::Invalid { file, key, message } => match line_of(text, &key) {
-                Some(n) => Error::Invalid {
-                    file: format!("{file}:{n}"),
-                    key,
-                    message,
-                },
-                None => Error::Invalid { file, key, message },
-            },
-            other => other,
-        })?;
+        cfg.validate(file).map_err(|e| with_line(e, |key| line_of(text, key)))?;
         Ok(cfg)
     }
 
