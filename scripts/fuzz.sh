@@ -2,7 +2,7 @@
 # Fuzzes the parsers for a bounded time (issue 5): scripts/fuzz.sh [SECONDS] [TARGET...]
 #
 #   SECONDS  time per target (default 60)
-#   TARGET   any of cycle_csv vehicle_toml loss_map_csv problem_json (default: all four)
+#   TARGET   any of cycle_csv vehicle_toml loss_map_csv problem_json fault_toml cli_args (default: all)
 #
 # Works on the stable toolchain: cargo-fuzz passes nightly-only rustc flags (-Zsanitizer=...),
 # which RUSTC_BOOTSTRAP=1 lets stable rustc accept. The exact command per target is
@@ -18,7 +18,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-all=(cycle_csv vehicle_toml loss_map_csv problem_json)
+all=(cycle_csv vehicle_toml loss_map_csv problem_json fault_toml cli_args)
 secs=${1:-60}
 if ! [[ $secs =~ ^[0-9]+$ ]] || [[ $secs -eq 0 ]]; then
     echo "usage: $0 [SECONDS] [TARGET...]; SECONDS must be a whole number > 0" >&2

@@ -171,7 +171,16 @@ fn the_plant_knows_nothing_of_strategies_or_the_loop() {
 
 #[test]
 fn the_library_uses_no_cli_crate_outside_the_cli_feature() {
+    // The command-line module itself exists only with the feature.
+    let lib = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/src/lib.rs")).unwrap();
+    assert!(
+        lib.contains("#[cfg(feature = \"cli\")]\npub mod cli;"),
+        "src/lib.rs must declare `pub mod cli;` under #[cfg(feature = \"cli\")]"
+    );
     for (m, code) in modules() {
+        if top(&m) == "cli" {
+            continue;
+        }
         for (i, line) in code.lines().enumerate() {
             for krate in ["clap::", "indicatif::"] {
                 if line.contains(krate) {

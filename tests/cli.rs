@@ -447,3 +447,28 @@ fn a_closed_pipe_is_not_a_panic() {
     let o = child.wait_with_output().unwrap();
     assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
 }
+
+/// `cli::check_args` (the CLI fuzz target's entry point) goes through the program's own
+/// validation without running or writing anything.
+#[test]
+fn check_args_validates_a_command_line_without_running_it() {
+    use brakeblend::cli::check_args;
+    let dir = std::env::temp_dir().join(format!("bb-check-args-{}", std::process::id()));
+    let out = dir.join("never");
+    let o = out.to_str().unwrap();
+    check_args(["brakeblend", "run", "--strategy", "nmpc", "--horizon", "5", "--out", o]).unwrap();
+    check_args(["brakeblend", "stop", "--from-kmh", "100", "--road", "wet", "--out", o]).unwrap();
+    check_args(["brakeblend", "suite", "--scenarios", "stop,stop-wet", "--out", o]).unwrap();
+    assert!(!out.exists(), "check_args wrote {}", out.display());
+    let err = |args: &[&str]| {
+        let mut v = vec!["brakeblend"];
+        v.extend_from_slice(args);
+        check_args(v).unwrap_err().to_string()
+    };
+    assert!(err(&["stop", "--from-kmh", "300"]).contains("top speed"));
+    assert!(err(&["run", "--weights", "1e308,1,1"]).contains("nmpc.weights.w_u"));
+    assert!(err(&["suite", "--scenarios", "stop,stop"]).contains("more than once"));
+    assert!(err(&["run", "--plant-dt", "NaN"]).contains("plant"));
+    assert!(err(&["bench", "--runs", "0"]).contains("--runs"));
+    assert!(err(&["fly"]).contains("fly"));
+}

@@ -21,14 +21,11 @@ fuzz_target!(|data: &[u8]| {
     let Ok(out) = solve_str(&text, "fuzz.json") else {
         return;
     };
-    assert!(out["status"].is_string(), "no status: {out}");
-    let lo = out["bounds"]["motor_torque_min_nm"]
-        .as_f64()
-        .expect("a finite lower bound");
-    assert!(lo <= 0.0, "lower bound {lo} > 0");
-    for t in out["motor_torque_nm"].as_array().expect("a plan") {
-        let t = t.as_f64().unwrap_or(f64::NAN);
+    assert!(!out.status.is_empty(), "no status: {out:?}");
+    let lo = out.bounds.motor_torque_min_nm;
+    assert!(lo.is_finite() && lo <= 0.0, "lower bound {lo}");
+    for &t in &out.motor_torque_nm {
         let tol = 1e-9 * lo.abs().max(1.0);
-        assert!(t >= lo - tol && t <= 0.0, "T_m = {t} outside [{lo}, 0]: {out}");
+        assert!(t >= lo - tol && t <= 0.0, "T_m = {t} outside [{lo}, 0]: {out:?}");
     }
 });

@@ -847,4 +847,178 @@ mod tests {
             o.motor_torque_nm
         );
     }
+
+    /// One step's energy audit (SPEC §6, as `metrics` books it): motor work at the wheel −
+    /// (ΔE_kin + ΔE_rot + aero + rolling + grade + friction + slip + the two constraint
+    /// terms), J.
+    fn step_residual(p: &Plant, before: &PlantState, after: &PlantState, o: &StepOutputs, dt: f64) -> f64 {
+        let d_kin = p.kinetic_energy(after) - p.kinetic_energy(before);
+        let d_rot = p.rotational_energy(after) - p.rotational_energy(before);
+        let rest = o.power_aero_w
+            + o.power_rolling_w
+            + o.power_grade_w
+            + o.power_friction_front_w
+            + o.power_friction_rear_w
+            + o.power_slip_w
+            + o.power_standstill_clamp_w
+            + o.power_wheel_hold_w;
+        o.power_motor_wheel_w * dt - (d_kin + d_rot + rest * dt)
+    }
+
+    /// The energies and accessors by hand (mutation testing: nothing else in the plant's own
+    /// tests reads them): ½·m·v², ½·(J₁ω₁² + J₂ω₂²) with J₁ = 2·J_w + J_rotor·i_t² and
+    /// J₂ = 2·J_w, the road's slip limit before and after a change of road, the motor torque
+    /// for a wheel torque both ways through the gear, the BMS charge limit, time and distance.
+    #[test]
+    fn energies_accessors_and_the_clock_by_hand() {
+        // Not the default car, so that `config()` returning a default one would show.
+        let mut cfg = VehicleConfig::default();
+        cfg.body.mass_kg += 100.0;
+        let mut p = plant(&cfg);
+        assert_eq!(p.config(), &cfg);
+        let mut s = p.rolling_state(10.0, 0.5);
+        s.omega_front = 30.0;
+        s.omega_rear = 20.0;
+        let (m, jw, jr, i) = (
+            cfg.body.mass_kg,
+            cfg.wheels.wheel_inertia_kgm2,
+            cfg.driveline.rotor_inertia_kgm2,
+            cfg.driveline.gear_ratio,
+        );
+        assert!((p.kinetic_energy(&s) - 0.5 * m * 100.0).abs() < 1e-9);
+        let rot = 0.5 * ((2.0 * jw + jr * i * i) * 900.0 + 2.0 * jw * 400.0);
+        assert!(
+            (p.rotational_energy(&s) - rot).abs() < 1e-9,
+            "{} vs {rot}",
+            p.rotational_energy(&s)
+        );
+        assert_eq!(p.slip_limit(), cfg.roads.dry.slip_limit);
+        p.set_road(Road::Wet);
+        assert_eq!(p.slip_limit(), cfg.roads.wet.slip_limit);
+        assert_ne!(cfg.roads.wet.slip_limit, cfg.roads.dry.slip_limit);
+        // The tyre changed with the road: the wet set's peak factor D at the slip of its peak.
+        assert!(p.tire.mu(-0.3).abs() < cfg.roads.dry.d);
+        // Driving: T_m = T_wheel/(i_t·η_g); generating: |T_m| = |T_wheel|·η_g/i_t.
+        let eta = cfg.driveline.efficiency;
+        assert!((p.motor_torque_for_wheel(1000.0) - 1000.0 / (i * eta)).abs() < 1e-9);
+        assert!((p.motor_torque_for_wheel(-1000.0) + 1000.0 * eta / i).abs() < 1e-9);
+        // SOC 0.5 at 25 °C: a third of the way from the table's 1.0 at SOC 0.4 to 0.8 at 0.7,
+        // of 360 A: 336 A (the cell-voltage limit, (403.2 − 358.9 V)/0.1 Ω ≈ 443 A, does not bind).
+        assert!(
+            (p.charge_current_limit(0.5) - 336.0).abs() < 1e-9,
+            "{}",
+            p.charge_current_limit(0.5)
+        );
+        // The clock and the odometer: 250 steps of 1 ms at a steady 10 m/s ≈ 2.5 m.
+        let cmd = ActuatorCommand::default();
+        let mut s = p.rolling_state(10.0, 0.5);
+        for _ in 0..250 {
+            p.step(&mut s, &cmd, 1e-3);
+        }
+        assert!((s.time_s - 0.25).abs() < 1e-12, "{}", s.time_s);
+        assert!((s.position_m - 2.5).abs() < 0.01, "{}", s.position_m);
+    }
+
+    /// The slip-speed factor at exactly the slip-speed floor is 1, as below it: the slip's
+    /// denominator is the floor there (`tire::slip`), which does not move with v.
+    #[test]
+    fn the_slip_speed_factor_is_one_at_and_below_the_floor() {
+        assert_eq!(slip_speed_factor(-0.2, tire::SLIP_SPEED_FLOOR_MPS), 1.0);
+        assert_eq!(slip_speed_factor(-0.2, 0.1), 1.0);
+        assert!((slip_speed_factor(-0.2, 10.0) - 0.8).abs() < 1e-15);
+    }
+
+    /// A wheel that locks within the step (SPEC §2): it ends at ω = 0, its tyre force is the
+    /// linearised force of a locked wheel, F = F⁰ − c·R·ω⁰ − c·k·Δv, and the friction applied
+    /// is the torque the lock needs, J·Δω/Δt = T_other − T_f − R·F with Δω = −ω⁰, within
+    /// [0, T_f]; then the wheel-hold audit term is 0. From slip −0.93, past the μ peak, where
+    /// wheels lock (on the stable side the linearisation's stiffness resists a lock within
+    /// one step: from slip −0.1 at 2 m/s even 8000 N·m over 10 ms leaves it at −0.55).
+    #[test]
+    fn a_wheel_locking_within_a_step_is_held_by_the_torque_the_lock_needs() {
+        let mut p = plant(&VehicleConfig::default());
+        p.set_abs(false);
+        let r = p.tire_radius_m;
+        let (v, w, t_f, dt) = (3.0, 0.2, 6000.0, 1e-3);
+        let mut s = p.rolling_state(v, 0.5);
+        s.omega_front = w;
+        s.friction_front_nm = t_f;
+        let before = s;
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 0.0,
+            friction_front_nm: t_f,
+        };
+        let t0 = p.tyre_linearisation(v, [tire::slip(w, r, v), 0.0]);
+        let o = p.step(&mut s, &cmd, dt);
+        assert_eq!(s.omega_front, 0.0, "the front wheel did not lock from {w} rad/s: {o:?}");
+        let dv = s.v_mps - before.v_mps;
+        let (f0, c, k) = (t0.f0[0], t0.c[0], t0.k[0]);
+        let f_locked = f0 - c * r * w - c * k * dv;
+        assert!(
+            (o.tire_force_n[0] - f_locked).abs() < 1e-6 * f0.abs(),
+            "{} vs {f_locked} (c = {c})",
+            o.tire_force_n[0]
+        );
+        let needed = -r * o.tire_force_n[0] + p.inertia_front * w / dt;
+        assert!(needed > 0.0 && needed < t_f, "{needed}");
+        assert!(
+            (o.friction_front_nm - needed).abs() < 1e-6,
+            "{} vs {needed}",
+            o.friction_front_nm
+        );
+        assert!(o.power_wheel_hold_w.abs() < 1e-6, "{}", o.power_wheel_hold_w);
+    }
+
+    /// The standstill term of the audit carries the energy the v ≥ 0 clamp takes: friction
+    /// stops the car within one 10 ms step from 0.02 m/s; the term is far larger than what
+    /// the step's audit leaves over, so with its sign or scale wrong the audit would not close.
+    #[test]
+    fn the_standstill_term_closes_a_single_steps_audit() {
+        let p = plant(&VehicleConfig::default());
+        let dt = 1e-2;
+        let mut s = p.rolling_state(0.02, 0.5);
+        s.friction_front_nm = 3000.0;
+        let before = s;
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 0.0,
+            friction_front_nm: 3000.0,
+        };
+        let o = p.step(&mut s, &cmd, dt);
+        assert_eq!(s.v_mps, 0.0, "{o:?}");
+        let clamp = o.power_standstill_clamp_w * dt;
+        let res = step_residual(&p, &before, &s, &o, dt);
+        assert!(clamp.abs() > 1e-4, "standstill work {clamp} J: {o:?}");
+        assert!(
+            res.abs() < 0.1 * clamp.abs(),
+            "residual {res} J against standstill {clamp} J: {o:?}"
+        );
+    }
+
+    /// Free rolling on a 10 % grade, 1 s at 1 ms: the speed change matches the road loads by
+    /// hand, m_eff·dv/dt = −(½ρC_dA_F·v² + f_r·m·g·cosθ + m·g·sinθ) with m_eff = m + ΣJ/R²,
+    /// integrated in 1 ms Euler steps, downhill and uphill.
+    #[test]
+    fn free_rolling_on_a_grade_follows_the_road_loads_by_hand() {
+        for grade in [10.0, -10.0] {
+            let mut cfg = VehicleConfig::default();
+            cfg.body.grade_pct = grade;
+            let p = plant(&cfg);
+            let b = &p.body;
+            let m_eff = b.mass_kg + (p.inertia_front + p.inertia_rear) / (p.tire_radius_m * p.tire_radius_m);
+            let (mut v_hand, mut s) = (15.0, p.rolling_state(15.0, 0.5));
+            for _ in 0..1000 {
+                let f = b.aero_force(v_hand) + b.rolling_force(v_hand) + b.grade_force();
+                v_hand -= f / m_eff * 1e-3;
+                p.step(&mut s, &ActuatorCommand::default(), 1e-3);
+            }
+            let dv_hand = v_hand - 15.0;
+            // Downhill (grade < 0) the car speeds up by ≈ 0.9 m/s, uphill it slows by ≈ 1.1.
+            assert!(dv_hand.abs() > 0.5, "{dv_hand}");
+            assert!(
+                (s.v_mps - v_hand).abs() < 0.01 * dv_hand.abs(),
+                "grade {grade} %: v {} against {v_hand} by hand",
+                s.v_mps
+            );
+        }
+    }
 }

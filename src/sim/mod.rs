@@ -198,7 +198,7 @@ impl ClosedLoop {
 
     /// Err unless `v_mps` is within the car's top speed through the gear (a faster demand
     /// would run the motor beyond its `max_speed_rpm`).
-    fn check_within_top_speed(&self, v_mps: f64, what: &str) -> Result<()> {
+    pub(crate) fn check_within_top_speed(&self, v_mps: f64, what: &str) -> Result<()> {
         let cfg = self.plant.config();
         let top = cfg.top_speed_mps();
         if v_mps > top * (1.0 + 1e-9) {
