@@ -41,6 +41,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
+use crate::config::short;
 use crate::error::{Error, Result};
 use crate::units::{kmh_to_mps, mph_to_mps, mps_to_kmh};
 
@@ -132,40 +133,51 @@ impl Cycle {
         }
         for (i, (&t, &v)) in time_s.iter().zip(&speed_mps).enumerate() {
             if !t.is_finite() {
-                return Err(bad("time_s", format!("sample {i}: time {t} is not finite")));
+                return Err(bad("time_s", format!("sample {i}: time {} is not finite", short(t))));
             }
             if !v.is_finite() {
-                return Err(bad("speed_mps", format!("sample {i}: speed {v} is not finite")));
+                return Err(bad(
+                    "speed_mps",
+                    format!("sample {i}: speed {} is not finite", short(v)),
+                ));
             }
             if t < 0.0 {
-                return Err(bad("time_s", format!("sample {i}: negative time {t}")));
+                return Err(bad("time_s", format!("sample {i}: negative time {}", short(t))));
             }
             if v < 0.0 {
-                return Err(bad("speed_mps", format!("sample {i}: negative speed {v}")));
+                return Err(bad("speed_mps", format!("sample {i}: negative speed {}", short(v))));
             }
             if v > MAX_CYCLE_SPEED_MPS {
                 return Err(bad(
                     "speed_mps",
-                    format!("sample {i}: speed {v} m/s above {MAX_CYCLE_SPEED_MPS} m/s (500 km/h: no road vehicle)"),
+                    format!(
+                        "sample {i}: speed {} m/s above {MAX_CYCLE_SPEED_MPS} m/s (500 km/h: no road vehicle)",
+                        short(v)
+                    ),
                 ));
             }
             if t - time_s[0] > MAX_CYCLE_DURATION_S {
                 return Err(bad(
                     "time_s",
                     format!(
-                        "sample {i}: time {t} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample"
+                        "sample {i}: time {} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample",
+                        short(t)
                     ),
                 ));
             }
             if i > 0 {
                 let prev = time_s[i - 1];
                 if t == prev {
-                    return Err(bad("time_s", format!("sample {i}: duplicated time {t}")));
+                    return Err(bad("time_s", format!("sample {i}: duplicated time {}", short(t))));
                 }
                 if t < prev {
                     return Err(bad(
                         "time_s",
-                        format!("sample {i}: time {t} is before the previous time {prev}"),
+                        format!(
+                            "sample {i}: time {} is before the previous time {}",
+                            short(t),
+                            short(prev)
+                        ),
                     ));
                 }
             }
@@ -438,15 +450,24 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
         let t = data_cell(&rec, time_col, TIME_COLUMN, line, file_name)?;
         let v = data_cell(&rec, speed_col, speed_name, line, file_name)?;
         if t < 0.0 {
-            return Err(csv_err(line, format!("column `{TIME_COLUMN}`: negative time {t}")));
+            return Err(csv_err(
+                line,
+                format!("column `{TIME_COLUMN}`: negative time {}", short(t)),
+            ));
         }
         if v < 0.0 {
-            return Err(csv_err(line, format!("column `{speed_name}`: negative speed {v}")));
+            return Err(csv_err(
+                line,
+                format!("column `{speed_name}`: negative speed {}", short(v)),
+            ));
         }
         if to_mps(v) > MAX_CYCLE_SPEED_MPS {
             return Err(csv_err(
                 line,
-                format!("column `{speed_name}`: speed {v} above 500 km/h (no road vehicle)"),
+                format!(
+                    "column `{speed_name}`: speed {} above 500 km/h (no road vehicle)",
+                    short(v)
+                ),
             ));
         }
         if let Some(&t0) = time_s.first() {
@@ -454,7 +475,8 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
                 return Err(csv_err(
                     line,
                     format!(
-                        "column `{TIME_COLUMN}`: time {t} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample"
+                        "column `{TIME_COLUMN}`: time {} s is more than {MAX_CYCLE_DURATION_S} s (one week) after the first sample",
+                        short(t)
                     ),
                 ));
             }
@@ -463,15 +485,20 @@ fn parse_csv(text: &str, file_name: &str) -> Result<Cycle> {
             if t == prev_t {
                 return Err(csv_err(
                     line,
-                    format!("column `{TIME_COLUMN}`: duplicated time {t} (also on line {prev_line})"),
+                    format!(
+                        "column `{TIME_COLUMN}`: duplicated time {} (also on line {prev_line})",
+                        short(t)
+                    ),
                 ));
             }
             if t < prev_t {
                 return Err(csv_err(
                     line,
                     format!(
-                        "column `{TIME_COLUMN}`: time {t} is before {prev_t} on line {prev_line}; \
-                         times must strictly increase"
+                        "column `{TIME_COLUMN}`: time {} is before {} on line {prev_line}; \
+                         times must strictly increase",
+                        short(t),
+                        short(prev_t)
                     ),
                 ));
             }
@@ -881,6 +908,16 @@ mod tests {
     fn error_negative_speed() {
         let msg = err("time_s,speed_mps\n0,0\n1,-0.5\n2,0\n");
         assert_names(&msg, 3, &["`speed_mps`", "negative speed -0.5"]);
+    }
+
+    /// Issue 10: a speed of 1e308 km/h was echoed as 309 digits.
+    #[test]
+    fn an_absurd_value_is_echoed_in_scientific_notation() {
+        let msg = err("time_s,speed_kmh\n0,0\n1,1e308\n2,0\n");
+        assert_names(&msg, 3, &["`speed_kmh`", "speed 1e308 above 500 km/h"]);
+        assert!(msg.len() < 200, "{msg}");
+        let msg = err("time_s,speed_kmh\n0,0\n1e300,0\n");
+        assert!(msg.contains("time 1e300 s") && msg.len() < 200, "{msg}");
     }
 
     #[test]
