@@ -4,7 +4,7 @@
 //!
 //! No network, no external CSS or JavaScript: the file opens anywhere. Every piece of text
 //! that goes into the page passes through [`escape`]. The building blocks ([`page`],
-//! [`vehicle_table`], [`comparison_table`], [`stop_table`], [`paper_section`],
+//! [`vehicle_table`], [`comparison_table`], [`stop_table`], [`drive_quality_table`], [`paper_section`],
 //! [`figures_html`]) are public so that a report over many scenarios can reuse them.
 
 use crate::config::{Road, VehicleConfig};
@@ -346,6 +346,48 @@ pub fn stop_table(summaries: &[Summary]) -> Option<String> {
     ))
 }
 
+/// The SAE J2951 drive-quality ratings of each cycle run (`drive_quality`): how closely the
+/// driver model drove the trace; `None` when no run has them (stops).
+pub fn drive_quality_table(summaries: &[Summary]) -> Option<String> {
+    let rows: Vec<_> = summaries
+        .iter()
+        .filter_map(|s| s.drive_quality.as_ref().map(|d| (s, d)))
+        .map(|(s, d)| {
+            (
+                None,
+                vec![
+                    s.strategy.clone(),
+                    format!("{:.2}", d.er_pct),
+                    format!("{:.2}", d.dr_pct),
+                    format!("{:.2}", d.eer_pct),
+                    format!("{:.2}", d.ascr_pct),
+                    format!("{:.2}", d.iwr_pct),
+                    format!("{:.3}", d.rmsse_kmh),
+                    format!("{:.1}", d.time_outside_band_s),
+                    format!("{:.2}", d.band_violation_max_kmh),
+                ],
+            )
+        })
+        .collect();
+    if rows.is_empty() {
+        return None;
+    }
+    Some(table(
+        &[
+            "strategy",
+            "ER (%)",
+            "DR (%)",
+            "EER (%)",
+            "ASCR (%)",
+            "IWR (%)",
+            "RMSSE (km/h)",
+            "outside ±2 km/h, ±1 s (s)",
+            "largest excursion (km/h)",
+        ],
+        &rows,
+    ))
+}
+
 /// Checks of each run: distance, duration, energy balance (SPEC §6), tracking and lock time.
 pub fn checks_table(summaries: &[Summary]) -> String {
     let rows: Vec<_> = summaries
@@ -620,6 +662,16 @@ pub fn report_body(
     if let Some(t) = stop_table(summaries) {
         h.push_str("<h3>Hard stop</h3>\n");
         h.push_str(&t);
+    }
+    if let Some(t) = drive_quality_table(summaries) {
+        h.push_str("<h3>Drive quality (SAE J2951)</h3>\n");
+        h.push_str(&t);
+        h.push_str(
+            "<p class=\"note\">How closely the driver model drove the trace (SAE J2951): energy, distance, \
+             energy-economy, absolute-speed-change and inertial-work ratings in % of the trace's own value, the \
+             RMS speed error, and the time outside the ±2 km/h, ±1 s tolerance band (docs/drive_quality.md). \
+             E_brk and η_reg are only as comparable between strategies as these are.</p>\n",
+        );
     }
     h.push_str("<h3>Run checks</h3>\n");
     h.push_str(&checks_table(summaries));

@@ -340,6 +340,21 @@ fn report_is_self_contained_and_carries_the_numbers() {
     for needle in ["http://", "https://", "<script", "<link", "url("] {
         assert!(!html.contains(needle), "report contains {needle}");
     }
+    // The driver's SAE J2951 ratings of each run, as summary.json has them.
+    assert!(html.contains("Drive quality (SAE J2951)"));
+    for s in &summaries {
+        let d = s.drive_quality.as_ref().expect("a cycle run has drive-quality ratings");
+        assert!(
+            html.contains(&format!("<td class=\"n\">{:.2}</td>", d.iwr_pct)),
+            "IWR of {}",
+            s.strategy
+        );
+        assert!(
+            html.contains(&format!("<td class=\"n\">{:.3}</td>", d.rmsse_kmh)),
+            "RMSSE of {}",
+            s.strategy
+        );
+    }
     // Escaped text.
     assert!(html.contains("&lt;script&gt;alert(&#39;x&#39;) &amp; &quot;quotes&quot;&lt;/script&gt;"));
     assert!(html.contains("<title>US06 &lt;compare&gt;</title>"));
@@ -396,6 +411,10 @@ fn stop_report_has_the_stop_table() {
     )
     .unwrap();
     let html = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        !html.contains("Drive quality (SAE J2951)"),
+        "a stop has no drive-quality ratings"
+    );
     assert_eq!(check_html(&html).len(), 6);
     for s in &summaries {
         let st = s.stop.as_ref().unwrap();
