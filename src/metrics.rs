@@ -307,6 +307,10 @@ pub struct StopMetrics {
     pub regen_withdrawal_s: Option<f64>,
     /// Time ABS modulated any axle, s.
     pub abs_active_s: f64,
+    /// The adhesion-limited ideal stopping distance from v₀ on the road the stop starts on,
+    /// m ([`crate::plant::Plant::adhesion_limited_stop_distance`]: every axle at the peak μ,
+    /// drag and rolling resistance); `None` if the grade is steeper than the adhesion holds.
+    pub adhesion_limited_distance_m: Option<f64>,
 }
 
 /// Accumulates the metrics step by step.

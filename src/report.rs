@@ -150,9 +150,11 @@ pub fn human_summary(s: &Summary) -> String {
     ];
     match &s.stop {
         Some(stop) => lines.push(format!(
-            "  stop ({}): {:.2} m in {:.2} s, MFDD {:.2} m/s^2 ({:.3} g){}; ABS active {:.2} s",
+            "  stop ({}): {:.2} m{} in {:.2} s, MFDD {:.2} m/s^2 ({:.3} g){}; ABS active {:.2} s",
             stop.demand.replace('_', " "),
             stop.stopping_distance_m,
+            stop.adhesion_limited_distance_m
+                .map_or(String::new(), |x| format!(" (adhesion-limited ideal {x:.2} m)")),
             stop.time_to_stop_s,
             stop.mfdd_mps2,
             stop.mfdd_mps2 / crate::units::G,

@@ -144,6 +144,9 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
         let out = stop(Road::Ice, kind);
         let m = out.summary.stop.as_ref().unwrap();
         assert!(m.stopped);
+        // The summary's own ideal (`Plant::adhesion_limited_stop_distance`) is this formula.
+        let reported = m.adhesion_limited_distance_m.unwrap();
+        assert!((reported - ideal).abs() < 1e-9 * ideal, "{reported} vs {ideal}");
         assert_eq!(out.summary.wheel_lock_s, 0.0, "{kind}: a wheel locked");
         assert!(m.abs_active_s > 10.0, "{kind}: ABS active only {} s", m.abs_active_s);
         assert!(

@@ -701,6 +701,29 @@ impl Plant {
         (p_e, current, ocv - current * self.battery.resistance_ohm())
     }
 
+    /// The adhesion-limited ideal stopping distance from `v0_mps` on `road`, m: every axle at
+    /// the road's peak μ, with drag and rolling resistance, the wheels' inertia neglected;
+    /// m·v·dv/dx = −(K + c·v²) with K = m·g·((μ + f_r)·cosθ + sinθ) and c = ½ρC_dA_F gives
+    /// x = m/(2c)·ln(1 + c·v₀²/K) (v₀²/(2K/m) without drag). `None` when K ≤ 0 (a grade
+    /// steeper than the adhesion can hold). A reference for a stop's distance: no brake
+    /// system stops shorter, and an ABS stop on a uniform road should come close.
+    pub fn adhesion_limited_stop_distance(&self, road: Road, v0_mps: f64) -> Option<f64> {
+        let (_, mu) = Pacejka::from(self.config.roads.get(road)).peak();
+        let b = &self.body;
+        let m = b.mass_kg;
+        let k = m * crate::units::G * ((mu.abs() + b.rolling_resistance) * b.grade_rad.cos() + b.grade_rad.sin());
+        if k.is_nan() || k <= 0.0 {
+            return None;
+        }
+        let c = b.aero_coeff;
+        let v2 = v0_mps * v0_mps;
+        Some(if c * v2 < 1e-9 * k {
+            m * v2 / (2.0 * k)
+        } else {
+            m / (2.0 * c) * (c * v2 / k).ln_1p()
+        })
+    }
+
     /// Kinetic energy of translation ½·m·v², J.
     pub fn kinetic_energy(&self, s: &PlantState) -> f64 {
         0.5 * self.body.mass_kg * s.v_mps * s.v_mps
@@ -1020,5 +1043,35 @@ mod tests {
                 s.v_mps
             );
         }
+    }
+
+    /// The adhesion-limited ideal stop against a numerical integration of its own equation
+    /// (m·v̇ = −(K + c·v²), 0.1 ms Euler steps), the drag-free limit v₀²·m/(2K), and `None` on
+    /// a downhill grade the road's adhesion cannot hold.
+    #[test]
+    fn the_adhesion_limited_stop_distance_by_integration() {
+        let cfg = VehicleConfig::default();
+        let p = plant(&cfg);
+        for road in [Road::Dry, Road::Ice] {
+            let x = p.adhesion_limited_stop_distance(road, 27.0).unwrap();
+            let mu = tire::Pacejka::from(cfg.roads.get(road)).peak().1.abs();
+            let m = cfg.body.mass_kg;
+            let k = m * crate::units::G * (mu + cfg.body.rolling_resistance);
+            let (mut v, mut d, dt) = (27.0_f64, 0.0, 1e-4);
+            while v > 0.0 {
+                let a = (k + p.body.aero_coeff * v * v) / m;
+                let v1 = (v - a * dt).max(0.0);
+                d += 0.5 * (v + v1) * dt;
+                v = v1;
+            }
+            assert!((x - d).abs() < 1e-3 * d, "{road:?}: {x} m against {d} m integrated");
+            // Drag shortens the stop, and more on ice, where it is a larger share of the force.
+            let no_drag = 27.0 * 27.0 * m / (2.0 * k);
+            assert!(x < no_drag, "{road:?}");
+        }
+        let mut steep = cfg.clone();
+        steep.body.grade_pct = -30.0;
+        assert_eq!(plant(&steep).adhesion_limited_stop_distance(Road::Ice, 27.0), None);
+        assert!(plant(&steep).adhesion_limited_stop_distance(Road::Dry, 27.0).is_some());
     }
 }

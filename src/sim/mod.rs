@@ -361,7 +361,9 @@ impl ClosedLoop {
             },
             stop: match (label.stop, &stop_tracker) {
                 (Some(spec), Some(st)) => {
-                    Some(st.finish(&state, t_start, spec.from_kmh, spec.intensity, spec.demand_name()))
+                    let mut m = st.finish(&state, t_start, spec.from_kmh, spec.intensity, spec.demand_name());
+                    m.adhesion_limited_distance_m = plant.adhesion_limited_stop_distance(settings.road, v0_mps);
+                    Some(m)
                 }
                 _ => None,
             },

@@ -272,6 +272,7 @@ impl StopTracker {
                 .slip_passed
                 .map(|(t_a, _)| self.withdrawn_at.unwrap_or(s.time_s - t_a)),
             abs_active_s: self.abs_active_s,
+            adhesion_limited_distance_m: None,
         }
     }
 }
