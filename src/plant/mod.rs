@@ -1017,6 +1017,38 @@ mod tests {
         );
     }
 
+    /// The wheel-hold term is the power of the lock's constraint torque: a car at standstill
+    /// whose front wheel still turns at 0.05 rad/s while the motor brakes with 100 N·m (853 N·m
+    /// at the wheel, far more than the lock needs, and no friction brake to hold it). The
+    /// wheel locks within the step; the torque the lock itself supplies is what the wheel's
+    /// equation J·Δω/Δt = T_m,wheel − T_f − R·F leaves over, and the term is minus its work
+    /// over the step's mean wheel speed, from the outputs by hand. (A one-step energy audit
+    /// cannot show it here: the slip term's rectangle rule is off by more in so stiff a step.)
+    #[test]
+    fn the_wheel_hold_term_is_the_work_of_the_lock() {
+        let p = plant(&VehicleConfig::default());
+        let dt = 1e-3;
+        let mut s = p.rolling_state(0.0, 0.5);
+        s.omega_front = 0.05;
+        s.motor_torque_nm = -100.0;
+        let cmd = ActuatorCommand {
+            motor_torque_nm: -100.0,
+            friction_front_nm: 0.0,
+        };
+        let o = p.step(&mut s, &cmd, dt);
+        assert_eq!((s.v_mps, s.omega_front), (0.0, 0.0), "{o:?}");
+        let r = p.tire_radius_m;
+        let balance = o.motor_wheel_torque_nm - o.friction_front_nm - r * o.tire_force_n[0];
+        let constraint = p.inertia_front * (0.0 - 0.05) / dt - balance;
+        let expected = -constraint * o.omega_mean[0];
+        assert!(expected.abs() > 10.0, "{expected} W");
+        assert!(
+            (o.power_wheel_hold_w - expected).abs() < 1e-9 * expected.abs(),
+            "{} W against {expected} W",
+            o.power_wheel_hold_w
+        );
+    }
+
     /// Free rolling on a 10 % grade, 1 s at 1 ms: the speed change matches the road loads by
     /// hand, m_eff·dv/dt = −(½ρC_dA_F·v² + f_r·m·g·cosθ + m·g·sinθ) with m_eff = m + ΣJ/R²,
     /// integrated in 1 ms Euler steps, downhill and uphill.
