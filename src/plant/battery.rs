@@ -206,6 +206,30 @@ mod tests {
         assert_eq!(b.max_discharge_power(0.0), 0.0);
     }
 
+    /// Capacity in coulombs and the largest discharge power by hand: 180 A·h = 648 000 C; at
+    /// SOC 0.45 (OCV 354.24 V) the 540 A limit gives (354.24 − 540·0.1)·540 = 162 129.6 W; with
+    /// R = 1 Ω the matched load OCV/(2R) = 177.12 A is below the limit and the power is
+    /// OCV²/(4R) = 31 370.5 W; with R = 0 it is OCV·I.
+    #[test]
+    fn capacity_and_discharge_power_by_hand() {
+        let b = pack();
+        assert_eq!(b.capacity_c(), 648_000.0);
+        assert!(
+            (b.max_discharge_power(0.45) - 162_129.6).abs() < 1e-6,
+            "{}",
+            b.max_discharge_power(0.45)
+        );
+        let mut cfg = BatteryConfig {
+            internal_resistance_ohm: 1.0,
+            ..BatteryConfig::default()
+        };
+        let p = Battery::new(&cfg).max_discharge_power(0.45);
+        assert!((p - 354.24f64.powi(2) / 4.0).abs() < 1e-6, "{p}");
+        cfg.internal_resistance_ohm = 0.0;
+        let p = Battery::new(&cfg).max_discharge_power(0.45);
+        assert!((p - 354.24 * 540.0).abs() < 1e-6, "{p}");
+    }
+
     #[test]
     fn max_charge_power_is_voltage_times_current() {
         let b = pack();

@@ -385,6 +385,35 @@ mod tests {
         assert!((err - 1.25).abs() < 1e-6, "{err}");
     }
 
+    /// The generated table spans exactly [−regen peak, peak] in torque and [0, top speed] in
+    /// speed, with the configured numbers of points.
+    #[test]
+    fn generated_table_spans_the_motor_envelope() {
+        let cfg = MotorConfig::default();
+        let m = motor();
+        let t = m.map.torque_axis();
+        assert_eq!(t.len(), cfg.loss_map_torque_points);
+        assert_eq!(t[0], -cfg.regen_peak_torque_nm);
+        assert!((t[t.len() - 1] - cfg.peak_torque_nm).abs() < 1e-9);
+        let w = m.map.speed_axis();
+        assert_eq!(w.len(), cfg.loss_map_speed_points);
+        assert_eq!(w[0], 0.0);
+        assert!((w[w.len() - 1] - rpm_to_radps(cfg.max_speed_rpm)).abs() < 1e-9);
+    }
+
+    /// A bench map may hold losses of exactly 0 W and as few as two torque rows; between its
+    /// nodes the loss is bilinear, here on a map that is not a sum of a torque part and a speed
+    /// part (loss = T·n/100 at its nodes), in its second speed cell, so that every corner
+    /// counts: at (50 N·m, 1500 rpm) ½·(½·(0 + 0) + ½·(1000 + 2000)) = 750 W.
+    #[test]
+    fn a_two_row_map_with_zero_losses_interpolates_bilinearly() {
+        let text = "torque_nm\\speed_rpm,0,1000,2000\n0,0,0,0\n100,0,1000,2000\n";
+        let map = LossMap::from_csv_str(text, "map.csv").unwrap();
+        assert!((map.loss(50.0, rpm_to_radps(1500.0)) - 750.0).abs() < 1e-9);
+        assert!((map.loss(100.0, rpm_to_radps(2000.0)) - 2000.0).abs() < 1e-9);
+        assert!((map.loss(25.0, rpm_to_radps(500.0)) - 0.25 * 0.5 * 1000.0).abs() < 1e-9);
+    }
+
     #[test]
     fn loss_slopes_match_finite_differences_inside_a_cell() {
         let m = motor();
