@@ -414,6 +414,28 @@ mod tests {
         assert!((map.loss(25.0, rpm_to_radps(500.0)) - 0.25 * 0.5 * 1000.0).abs() < 1e-9);
     }
 
+    /// Beyond the table the loss holds its edge value, so both slopes there are 0 (above the
+    /// peak torque and beyond the top speed, one axis at a time).
+    #[test]
+    fn beyond_the_table_the_loss_is_flat() {
+        let m = motor();
+        let (t_max, w_max) = (
+            *m.map.torque_axis().last().unwrap(),
+            *m.map.speed_axis().last().unwrap(),
+        );
+        let (edge, _, _) = m.map.loss_and_slopes(t_max, 400.0);
+        let (l, dt, dw) = m.map.loss_and_slopes(t_max + 50.0, 400.0);
+        assert_eq!((l, dt), (edge, 0.0));
+        assert!(dw > 0.0, "inside in speed: {dw}");
+        let (edge, _, _) = m.map.loss_and_slopes(-73.0, w_max);
+        let (l, dt, dw) = m.map.loss_and_slopes(-73.0, w_max + 100.0);
+        assert_eq!((l, dw), (edge, 0.0));
+        assert!(
+            dt < 0.0,
+            "inside in torque (regenerating, loss falls towards 0 N·m): {dt}"
+        );
+    }
+
     #[test]
     fn loss_slopes_match_finite_differences_inside_a_cell() {
         let m = motor();
