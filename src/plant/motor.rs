@@ -458,6 +458,50 @@ mod tests {
         assert!(m.electrical_power(-50.0, 5.0) > 0.0);
     }
 
+    /// The safeguarded Newton of `regen_torque_for_power` against a plain bisection on the
+    /// same P_e(T) = p_min, on a bench map with a kink that sends the first Newton step far
+    /// outside its bracket (at 1000 rpm the loss falls by 104 W per N·m from −300 to −200 N·m,
+    /// almost cancelling T·ω there), so that the bisection fallback has to work; and on the
+    /// default map at several speeds and limits.
+    #[test]
+    fn regen_torque_for_power_matches_a_plain_bisection() {
+        let bisect = |m: &Motor, t_env: f64, w: f64, p_min: f64| {
+            let (mut lo, mut hi) = (-t_env, 0.0);
+            for _ in 0..200 {
+                let mid = 0.5 * (lo + hi);
+                if m.electrical_power(mid, w) < p_min {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            hi
+        };
+        let mut kinked = motor();
+        kinked.map = LossMap::from_csv_str(
+            "torque_nm\\speed_rpm,0,1000,12000\n-300,0,20000,40000\n-200,0,9600,30000\n0,0,100,1000\n300,0,20000,40000\n",
+            "kinked.csv",
+        )
+        .unwrap();
+        let w = rpm_to_radps(1000.0);
+        assert!(kinked.electrical_power(-300.0, w) < -10_500.0);
+        let t = kinked.regen_torque_for_power(300.0, w, -10_500.0);
+        let want = bisect(&kinked, 300.0, w, -10_500.0);
+        assert!((t - want).abs() < 1e-6, "{t} vs bisection {want}");
+        assert!((kinked.electrical_power(t, w) + 10_500.0).abs() < 1e-3);
+        let m = motor();
+        for (w, p_min) in [
+            (300.0, -20_000.0),
+            (500.0, -60_000.0),
+            (900.0, -100_000.0),
+            (1200.0, -40_000.0),
+        ] {
+            let t = m.regen_torque_for_power(m.max_regen_torque(w), w, p_min);
+            let want = bisect(&m, m.max_regen_torque(w), w, p_min);
+            assert!((t - want).abs() < 1e-6, "{w} rad/s, {p_min} W: {t} vs bisection {want}");
+        }
+    }
+
     #[test]
     fn regen_torque_for_power_meets_the_limit() {
         let m = motor();
