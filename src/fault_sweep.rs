@@ -63,8 +63,8 @@ pub struct SweepCase {
 
 impl SweepCase {
     /// Whether this case is short no longer than the friction-only car in the same stop (plus
-    /// one control period): a fault at or before brake onset that leaves the car braking as a
-    /// conventional one does.
+    /// one control period): for a fault by the end of the demand ramp, one that leaves the car
+    /// braking as a conventional one does (`brakeblend faults` classifies those so).
     pub fn within_friction_only(&self) -> bool {
         self.excess_short_s <= self.friction_only_short_s + settings_dt() + 1e-9
     }
