@@ -76,7 +76,8 @@ enum Command {
     /// Solve one NMPC problem instance and print the solution as JSON (docs/nmpc.md).
     Solve(SolveArgs),
     /// The fault sweep: every fault kind × severity × onset × strategy on hard stops, each
-    /// against the same stop without the fault; prints the worst cases, writes faults.csv.
+    /// against the same stop without the fault and beside the friction-only car; prints a
+    /// table per fault kind and the worst cases, writes faults.csv.
     Faults(FaultsArgs),
 }
 
@@ -730,7 +731,7 @@ fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
 }
 
 fn cmd_faults(a: FaultsArgs) -> Result<()> {
-    use crate::fault_sweep::{run, SweepGrid};
+    use crate::fault_sweep::{run, summarize, SweepGrid};
     let car = load_vehicle(&a.vehicle, false)?;
     let grid = if a.reduced {
         SweepGrid::reduced()
@@ -742,17 +743,13 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
     let t = std::time::Instant::now();
     let mut cases = run(&car, &grid, &|| bar.inc(1))?;
     bar.finish_and_clear();
-    cases.sort_by(|x, y| y.recovered_after_s.total_cmp(&x.recovered_after_s));
     let limit = 3.0 * car.brakes.time_constant_s;
-    // Onsets and recovery ends are sums of 10 ms periods: compare with a round-off margin.
-    let late = |c: &crate::fault_sweep::SweepCase| c.recovered_after_s > limit + 1e-9;
     let ramp_end = crate::settings::StopSpec::default().ramp_s;
-    let beyond = cases.iter().filter(|c| late(c)).count();
-    // Beyond 3·τ_h with the fault at or before the end of the demand ramp, but short no longer
-    // than a car braking with friction alone is in the same stop: a conventional car's lag.
-    let as_friction_only =
-        |c: &crate::fault_sweep::SweepCase| c.onset_after_brake_s <= ramp_end && c.within_friction_only();
-    let conventional = cases.iter().filter(|c| late(c) && as_friction_only(c)).count();
+    // Per kind, in the grid's order (before sorting by recovery).
+    let kinds = summarize(&cases, limit, ramp_end);
+    cases.sort_by(|x, y| y.recovered_after_s.total_cmp(&x.recovered_after_s));
+    let beyond: usize = kinds.iter().map(|k| k.late).sum();
+    let conventional: usize = kinds.iter().map(|k| k.explained).sum();
     let mut csv = String::from(
         "stop,strategy,fault,severity,onset_after_brake_s,excess_short_s,recovered_after_s,max_excess_nm,detected_after_s,stopping_distance_m,baseline_stopping_distance_m,friction_only_short_s\n",
     );
@@ -794,7 +791,7 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
     }
     reference.sort();
     // The rest first, worst first.
-    cases.sort_by_key(|c| !late(c) || as_friction_only(c));
+    cases.sort_by_key(|c| !c.is_late(limit) || c.explained_by_friction_only(ramp_end));
     say!(
         "{} cases in {:.0} s: {beyond} recover later than 3·τ_h = {limit:.2} s after the onset.\n  \
          {conventional} of them start at or before the end of the {ramp_end} s demand ramp and are short no longer \
@@ -806,6 +803,30 @@ fn cmd_faults(a: FaultsArgs) -> Result<()> {
         beyond - conventional,
         a.worst.min(cases.len())
     );
+    let secs = |x: f64| {
+        if x > 0.0 {
+            format!("{x:.2} s")
+        } else {
+            "–".to_string()
+        }
+    };
+    say!(
+        "| fault | cases | beyond 3·τ_h | of these: by the ramp's end, short no longer than friction alone | the others | longest short beyond the baseline | of the others |"
+    );
+    say!("|---|---:|---:|---:|---:|---:|---:|");
+    for k in &kinds {
+        say!(
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            k.kind,
+            k.cases,
+            k.late,
+            k.explained,
+            k.late - k.explained,
+            secs(k.longest_short_s),
+            secs(k.longest_short_unexplained_s)
+        );
+    }
+    say!("");
     say!("| stop | strategy | fault | onset after brake s | short beyond baseline s | recovered after s | max missing N·m | detected after s |");
     say!("|---|---|---|---:|---:|---:|---:|---:|");
     for c in cases.iter().take(a.worst) {

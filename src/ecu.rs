@@ -66,7 +66,9 @@ pub struct BrakeEcu {
     tcs: f64,
     fallbacks_seen: u64,
     /// The ECU's model of the front friction torque the brakes deliver, N·m: the commands sent
-    /// through the brake's first-order lag and rate limit, one period at a time.
+    /// through the brake's first-order lag and rate limit, one period at a time. It does not
+    /// see the ABS's pressure release, so after an ABS cycle it may expect more friction than
+    /// there is: the floor then holds less regeneration, never more.
     friction_model_nm: f64,
     /// The regenerative motor command sent last period, N·m ≤ 0 (0 when not braking).
     last_motor_brake_nm: f64,
@@ -98,12 +100,12 @@ impl BrakeEcu {
     /// use) nor more than the motor may give now ([`VehicleModel::max_regen_motor_torque`]:
     /// envelope, BMS charge power, low-speed fade).
     fn withdrawal_floor(&self, t_total_nm: f64, friction_total_nm: f64, frame: &SensorFrame) -> f64 {
-        let m = &self.model;
-        let gap = (t_total_nm - friction_total_nm).max(0.0);
         if self.supervisor.motor_limited() {
             // A motor seen not to achieve its command: its deficit already goes to friction.
             return 0.0;
         }
+        let m = &self.model;
+        let gap = (t_total_nm - friction_total_nm).max(0.0);
         m.motor_for_wheel(gap)
             .min(-self.last_motor_brake_nm)
             .min(m.max_regen_motor_torque(frame))

@@ -68,6 +68,72 @@ impl SweepCase {
     pub fn within_friction_only(&self) -> bool {
         self.excess_short_s <= self.friction_only_short_s + settings_dt() + 1e-9
     }
+
+    /// Whether braking came back later than `limit_s` after the onset (recovery ends are sums
+    /// of control periods: compared with a round-off margin).
+    pub fn is_late(&self, limit_s: f64) -> bool {
+        self.recovered_after_s > limit_s + 1e-9
+    }
+
+    /// Whether the fault starts by the end of the demand ramp (`ramp_end_s` after brake onset)
+    /// and the case is short no longer than the friction-only car
+    /// ([`SweepCase::within_friction_only`]): a conventional car's brake lag.
+    pub fn explained_by_friction_only(&self, ramp_end_s: f64) -> bool {
+        self.onset_after_brake_s <= ramp_end_s && self.within_friction_only()
+    }
+}
+
+/// One fault kind's cases of a sweep, summarised.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct KindSummary {
+    /// The fault kind (`FaultKind::name`).
+    pub kind: &'static str,
+    /// Cases of this kind.
+    pub cases: usize,
+    /// Cases short beyond the baseline later than the limit after the onset.
+    pub late: usize,
+    /// Of those, the ones explained by the friction-only car's lag.
+    pub explained: usize,
+    /// Longest time short beyond the baseline in one case, s.
+    pub longest_short_s: f64,
+    /// The same over the late cases not so explained, s (0 if none).
+    pub longest_short_unexplained_s: f64,
+}
+
+/// Per fault kind, in the order the kinds first appear in `cases`: how many cases recover
+/// later than `limit_s`, how many of those the friction-only car's lag explains (fault by
+/// `ramp_end_s` after brake onset), and the longest shortfalls.
+pub fn summarize(cases: &[SweepCase], limit_s: f64, ramp_end_s: f64) -> Vec<KindSummary> {
+    let mut out: Vec<KindSummary> = Vec::new();
+    for c in cases {
+        let kind = c.fault.kind.name();
+        let i = match out.iter().position(|k| k.kind == kind) {
+            Some(i) => i,
+            None => {
+                out.push(KindSummary {
+                    kind,
+                    cases: 0,
+                    late: 0,
+                    explained: 0,
+                    longest_short_s: 0.0,
+                    longest_short_unexplained_s: 0.0,
+                });
+                out.len() - 1
+            }
+        };
+        let k = &mut out[i];
+        k.cases += 1;
+        k.longest_short_s = k.longest_short_s.max(c.excess_short_s);
+        if c.is_late(limit_s) {
+            k.late += 1;
+            if c.explained_by_friction_only(ramp_end_s) {
+                k.explained += 1;
+            } else {
+                k.longest_short_unexplained_s = k.longest_short_unexplained_s.max(c.excess_short_s);
+            }
+        }
+    }
+    out
 }
 
 /// The sweep's grid: faults (kind and severities), onsets, strategies, stops.
@@ -273,4 +339,55 @@ pub fn run(car: &VehicleConfig, grid: &SweepGrid, progress: &(dyn Fn() + Sync)) 
 /// The control (and recording) period of the sweep's runs, s.
 fn settings_dt() -> f64 {
     SimSettings::default().record_dt_s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn case(kind: FaultKind, onset: f64, excess: f64, recovered: f64) -> SweepCase {
+        SweepCase {
+            stop: "80 km/h z=0.3".into(),
+            strategy: "series".into(),
+            fault: Fault {
+                at_s: 0.5 + onset,
+                kind,
+            },
+            onset_after_brake_s: onset,
+            excess_short_s: excess,
+            recovered_after_s: recovered,
+            max_excess_nm: 0.0,
+            detected_after_s: None,
+            stopping_distance_m: [0.0; 2],
+            friction_only_short_s: 0.42,
+        }
+    }
+
+    /// The summary's classes by hand: late means recovered beyond the limit (0.24 s exactly,
+    /// a sum of periods, is not late), explained means onset by the ramp's end and short no
+    /// longer than the friction-only car plus one period (0.43 s).
+    #[test]
+    fn the_summary_counts_late_and_explained_cases_by_kind() {
+        let m = FaultKind::MotorUnavailable;
+        let c = FaultKind::ChargeRefused;
+        let cases = vec![
+            case(m, -0.2, 0.43, 0.6),      // late, explained
+            case(m, -0.2, 0.44, 0.65),     // late, one period too long
+            case(m, 0.4, 0.2, 0.1 + 0.14), // 0.24 s: not late
+            case(c, 0.4, 0.02, 3.0),       // late, after the ramp: not explained
+            case(c, 0.3, 0.1, 0.5),        // late, at the ramp's end: explained
+        ];
+        let s = summarize(&cases, 0.24, 0.3);
+        assert_eq!(s.len(), 2);
+        assert_eq!(
+            (s[0].kind, s[0].cases, s[0].late, s[0].explained),
+            ("motor_unavailable", 3, 2, 1)
+        );
+        assert_eq!((s[0].longest_short_s, s[0].longest_short_unexplained_s), (0.44, 0.44));
+        assert_eq!(
+            (s[1].kind, s[1].cases, s[1].late, s[1].explained),
+            ("charge_refused", 2, 2, 1)
+        );
+        assert_eq!((s[1].longest_short_s, s[1].longest_short_unexplained_s), (0.1, 0.02));
+    }
 }
