@@ -6,8 +6,12 @@
 //! diagnostic trouble code stays until the next ignition cycle):
 //! - **non-finite inputs**: any measurement that is NaN or infinite;
 //! - **battery**: the BMS reports a charge limit of zero below full charge;
-//! - **wheel against vehicle speed**: |R·ω_i − v| > 25 % of max(v, 2 m/s) for 0.1 s while ABS
-//!   is not modulating (deeper slip than that outside ABS is not physical braking);
+//! - **wheel against vehicle speed** for 0.1 s while ABS is not modulating: a wheel faster
+//!   than the car by more than 25 % of max(v, 2 m/s) (traction control holds drive slip to
+//!   15 %), or slower by more than the ABS release slip plus 5 % of max(v, 2 m/s) (ABS releases
+//!   any wheel beyond its release slip within a period or two, so deeper slip outside ABS is
+//!   not physical braking; a healthy wheel on ice sits between 25 and 30 % slip for seconds).
+//!   A car without ABS may lock a wheel, so there the slow side is not checked;
 //! - **stuck wheel-speed sensor**: the same reading for 0.1 s while the car's speed changes;
 //! - **noisy wheel-speed sensor**: two changes faster than 1000 rad/s² (beyond what a wheel can
 //!   do under any brake or tyre torque) within 1 s;
@@ -42,6 +46,8 @@ pub struct Supervisor {
     expected_motor_nm: f64,
     mismatch_periods: u32,
     implausible_s: [f64; 2],
+    /// Braking-side plausibility bound on (v − R·ω)/max(v, 2 m/s) (∞ without ABS).
+    plausible_braking_slip: f64,
     last_omega: [f64; 2],
     last_v: f64,
     stuck_s: [f64; 2],
@@ -58,9 +64,18 @@ pub struct Supervisor {
     motor_limited: bool,
 }
 
+/// Drive-side plausibility bound: (R·ω − v)/max(v, 2 m/s) beyond it is not physical.
 const PLAUSIBLE_SLIP: f64 = 0.25;
+/// Margin beyond the ABS release slip of the braking-side plausibility bound.
+const PLAUSIBLE_BRAKING_MARGIN: f64 = 0.05;
 const PLAUSIBLE_FLOOR_MPS: f64 = 2.0;
+/// How long a check must fail in a row before it latches, s (10 periods of 10 ms).
 const CHECK_TIME_S: f64 = 0.1;
+/// Whether `t_s`, a sum of control periods, has reached [`CHECK_TIME_S`] (ten 0.01 s periods
+/// sum to 0.0999…: compared with a round-off margin).
+fn check_time_reached(t_s: f64) -> bool {
+    t_s >= CHECK_TIME_S - 1e-9
+}
 const MAX_WHEEL_ACCEL: f64 = 1000.0;
 const MOTOR_TOLERANCE_NM: f64 = 15.0;
 const MOTOR_TOLERANCE_REL: f64 = 0.15;
@@ -79,6 +94,14 @@ impl Supervisor {
             expected_motor_nm: 0.0,
             mismatch_periods: 0,
             implausible_s: [0.0; 2],
+            plausible_braking_slip: {
+                let b = &model.config().brakes;
+                if b.abs_enabled {
+                    PLAUSIBLE_SLIP.max(b.abs_release_slip + PLAUSIBLE_BRAKING_MARGIN)
+                } else {
+                    f64::INFINITY
+                }
+            },
             last_omega: [f64::NAN; 2],
             last_v: f64::NAN,
             stuck_s: [0.0; 2],
@@ -184,12 +207,13 @@ impl Supervisor {
             }
             // Plausibility against the vehicle speed.
             let scale = input.v_mps.max(PLAUSIBLE_FLOOR_MPS);
-            if !abs_active && (w * r - input.v_mps).abs() > PLAUSIBLE_SLIP * scale {
+            let ahead = w * r - input.v_mps;
+            if !abs_active && (ahead > PLAUSIBLE_SLIP * scale || -ahead > self.plausible_braking_slip * scale) {
                 self.implausible_s[i] += dt;
             } else {
                 self.implausible_s[i] = 0.0;
             }
-            deviating[i] = self.implausible_s[i] >= CHECK_TIME_S;
+            deviating[i] = check_time_reached(self.implausible_s[i]);
             // Stuck: the same reading while the car's speed changes.
             if self.last_omega[i] == w && input.v_mps > 1.0 {
                 self.stuck_s[i] += dt;
@@ -198,7 +222,7 @@ impl Supervisor {
                 self.stuck_s[i] = 0.0;
                 self.stuck_dv[i] = 0.0;
             }
-            if self.stuck_s[i] >= CHECK_TIME_S && self.stuck_dv[i] > 0.05 {
+            if check_time_reached(self.stuck_s[i]) && self.stuck_dv[i] > 0.05 {
                 self.detect(t, format!("{} wheel-speed sensor stuck", names[i]), false);
             }
             // Noise: changes no wheel can make.
@@ -256,8 +280,9 @@ impl Supervisor {
         self.handover *= decay;
         // Friction is asked for the whole demand at once; the motor's share decays as the
         // friction's first-order response builds, so motor + friction ≈ demand throughout.
+        // The motor never brakes more than a demand that has fallen below its held share.
         let motor = if input.demand_nm > 0.0 {
-            self.held_motor_nm * self.handover
+            (self.held_motor_nm * self.handover).max(-self.model.motor_for_wheel(input.demand_nm))
         } else {
             0.0
         };
@@ -284,5 +309,76 @@ impl Supervisor {
         let target = motor_cmd_nm.clamp(lo.min(0.0), hi);
         let alpha = 1.0 - (-input.dt_s / self.motor_tau_s).exp();
         self.expected_motor_nm += alpha * (target - self.expected_motor_nm);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Road, VehicleConfig};
+
+    fn model(abs_enabled: bool) -> VehicleModel {
+        let mut cfg = VehicleConfig::default();
+        cfg.brakes.abs_enabled = abs_enabled;
+        VehicleModel::new(&cfg, Road::Ice).unwrap()
+    }
+
+    /// Runs `periods` control periods at 20 m/s with the front wheel at braking slip `slip`
+    /// (the rear rolling freely), outside ABS; whether the supervisor latched a fault.
+    fn degraded_after(m: &VehicleModel, slip: f64, periods: usize) -> bool {
+        let mut sup = Supervisor::new(m);
+        let mut f = m.rolling_frame(20.0, 0.5, 500.0);
+        f.omega_front = 20.0 * (1.0 - slip) / m.tire_radius_m();
+        for k in 0..periods {
+            f.time_s = k as f64 * f.dt_s;
+            sup.check(&f, false);
+        }
+        sup.degraded()
+    }
+
+    #[test]
+    fn braking_slip_up_to_the_abs_release_slip_is_plausible() {
+        // Default car: ABS releases beyond 30 % slip, so the bound is 35 %. A wheel on ice at
+        // 28 % slip for 2 s (ABS idle: no release yet) is a healthy wheel, not a sensor fault.
+        let m = model(true);
+        assert!(!degraded_after(&m, 0.28, 200));
+        assert!(!degraded_after(&m, 0.34, 200));
+        // 40 % for 0.1 s outside ABS cannot happen with ABS on: latched after 10 periods, not 9.
+        assert!(!degraded_after(&m, 0.40, 9));
+        assert!(degraded_after(&m, 0.40, 10));
+        // Without ABS a wheel may lock: no braking-side bound.
+        assert!(!degraded_after(&model(false), 1.0, 200));
+    }
+
+    #[test]
+    fn a_wheel_ahead_of_the_car_by_more_than_a_quarter_is_implausible() {
+        let m = model(true);
+        // Drive side: (R·ω − v)/v = 0.26 for 0.1 s.
+        assert!(degraded_after(&m, -0.26, 10));
+        assert!(!degraded_after(&m, -0.24, 200));
+    }
+
+    #[test]
+    fn degraded_handover_never_brakes_beyond_a_falling_demand() {
+        let m = model(true);
+        let mut sup = Supervisor::new(&m);
+        let mut f = m.rolling_frame(20.0, 0.5, 1000.0);
+        // The ECU's model of the motor settles on a 100 N·m regenerative command.
+        for _ in 0..100 {
+            sup.expect(-100.0, &f);
+        }
+        sup.detect(0.0, "test".into(), false);
+        // Handover with τ_h = 80 ms: after one 10 ms period the held share is
+        // −100·exp(−0.125) = −88.25 N·m while the demand still needs more than that.
+        let c = sup.arbitrate(&f, None);
+        let held = sup.held_motor_nm;
+        assert!((held + 100.0).abs() < 1e-6, "{held}");
+        assert!((c.motor_torque_nm - held * (-0.125f64).exp()).abs() < 1e-9, "{c:?}");
+        assert!((c.friction_front_nm - m.friction_front(1000.0, 0.0)).abs() < 1e-9);
+        // The demand falls to 100 N·m at the wheels: the motor brakes no more than it.
+        f.demand_nm = 100.0;
+        let c = sup.arbitrate(&f, None);
+        assert!((c.motor_torque_nm + m.motor_for_wheel(100.0)).abs() < 1e-9, "{c:?}");
+        assert!((m.wheel_for_motor(-c.motor_torque_nm) - 100.0).abs() < 1e-9);
     }
 }
