@@ -1,9 +1,10 @@
-//! Plant defects the property tests in `tests/properties.rs` found, pinned as exact cases.
-//! Four are fixed by the standstill re-solve and the −c·(1 + s₀) speed term of the plant's
-//! linearised tyre force (`src/plant/mod.rs`), and run as ordinary regression tests. One is
-//! still open and ignored (`cargo test --release --test plant_open_defects -- --ignored`
-//! shows it); the property test skips the regime it covers, with a pointer here. Remove the
-//! `#[ignore]` and that exclusion together when the plant is fixed.
+//! Plant defects the property tests in `tests/properties.rs` found, pinned as exact cases and
+//! kept as regression tests. Four are fixed by the standstill re-solve and the −c·(1 + s₀)
+//! speed term of the plant's linearised tyre force (`src/plant/mod.rs`); the fifth, a wheel
+//! released by ABS at low speed that spun up past free rolling in one step, by the chord
+//! stiffness re-solve of a step that crosses free rolling
+//! (`Plant::without_free_rolling_overshoot`). The property test now checks both down to
+//! standstill.
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::plant::{ActuatorCommand, Plant, PlantState, StepOutputs};
@@ -176,12 +177,13 @@ fn braking_never_speeds_the_car_up_at_the_largest_plant_step() {
 
 /// A braked wheel never runs ahead of the car by more than its own spin-down needs (a few
 /// 1e-5 of slip; the property test allows 1 %). At 1.32 m/s on a wet road, 1 ms step, the ABS
-/// releases the front wheel from deep slip and it spins up from 3.31 to 3.83 rad/s in one
+/// released the front wheel from deep slip and it spun up from 3.31 to 3.83 rad/s in one
 /// step: 1.40 m/s at the tread against 1.31 m/s for the car, 6.5 % ahead. Past the μ peak the
-/// wheel update is explicit (c = 0), and the spin-up time, ∝ v, is then shorter than a step.
-/// Found by the property test (inputs below, as drawn).
+/// wheel update was explicit (c = 0), and the spin-up time, ∝ v, is then shorter than a step.
+/// Found by the property test (inputs below, as drawn). With the chord re-solve it is never
+/// ahead above 0.5 m/s (0 here); without it 6.5 %, and 1.3 % when the re-solve is applied
+/// only to wheels past the peak.
 #[test]
-#[ignore = "open plant defect: below about 2 m/s a released wheel spins up past free rolling"]
 fn a_released_wheel_spins_up_no_faster_than_free_rolling() {
     let mut car = VehicleConfig::default();
     car.body.mass_kg = 2252.5238133571947;
@@ -227,7 +229,7 @@ fn a_released_wheel_spins_up_no_faster_than_free_rolling() {
         }
     });
     assert!(
-        worst.0 <= 0.01,
+        worst.0 <= 1e-4,
         "a wheel {} % ahead of the car at {} m/s",
         100.0 * worst.0,
         worst.1

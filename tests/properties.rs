@@ -28,9 +28,11 @@
 //! This file found that a small battery at a low SOC could run empty and its SOC go negative
 //! (no empty cut-off): [`soc_stays_at_or_above_zero_when_the_battery_runs_empty`] pins the
 //! case, fixed by the BMS's empty cut-off in `plant::battery`. The plant-level properties
-//! found four plant defects that are not fixed yet; each is pinned as an exact, ignored case in
-//! `tests/plant_open_defects.rs`, and the property skips exactly the regime it covers (the
-//! skips are marked where they are made).
+//! found five plant defects, each pinned as an exact case in
+//! `tests/plant_defect_regressions.rs` and fixed; the property no longer skips any regime. A
+//! closed-loop draw found the brake ECU's supervisor latching a fault on a healthy wheel on
+//! ice (25–30 % slip, short of the ABS's release slip) and its degraded hand-over then braking
+//! beyond a falling demand; both are fixed and unit-tested in `supervisor::tests`.
 //!
 //! # Regression seeds
 //!
@@ -46,6 +48,7 @@
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
 use brakeblend::optimizer::problem_file::solve_str;
+use brakeblend::plant::tire::SLIP_SPEED_FLOOR_MPS;
 use brakeblend::plant::{ActuatorCommand, Plant};
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::StrategyKind;
@@ -252,8 +255,9 @@ fn brake_segments() -> impl Strategy<Value = Vec<(f64, f64, f64)>> {
 
 /// Plant steps: 0.1 ms and the default 1 ms. At 10 ms (accepted, "less accurate") a wheel
 /// that locks within one step below about 1 m/s can still push the car up by a few mm/s (the
-/// linearised tyre force overshoots the μ curve): an open defect, not pinned yet (the pinned
-/// 10 ms case of plant_open_defects.rs is fixed).
+/// linearised tyre force overshoots the μ curve), and the charge current passes I_max by
+/// more than [`CHARGE_LIMIT_TOL`] (by 1.02 % in one draw, a dry ABS stop at 22 m/s): open, not pinned
+/// yet (the pinned 10 ms case of plant_defect_regressions.rs is fixed).
 fn plant_step() -> impl Strategy<Value = f64> {
     prop::sample::select(vec![1e-4, 1e-3])
 }
@@ -269,8 +273,8 @@ proptest! {
 
     /// A stop with no traction, driven straight on the plant by random friction and motor
     /// commands (ABS on or off), checked at every step:
-    /// - above 2 m/s, v never increases (nothing drives the car) and no wheel turns faster
-    ///   than free rolling by more than [`FREE_ROLLING_TOL`];
+    /// - v never increases (nothing drives the car) and no wheel turns faster than free
+    ///   rolling by more than [`FREE_ROLLING_TOL`] (as a slip);
     /// - the hydraulic torque moves from its last value towards the command, never past it,
     ///   at most at the rate limit; above v_ε the applied friction torque is never above the
     ///   hydraulic one (ABS only releases; a locked wheel gets the holding torque) and never
@@ -325,18 +329,15 @@ proptest! {
             let at = format!("t = {t:.4} s (step {steps}, dt {dt}, {road}, ABS {abs}, v {} → {} m/s, ω {:?} → {:?})", before.v_mps, s.v_mps, [before.omega_front, before.omega_rear], [s.omega_front, s.omega_rear]);
             // Nothing drives the car: v never rises (checked at every step).
             prop_assert!(s.v_mps <= before.v_mps, "v rose {} → {} m/s at {at}", before.v_mps, s.v_mps);
-            // Below about 2 m/s a wheel released by ABS can spin up past free rolling
-            // (plant_open_defects.rs: a_released_wheel_spins_up_no_faster_than_free_rolling,
-            // still open); checked from 2 m/s.
-            if before.v_mps >= 2.0 {
-                for (i, w) in [s.omega_front, s.omega_rear].into_iter().enumerate() {
-                    prop_assert!(
-                        w * r <= s.v_mps * (1.0 + FREE_ROLLING_TOL),
-                        "wheel {i} at {} m/s, car at {} m/s, at {at}", w * r, s.v_mps
-                    );
-                }
-                checked_moving += 1;
+            // No wheel ahead of free rolling by more than the tolerance, as a slip (its
+            // denominator floored at v_ε as the tyre's is), down to standstill.
+            for (i, w) in [s.omega_front, s.omega_rear].into_iter().enumerate() {
+                prop_assert!(
+                    w * r - s.v_mps <= FREE_ROLLING_TOL * s.v_mps.max(SLIP_SPEED_FLOOR_MPS),
+                    "wheel {i} at {} m/s, car at {} m/s, at {at}", w * r, s.v_mps
+                );
             }
+            checked_moving += 1;
             // Hydraulics: a rate-limited first-order lag towards the (clamped) command.
             let u = cmd.friction_front_nm.min(p.brake.max_front_torque_nm);
             let (lo, hi) = (before.friction_front_nm.min(u), before.friction_front_nm.max(u));

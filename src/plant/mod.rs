@@ -456,6 +456,7 @@ impl Plant {
             tau[0] += self.phantom.torque_nm;
         }
         let sol = self.solve_constrained(&tyre, tau, f_res, v0, w0, dt);
+        let sol = self.without_free_rolling_overshoot(&tyre, sol, tau, f_res, v0, w0, dt);
 
         // New state (SPEC §2: v ≥ 0, ω ≥ 0; both hold by the constraints above, exactly).
         let v1 = (v0 + sol.dv).max(0.0);
@@ -683,6 +684,57 @@ impl Plant {
             }
         }
         ConstrainedStep { dv, dw, f_eff, locked }
+    }
+
+    /// Phase 3b: the step's linearisation at the start slip is too soft for a wheel that
+    /// crosses free rolling in one step. Past the μ peak the stiffness is 0 (phase 2) and the
+    /// update explicit; near the peak it is small. Spinning back up from deep slip when ABS
+    /// releases it, at low speed, where the stable side's stiffness ∝ 1/v is far beyond the
+    /// step's reach, the wheel can then cross the whole stable side and free rolling at once
+    /// and end ahead of the car (or, spinning under drive, behind it), which no wheel does:
+    /// the tyre force vanishes at zero slip and turns against the wheel beyond it. A step in
+    /// which a turning wheel's slip velocity R·ω − v changes sign is solved again with, for that
+    /// wheel, the chord stiffness of its force from the start slip to zero slip,
+    /// c_i = F_i⁰/(s_i⁰·max(v, v_ε)) (the force of eq. 5 is 0 at s = 0 and has the sign of s,
+    /// so c_i > 0; on the stable side, where μ is concave in |s|, it is at least the start
+    /// slope), where it is stiffer than the start's: the linearly implicit update of a force
+    /// that vanishes at zero slip approaches it without crossing (to the Δv coupling's
+    /// s₀·Δv). Every other step is returned as it is. Found by the property test
+    /// (`tests/plant_defect_regressions.rs`: at 1.3 m/s a released wheel ended 6.5 % ahead).
+    #[allow(clippy::too_many_arguments)]
+    fn without_free_rolling_overshoot(
+        &self,
+        t: &TyreLinearisation,
+        sol: ConstrainedStep,
+        tau: [f64; 2],
+        f_res: f64,
+        v0: f64,
+        w0: [f64; 2],
+        dt: f64,
+    ) -> ConstrainedStep {
+        let r = self.tire_radius_m;
+        let v_floor = v0.max(SLIP_SPEED_FLOOR_MPS);
+        let v1 = v0 + sol.dv;
+        let mut chord = *t;
+        let mut redo = false;
+        for (i, &w) in w0.iter().enumerate() {
+            // Slip velocities R·ω − v at the start and the end of the step, m/s.
+            let u0 = r * w - v0;
+            let u1 = r * (w + sol.dw[i]) - v1;
+            let s0 = u0 / v_floor;
+            if !sol.locked[i] && u0 * u1 < 0.0 && s0.abs() > 1e-9 {
+                let c = t.f0[i] / (s0 * v_floor);
+                if c.is_finite() && c > t.c[i] {
+                    chord.c[i] = c;
+                    redo = true;
+                }
+            }
+        }
+        if redo {
+            self.solve_constrained(&chord, tau, f_res, v0, w0, dt)
+        } else {
+            sol
+        }
     }
 
     /// Phase 4, the battery: electrical power P_e = T_m·ω_m + Loss (eq. 12–13) at the step's
