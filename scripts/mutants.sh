@@ -19,7 +19,7 @@ command -v cargo-mutants >/dev/null || cargo install cargo-mutants --locked
 # group -> "files|test targets": the tests that exercise that code and run in seconds at
 # opt-level 1 (the golden WLTC totals of `determinism` stand in for the slow whole-cycle suites).
 declare -A MUTANT_GROUPS=(
-  [plant-step]="src/plant/mod.rs|--lib --test=energy_audit --test=plant_physics --test=stops"
+  [plant-step]="src/plant/mod.rs|--lib --test=energy_audit --test=plant_physics --test=plant_defect_regressions --test=stops"
   [plant-parts]="src/plant/tire.rs src/plant/vehicle.rs src/plant/brake.rs src/plant/abs.rs|--lib --test=energy_audit --test=plant_physics --test=stops"
   [plant-motor-battery]="src/plant/motor.rs src/plant/battery.rs|--lib --test=plant_physics --test=properties --test=regression_loss_map_points --test=regression_nan_soc_interp"
   [metrics]="src/metrics.rs|--lib --test=energy_audit --test=stops --test=determinism"

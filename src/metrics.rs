@@ -196,7 +196,7 @@ fn warnings(c: Option<&ControllerStats>) -> Vec<String> {
             c.fallbacks,
             c.fallbacks_friction_only,
             s.max_iterations,
-            s.out_of_time - c.starved_periods,
+            s.out_of_time.saturating_sub(c.starved_periods),
             c.starved_periods,
             s.line_search_failed,
             s.not_finite
@@ -747,5 +747,128 @@ mod tests {
         near(out.distance_km, 0.025, "distance");
         near(out.soc_end, 0.79, "SOC end");
         near(out.slip_limit, 0.15, "slip limit");
+    }
+
+    /// The guards and the boundaries the hand-made run above does not reach: a run that
+    /// starts at t = 3 s and x = 100 m (durations and distances are differences), the battery's
+    /// net energy and the consumption from it, the running energies, a rear wheel that locks
+    /// alone, and the documented strictness of each threshold: slip exactly at −s_max is no
+    /// violation, a wheel exactly at 5 % of free rolling no lock, a step at exactly v_ε not
+    /// counted in the minimum slips.
+    #[test]
+    fn boundaries_a_rear_lock_and_a_run_that_starts_late_count_as_documented() {
+        let plant = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+        let r = plant.tire_radius_m;
+        let mut s = plant.rolling_state(19.0, 0.8);
+        s.time_s = 3.0;
+        s.position_m = 100.0;
+        let mut m = Metrics::new(&plant, &s);
+        // A: braking 0.5 s, charging 2 kW, friction 3 + 1 kW, front slip exactly −0.15 and
+        // both wheels exactly at 5 % of free rolling; f₁ = 100/10 000 = 0.01 < f₂ = 200/5 000 =
+        // 0.04 at z = 0.204.
+        let a = StepOutputs {
+            electrical_power_w: -2000.0,
+            power_friction_front_w: 3000.0,
+            power_friction_rear_w: 1000.0,
+            tire_force_n: [-100.0, -200.0],
+            normal_force_n: [10_000.0, 5_000.0],
+            accel_mps2: -2.0,
+            slip: [-0.15, -0.02],
+            ..StepOutputs::default()
+        };
+        s.omega_front = 0.05 * (s.v_mps / r);
+        s.omega_rear = s.omega_front;
+        m.plant_step(&a, &s, 1000.0, 1000.0, true, 0.15, 0.5);
+        // B: braking 0.5 s, 1 kW out of the battery, the rear wheel at 1 % of free rolling (a
+        // lock), f₁ = 0.06 ≥ f₂ = 0.04.
+        let b = StepOutputs {
+            electrical_power_w: 1000.0,
+            tire_force_n: [-600.0, -200.0],
+            slip: [-0.05, -0.99],
+            ..a
+        };
+        s.omega_front = s.v_mps / r;
+        s.omega_rear = 0.01 * s.v_mps / r;
+        m.plant_step(&b, &s, 1000.0, 1000.0, true, 0.15, 0.5);
+        // C: coasting at exactly v_ε with slips of −0.9: not counted in the minimum slips.
+        let mut slow = plant.rolling_state(SLIP_SPEED_FLOOR_MPS, s.soc);
+        slow.omega_front = 0.0;
+        slow.omega_rear = 0.0;
+        let c = StepOutputs {
+            slip: [-0.9, -0.9],
+            ..StepOutputs::default()
+        };
+        m.plant_step(&c, &slow, 0.0, 0.0, false, 0.15, 0.5);
+        let running = m.running_energies_kj();
+        let near = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{what}: {a} vs {b}");
+        near(running.regen_battery_kj, 1.0, "running E_reg");
+        near(running.friction_kj, 2.0 * (3.0 + 1.0) * 0.5, "running friction");
+        near(running.battery_net_kj, (-2.0 + 1.0) * 0.5, "running battery net");
+        s.time_s = 4.0;
+        s.position_m = 125.0;
+        let out = m.finish(&plant, &s, context());
+        near(out.duration_s, 1.0, "duration");
+        near(out.distance_km, 0.025, "distance");
+        near(out.energy_kj.battery_net, -0.5, "battery net");
+        // −0.5 kJ = −0.5/3.6 Wh over 0.025 km.
+        near(out.consumption_wh_per_km, -0.5 / 3.6 / 0.025, "consumption");
+        near(out.slip_violation_s, 0.0, "slip exactly at the limit");
+        near(out.wheel_lock_s, 0.5, "rear lock only");
+        near(out.slip_front_min, -0.15, "front slip min (the v_ε step not counted)");
+        near(out.slip_rear_min, -0.99, "rear slip min");
+        near(out.adhesion.time_in_range_s, 1.0, "time in range");
+        near(out.adhesion.front_above_rear_share, 0.5, "front above rear in B only");
+        assert!(out.warnings.is_empty(), "{:?}", out.warnings);
+    }
+
+    /// A run with no step at all: every ratio and mean is 0 (the share of front-first
+    /// adhesion 1, vacuously), none is NaN.
+    #[test]
+    fn a_run_without_steps_reports_zeros_not_nan() {
+        let plant = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+        let s = plant.rolling_state(10.0, 0.5);
+        let out = Metrics::new(&plant, &s).finish(&plant, &s, context());
+        assert_eq!(out.energy_balance_rel_error, 0.0);
+        assert_eq!(out.recovery_rate, 0.0);
+        let r = &out.recovery_rates;
+        for x in [
+            r.battery_over_kinetic_drop,
+            r.motor_share_of_wheel_braking,
+            r.battery_in_over_out,
+            r.battery_over_cycle_braking_demand,
+        ] {
+            assert_eq!(x, 0.0);
+        }
+        assert_eq!(out.consumption_wh_per_km, 0.0);
+        assert_eq!(out.speed_rmse_kmh, 0.0);
+        let a = &out.adhesion;
+        assert_eq!((a.front_mean, a.rear_mean, a.braking_rate_mean), (0.0, 0.0, 0.0));
+        assert_eq!(a.front_above_rear_share, 1.0);
+        let json = serde_json::to_string(&out).unwrap();
+        assert!(!json.contains("null") && !json.contains("NaN"), "{json}");
+    }
+
+    /// A controller that fell back is a warning with its counts; none without fallbacks.
+    #[test]
+    fn fallbacks_are_a_warning_with_their_counts() {
+        assert!(warnings(None).is_empty());
+        let mut c = ControllerStats::default();
+        assert!(warnings(Some(&c)).is_empty());
+        c.fallbacks = 3;
+        c.fallbacks_friction_only = 1;
+        c.status_counts.max_iterations = 2;
+        c.status_counts.out_of_time = 1;
+        c.starved_periods = 1;
+        c.status_counts.not_finite = 0;
+        let w = warnings(Some(&c));
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].starts_with("the controller fell back in 3 braking periods (1 of them to friction only): 2 solves hit the iteration budget, 0 the time budget (1 starved of compute time), 0 had a failed line search, 0 a non-finite result"),
+            "{}",
+            w[0]
+        );
+        // More starved periods than out-of-time solves (never counted so, but u64): no panic.
+        c.starved_periods = 5;
+        assert!(warnings(Some(&c))[0].contains("0 the time budget (5 starved"));
     }
 }

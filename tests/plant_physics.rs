@@ -274,3 +274,39 @@ fn a_free_rolling_coast_settles_at_the_static_slip() {
         );
     }
 }
+
+/// ABS's first criterion is the wheel's deceleration, not its slip (plant::abs: release when
+/// the slip velocity R·ω − v falls faster than 15 m/s² beyond 5 % slip, or beyond 30 % slip in
+/// any case). A 5000 N·m front friction command at 20 m/s, beyond the grip, drives the axle
+/// that passes its μ peak first (front on wet, rear on dry: β = 0.7 and the load transfer
+/// decide which) into a wheel deceleration far beyond 15 m/s² while its slip is still short of
+/// 30 %: ABS engages there, at 5.8 % (wet, front) and 6.3 % (dry, rear) slip. Fed the slip
+/// velocity's ratio R·ω/v instead (rate ≈ u̇/v, 20 times smaller here) the criterion would
+/// wait for the 30 % release slip.
+#[test]
+fn abs_engages_on_the_wheels_deceleration_before_the_release_slip() {
+    let cfg = VehicleConfig::default();
+    for (road, axle) in [(Road::Wet, 0), (Road::Dry, 1)] {
+        let p = Plant::new(&cfg, road).unwrap();
+        let mut s = p.rolling_state(20.0, 0.5);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 0.0,
+            friction_front_nm: 5000.0,
+        };
+        let mut engaged = None;
+        for _ in 0..3000 {
+            let o = p.step(&mut s, &cmd, 1e-3);
+            if o.abs_active[0] || o.abs_active[1] {
+                engaged = Some((o.abs_active, o.slip));
+                break;
+            }
+        }
+        let (active, slip) = engaged.unwrap_or_else(|| panic!("{road}: ABS never engaged"));
+        assert!(active[axle] && !active[1 - axle], "{road}: ABS on {active:?}");
+        let depth = -slip[axle];
+        assert!(
+            depth > cfg.brakes.abs_min_slip && depth < 0.5 * cfg.brakes.abs_release_slip,
+            "{road}: ABS engaged at {depth} slip"
+        );
+    }
+}

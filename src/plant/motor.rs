@@ -172,7 +172,11 @@ impl LossMap {
     }
 
     /// Loss and its partial derivatives (∂/∂T in W/(N·m), ∂/∂ω in W/(rad/s)) of the
-    /// bilinear interpolant (one-sided at cell edges, zero outside the table).
+    /// bilinear interpolant: one-sided at cell edges (the cell above an inner node), the
+    /// inside cell's slope on the table's edge nodes themselves, zero strictly outside. At the
+    /// edge nodes the loss has a kink; the inside slope is the one a feasible direction sees
+    /// when the table spans the motor's envelope (its torque axis runs from −T_reg to T_peak, the
+    /// NMPC's box bound), so a gradient there is not blind to the loss.
     pub fn loss_and_slopes(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64) {
         let w = speed_radps.abs();
         let (i, ft) = table::cell(&self.torque_nm, self.uniform[0], torque_nm);
@@ -185,8 +189,8 @@ impl LossMap {
         let lo = l00 + (l01 - l00) * fw;
         let hi = l10 + (l11 - l10) * fw;
         let loss = lo + (hi - lo) * ft;
-        let inside_t = torque_nm > self.torque_nm[0] && torque_nm < self.torque_nm[self.torque_nm.len() - 1];
-        let inside_w = w > self.speed_radps[0] && w < self.speed_radps[nw - 1];
+        let inside_t = torque_nm >= self.torque_nm[0] && torque_nm <= self.torque_nm[self.torque_nm.len() - 1];
+        let inside_w = w >= self.speed_radps[0] && w <= self.speed_radps[nw - 1];
         let dt = if inside_t {
             (hi - lo) / (self.torque_nm[i + 1] - self.torque_nm[i])
         } else {
@@ -434,6 +438,37 @@ mod tests {
             dt < 0.0,
             "inside in torque (regenerating, loss falls towards 0 N·m): {dt}"
         );
+    }
+
+    /// On the table's edge nodes the slope is the inside cell's (one-sided), just outside 0.
+    #[test]
+    fn on_the_tables_edge_nodes_the_slope_is_the_inside_cells() {
+        let m = motor();
+        let (ta, wa) = (m.map.torque_axis(), m.map.speed_axis());
+        let (t0, t1, tn) = (ta[0], ta[1], ta[ta.len() - 1]);
+        let (w0, w1, wn) = (wa[0], wa[1], wa[wa.len() - 1]);
+        let w = 0.5 * (wa[3] + wa[4]);
+        let t = 0.5 * (ta[3] + ta[4]);
+        // The inside cell's slopes, by its two nodes (bilinear: exact along an edge).
+        let dt_first = (m.map.loss(t1, w) - m.map.loss(t0, w)) / (t1 - t0);
+        let tm = ta[ta.len() - 2];
+        let dt_last = (m.map.loss(tn, w) - m.map.loss(tm, w)) / (tn - tm);
+        let dw_first = (m.map.loss(t, w1) - m.map.loss(t, w0)) / (w1 - w0);
+        let wm = wa[wa.len() - 2];
+        let dw_last = (m.map.loss(t, wn) - m.map.loss(t, wm)) / (wn - wm);
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+        let (_, dt, _) = m.map.loss_and_slopes(t0, w);
+        assert!(close(dt, dt_first) && dt != 0.0, "{dt} vs {dt_first}");
+        let (_, dt, _) = m.map.loss_and_slopes(tn, w);
+        assert!(close(dt, dt_last) && dt != 0.0, "{dt} vs {dt_last}");
+        let (_, _, dw) = m.map.loss_and_slopes(t, w0);
+        assert!(close(dw, dw_first) && dw != 0.0, "{dw} vs {dw_first}");
+        let (_, _, dw) = m.map.loss_and_slopes(t, wn);
+        assert!(close(dw, dw_last) && dw != 0.0, "{dw} vs {dw_last}");
+        // Strictly outside: flat.
+        assert_eq!(m.map.loss_and_slopes(t0 - 1e-6, w).1, 0.0);
+        assert_eq!(m.map.loss_and_slopes(tn + 1e-6, w).1, 0.0);
+        assert_eq!(m.map.loss_and_slopes(t, wn + 1e-6).2, 0.0);
     }
 
     #[test]
