@@ -99,6 +99,7 @@ pub mod error;
 pub mod units;
 
 pub use error::{Error, Result};
+pub mod braking_quality;
 pub mod drive_quality;
 pub mod driver;
 pub mod ecu;

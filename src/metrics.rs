@@ -6,6 +6,7 @@
 //! [`StepOutputs`] (never from the decimated record), so they do not depend on the
 //! recording rate.
 
+use crate::braking_quality::BrakingQuality;
 use crate::fault::Fault;
 use crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
 use crate::plant::{Plant, PlantState, StepOutputs};
@@ -135,6 +136,9 @@ pub struct Summary {
     pub slip_limit: f64,
     /// Adhesion use against ECE R13-H and the ideal distribution (SPEC §8).
     pub adhesion: AdhesionUse,
+    /// How well the demand was delivered: torque tracking, jerk, time in each limit
+    /// ([`crate::braking_quality`]).
+    pub braking_quality: BrakingQuality,
     /// Stop scenarios only.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub stop: Option<StopMetrics>,
@@ -173,6 +177,8 @@ pub struct RunContext {
     pub stop: Option<StopMetrics>,
     /// What each injected fault did.
     pub faults: Vec<FaultReport>,
+    /// Braking-torque tracking, jerk and time in each limit.
+    pub braking_quality: BrakingQuality,
     /// Controller statistics, if the strategy has any.
     pub controller: Option<ControllerStats>,
     /// SAE J2951 drive quality (cycle runs).
@@ -563,6 +569,7 @@ impl Metrics {
                 }
             },
             stop: ctx.stop,
+            braking_quality: ctx.braking_quality,
             faults: ctx.faults,
             controller: ctx.controller,
             drive_quality: ctx.drive_quality,
@@ -589,6 +596,7 @@ mod tests {
             road: "dry".into(),
             stop: None,
             faults: Vec::new(),
+            braking_quality: BrakingQuality::default(),
             controller: None,
             drive_quality: None,
             cycle_braking_demand_kj: 0.0,

@@ -11,9 +11,10 @@ pub use crate::settings::RunInputs;
 use crate::settings::{SimSettings, StopSpec};
 use serde::Serialize;
 
-/// Version of the `summary.json` layout. 2: `provenance`, `timing`, `consumption_wh_per_km`,
-/// `energy_kj.battery_net`, typed `controller` (1: the layout before, unversioned).
-pub const SCHEMA_VERSION: u32 = 2;
+/// Version of the `summary.json` layout. 3: `braking_quality`. 2: `provenance`, `timing`,
+/// `consumption_wh_per_km`, `energy_kj.battery_net`, typed `controller` (1: the layout before,
+/// unversioned).
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// A parameter set: where it came from and a hash of every resolved value.
 #[derive(Debug, Clone, PartialEq, Serialize)]

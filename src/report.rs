@@ -147,6 +147,21 @@ pub fn human_summary(s: &Summary) -> String {
             "  front slip min {:.4}, rear {:.4}; slip beyond {:.2}: {:.2} s; wheel lock {:.2} s",
             s.slip_front_min, s.slip_rear_min, s.slip_limit, s.slip_violation_s, s.wheel_lock_s
         ),
+        {
+            let q = &s.braking_quality;
+            format!(
+                "  braking: torque tracking error {:.1} N m s ({:.1} short), deepest dip {:.0} N m ({:.2} m/s^2); jerk RMS {:.2} m/s^3, peak {:.1}; motor on its bound {:.2} s, charge limit {:.2} s, ABS {:.2} s",
+                q.torque_tracking_error_nms,
+                q.torque_shortfall_nms,
+                q.deepest_dip_nm,
+                q.deepest_dip_mps2,
+                q.jerk_rms_mps3,
+                q.jerk_peak_mps3,
+                q.motor_at_bound_s,
+                q.charge_limit_s,
+                q.abs_active_s
+            )
+        },
     ];
     match &s.stop {
         Some(stop) => lines.push(format!(
@@ -359,6 +374,19 @@ fn suite_columns() -> Vec<SuiteColumn> {
         ("slip_front_min", |s| format!("{:.4}", s.slip_front_min)),
         ("slip_violation_s", |s| format!("{:.3}", s.slip_violation_s)),
         ("wheel_lock_s", |s| format!("{:.3}", s.wheel_lock_s)),
+        ("tracking_error_nms", |s| {
+            format!("{:.1}", s.braking_quality.torque_tracking_error_nms)
+        }),
+        ("shortfall_nms", |s| {
+            format!("{:.1}", s.braking_quality.torque_shortfall_nms)
+        }),
+        ("deepest_dip_nm", |s| format!("{:.0}", s.braking_quality.deepest_dip_nm)),
+        ("jerk_rms_mps3", |s| format!("{:.2}", s.braking_quality.jerk_rms_mps3)),
+        ("motor_bound_s", |s| {
+            format!("{:.3}", s.braking_quality.motor_at_bound_s)
+        }),
+        ("charge_limit_s", |s| format!("{:.3}", s.braking_quality.charge_limit_s)),
+        ("abs_s", |s| format!("{:.3}", s.braking_quality.abs_active_s)),
         ("stopping_distance_m", |s| {
             opt(s.stop.as_ref().map(|m| m.stopping_distance_m))
         }),

@@ -221,13 +221,14 @@ fn run_writes_summary_and_timeseries_and_refuses_to_overwrite() {
         "slip_violation_s",
         "energy_balance_rel_error",
         "consumption_wh_per_km",
+        "braking_quality",
         "schema_version",
         "provenance",
         "timing",
     ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
-    assert_eq!(summary["schema_version"], 2);
+    assert_eq!(summary["schema_version"], 3);
     let prov = &summary["provenance"];
     assert_eq!(prov["vehicle"]["source"], "embedded defaults");
     assert_eq!(prov["ecu_model_matches_vehicle"], true);

@@ -232,3 +232,56 @@ fn hold_deceleration_test_driver_is_named_and_changes_the_parallel_stop() {
     let open = stop(Road::Dry, StrategyKind::Parallel);
     assert!(open.summary.stop.unwrap().mfdd_mps2 < 0.9 * m.mfdd_mps2);
 }
+
+/// Braking quality against the first-order lag's own arithmetic. With friction alone the
+/// delivered torque is the demand through the hydraulic lag τ_h (front and rear from one
+/// pressure, so T_ach = T_f1/β), and for y′ = (u − y)/τ from rest to a held u∞ the area
+/// between input and output is ∫(u − y) dt = τ·(y∞ − y₀) = τ·u∞ whatever the input's path:
+/// the tracking error of the whole stop is τ_h·z·m·g·R_t (within 1 %: the 1 ms step's
+/// exact discretisation and the last 0.5 m/s). The deepest dip is at the end of the ramp: the
+/// demand is the 0.3 s ramp sampled at each 10 ms period's start, through the lag's exact
+/// discretisation y ← y + (u − y)·(1 − e^(−Δt/τ)) every 1 ms (computed here); for a smooth
+/// ramp of slope k it would be k·τ·(1 − e^(−T_r/τ)), and the staircase adds at most one
+/// period's step k·Δt_c. A first-order lag of a rising or held input never runs ahead of it,
+/// so all of the error is shortfall.
+#[test]
+fn friction_only_tracking_error_is_the_hydraulic_lag_times_the_demand() {
+    let car = VehicleConfig::default();
+    let out = stop(Road::Dry, StrategyKind::Friction);
+    let q = out.summary.braking_quality;
+    let spec = StopSpec::default();
+    let t_total = spec.intensity * car.body.mass_kg * G * car.wheels.tire_radius_m;
+    let tau = car.brakes.time_constant_s;
+    let area = tau * t_total;
+    assert!(
+        (q.torque_tracking_error_nms - area).abs() < 0.01 * area,
+        "∫|T_total − T_ach| dt = {} N·m·s against τ_h·T_total = {area}",
+        q.torque_tracking_error_nms
+    );
+    // The staircase through the discrete lag, to the end of the ramp and a little after.
+    let (dt, dt_c, ramp) = (1e-3, 1e-2, spec.ramp_s);
+    let alpha = 1.0 - (-dt / tau).exp();
+    let (mut y, mut worst) = (0.0f64, 0.0f64);
+    for k in 0..600 {
+        let period_start = ((k as f64 * dt + 1e-9) / dt_c).floor() * dt_c;
+        let u = t_total * (period_start / ramp).min(1.0);
+        y += (u - y) * alpha;
+        worst = worst.max(u - y);
+    }
+    assert!(
+        (q.deepest_dip_nm - worst).abs() < 0.01 * worst,
+        "deepest dip {} N·m against {worst}",
+        q.deepest_dip_nm
+    );
+    let slope = t_total / ramp;
+    let smooth = slope * tau * (1.0 - (-ramp / tau).exp());
+    assert!(worst > smooth && worst < smooth + slope * dt_c, "{worst} vs {smooth}");
+    let p = Plant::new(&car, Road::Dry).unwrap();
+    let m_eff = p.effective_mass_kg();
+    assert!((q.deepest_dip_mps2 - q.deepest_dip_nm / (car.wheels.tire_radius_m * m_eff)).abs() < 1e-9);
+    assert_eq!((q.motor_at_bound_s, q.charge_limit_s, q.abs_active_s), (0.0, 0.0, 0.0));
+    assert!(
+        (q.torque_shortfall_nms - q.torque_tracking_error_nms).abs() < 1e-9 * area,
+        "{q:?}"
+    );
+}

@@ -776,6 +776,12 @@ impl Plant {
         })
     }
 
+    /// Effective mass m_eff = m + (J₁ + J₂)/R_t², kg: the mass a wheel torque accelerates
+    /// when the wheels roll (J₁ the front axle with the rotor through the gear, J₂ the rear).
+    pub fn effective_mass_kg(&self) -> f64 {
+        self.body.mass_kg + (self.inertia_front + self.inertia_rear) / (self.tire_radius_m * self.tire_radius_m)
+    }
+
     /// Kinetic energy of translation ½·m·v², J.
     pub fn kinetic_energy(&self, s: &PlantState) -> f64 {
         0.5 * self.body.mass_kg * s.v_mps * s.v_mps
@@ -966,6 +972,14 @@ mod tests {
             (p.rotational_energy(&s) - rot).abs() < 1e-9,
             "{} vs {rot}",
             p.rotational_energy(&s)
+        );
+        // m_eff = m + (J₁ + J₂)/R_t², from the config's parts.
+        let r = cfg.wheels.tire_radius_m;
+        let m_eff = m + (2.0 * jw + jr * i * i + 2.0 * jw) / (r * r);
+        assert!(
+            (p.effective_mass_kg() - m_eff).abs() < 1e-9,
+            "{}",
+            p.effective_mass_kg()
         );
         assert_eq!(p.slip_limit(), cfg.roads.dry.slip_limit);
         p.set_road(Road::Wet);

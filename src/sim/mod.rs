@@ -18,6 +18,7 @@ pub mod record;
 
 pub use crate::settings::{RoadSwitch, SimSettings, StopSpec, MAX_RECORDED_SAMPLES};
 
+use crate::braking_quality::BrakingQualityTracker;
 use crate::config::VehicleConfig;
 use crate::cycle::Cycle;
 use crate::ecu::BrakeEcu;
@@ -262,6 +263,7 @@ impl ClosedLoop {
         let mut metrics = Metrics::new(&plant, &state);
         let mut stop_tracker = label.stop.map(|_| StopTracker::new(v0_mps));
         let mut fault_tracker = FaultTracker::new(&settings.faults);
+        let mut braking_quality = BrakingQualityTracker::new(plant.tire_radius_m, plant.effective_mass_kg());
         let mut ecu = BrakeEcu::new(&ecu_model);
         let mut sensors = Sensors::new(&settings.faults);
         let mut road_switch = settings.road_switch;
@@ -272,6 +274,7 @@ impl ClosedLoop {
             // Demand (SPEC §4): wheel force F > 0 traction, T_total ≥ 0 braking.
             let d = demand.demand(t, state.v_mps, control_dt);
             let t_total = d.brake_torque_nm;
+            braking_quality.control_period(state.v_mps, t_total > 0.0, control_dt);
             // Actuator faults and the ECU's compute overrun, in force from their onset.
             let run_t = t - t_start;
             let compute_budget_us = apply_faults(&settings.faults, run_t, &mut plant);
@@ -311,6 +314,7 @@ impl ClosedLoop {
                 let kin_after = plant.kinetic_energy(&state);
                 let slip_limit = plant.slip_limit();
                 metrics.plant_step(&o, &state, kin_before, kin_after, braking, slip_limit, dt);
+                braking_quality.plant_step(t_total, &state, &o, dt);
                 if braking {
                     fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, &o, dt);
                 }
@@ -368,6 +372,7 @@ impl ClosedLoop {
                 _ => None,
             },
             faults: fault_tracker.finish(&ecu.supervisor().detections, t_start),
+            braking_quality: braking_quality.finish(),
             controller: strategy.stats(),
             // Drive quality (SPEC §6, J2951) and the cycle's own braking demand.
             drive_quality: demand.drive_quality(),
