@@ -4,7 +4,8 @@
 //!
 //! No network, no external CSS or JavaScript: the file opens anywhere. Every piece of text
 //! that goes into the page passes through [`escape`]. The building blocks ([`page`],
-//! [`vehicle_table`], [`comparison_table`], [`stop_table`], [`drive_quality_table`], [`paper_section`],
+//! [`vehicle_table`], [`comparison_table`], [`stop_table`], [`braking_quality_table`],
+//! [`drive_quality_table`], [`paper_section`],
 //! [`figures_html`]) are public so that a report over many scenarios can reuse them.
 
 use crate::config::{Road, VehicleConfig};
@@ -346,6 +347,46 @@ pub fn stop_table(summaries: &[Summary]) -> Option<String> {
     ))
 }
 
+/// How well each run delivered its braking demand (`braking_quality`, every run).
+pub fn braking_quality_table(summaries: &[Summary]) -> String {
+    let rows: Vec<_> = summaries
+        .iter()
+        .map(|s| {
+            let q = &s.braking_quality;
+            (
+                None,
+                vec![
+                    s.strategy.clone(),
+                    format!("{:.1}", q.torque_tracking_error_nms),
+                    format!("{:.1}", q.torque_shortfall_nms),
+                    format!("{:.0}", q.deepest_dip_nm),
+                    format!("{:.2}", q.deepest_dip_mps2),
+                    format!("{:.2}", q.jerk_rms_mps3),
+                    format!("{:.1}", q.jerk_peak_mps3),
+                    format!("{:.2}", q.motor_at_bound_s),
+                    format!("{:.2}", q.charge_limit_s),
+                    format!("{:.2}", q.abs_active_s),
+                ],
+            )
+        })
+        .collect();
+    table(
+        &[
+            "strategy",
+            "torque tracking error (N·m·s)",
+            "of it short (N·m·s)",
+            "deepest dip (N·m)",
+            "deepest dip (m/s²)",
+            "jerk RMS (m/s³)",
+            "jerk peak (m/s³)",
+            "motor at its bound (s)",
+            "at the charge limit (s)",
+            "ABS (s)",
+        ],
+        &rows,
+    )
+}
+
 /// The SAE J2951 drive-quality ratings of each cycle run (`drive_quality`): how closely the
 /// driver model drove the trace; `None` when no run has them (stops).
 pub fn drive_quality_table(summaries: &[Summary]) -> Option<String> {
@@ -663,6 +704,15 @@ pub fn report_body(
         h.push_str("<h3>Hard stop</h3>\n");
         h.push_str(&t);
     }
+    h.push_str("<h3>Braking quality</h3>\n");
+    h.push_str(&braking_quality_table(summaries));
+    h.push_str(
+        "<p class=\"note\">While braking above 0.5 m/s: ∫|T_total − T_ach| dt of the braking torque that \
+         reaches the wheels (friction after ABS plus the motor's regenerative wheel torque) against the \
+         demand, the part of it short of the demand, the deepest shortfall (also as the deceleration it \
+         would have given), jerk between consecutive 10 ms periods, and the time with the motor held at \
+         what it can give, the charge current at the BMS limit and ABS acting.</p>\n",
+    );
     if let Some(t) = drive_quality_table(summaries) {
         h.push_str("<h3>Drive quality (SAE J2951)</h3>\n");
         h.push_str(&t);

@@ -355,6 +355,17 @@ fn report_is_self_contained_and_carries_the_numbers() {
             s.strategy
         );
     }
+    // Every run's braking quality, as summary.json has it.
+    assert!(html.contains("<h3>Braking quality</h3>"));
+    for s in &summaries {
+        let q = &s.braking_quality;
+        assert!(q.braking_time_s > 0.0, "{} braked", s.strategy);
+        assert!(
+            html.contains(&format!("<td class=\"n\">{:.1}</td>", q.torque_tracking_error_nms)),
+            "tracking error of {}",
+            s.strategy
+        );
+    }
     // Escaped text.
     assert!(html.contains("&lt;script&gt;alert(&#39;x&#39;) &amp; &quot;quotes&quot;&lt;/script&gt;"));
     assert!(html.contains("<title>US06 &lt;compare&gt;</title>"));
