@@ -950,6 +950,86 @@ mod tests {
     /// tests reads them): ½·m·v², ½·(J₁ω₁² + J₂ω₂²) with J₁ = 2·J_w + J_rotor·i_t² and
     /// J₂ = 2·J_w, the road's slip limit before and after a change of road, the motor torque
     /// for a wheel torque both ways through the gear, the BMS charge limit, time and distance.
+    /// The free-rolling re-solve (phase 3b) by hand: a wheel released from deep slip at low
+    /// speed, whose explicit update (c = 0 past the peak) crosses free rolling, is solved again
+    /// with the chord stiffness F⁰/(s⁰·max(v, v_ε)) for that wheel only, and then approaches
+    /// free rolling without crossing; a step that does not cross, or whose chord would be
+    /// softer than its own stiffness, is returned untouched.
+    #[test]
+    fn a_step_that_crosses_free_rolling_is_solved_again_with_the_chord_stiffness() {
+        let p = Plant::new(&VehicleConfig::default(), Road::Wet).unwrap();
+        let r = p.tire_radius_m;
+        let dt = 1e-3;
+        let f_res = 0.0;
+        // Released front wheel at 1.5 × the peak's slip (−0.132) at 1.3 m/s (not 1 m/s, where
+        // slip and slip velocity would be the same number), the rear braked at 1 % slip: one
+        // explicit 1 ms step ends the front 0.016 m/s ahead of the car.
+        let (peak_slip, _) = p.tire.peak();
+        let v0 = 1.3;
+        let w0 = [(1.0 - 1.5 * peak_slip) * v0 / r, 0.99 * v0 / r];
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let t = p.tyre_linearisation(v0, s0);
+        assert_eq!(t.c[0], 0.0, "past the peak: explicit");
+        let tau = [0.0, -200.0];
+        let plain = p.solve_constrained(&t, tau, f_res, v0, w0, dt);
+        let ahead = |sol: &ConstrainedStep, i: usize| r * (w0[i] + sol.dw[i]) - (v0 + sol.dv);
+        assert!(
+            ahead(&plain, 0) > 0.0,
+            "the explicit step crosses: {}",
+            ahead(&plain, 0)
+        );
+        assert!(ahead(&plain, 1) < 0.0, "the rear does not: {}", ahead(&plain, 1));
+        let fixed = p.without_free_rolling_overshoot(&t, plain, tau, f_res, v0, w0, dt);
+        let u0 = r * w0[0] - v0;
+        assert!(
+            ahead(&fixed, 0) <= 0.0 && ahead(&fixed, 0) > u0,
+            "between the start {u0} and free rolling: {}",
+            ahead(&fixed, 0)
+        );
+        // Exactly the step with the front stiffness replaced by the chord, the rear's kept.
+        let mut chord = t;
+        chord.c[0] = t.f0[0] / (s0[0] * v0.max(SLIP_SPEED_FLOOR_MPS));
+        assert!(chord.c[0] > 0.0);
+        let by_hand = p.solve_constrained(&chord, tau, f_res, v0, w0, dt);
+        assert_eq!((fixed.dv, fixed.dw), (by_hand.dv, by_hand.dw));
+        // No crossing: a braked wheel at 2 % slip at 20 m/s stays behind the car.
+        let (v0, w0) = (20.0, [0.98 * 20.0 / r, 20.0 / r]);
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let t = p.tyre_linearisation(v0, s0);
+        let tau = [-1000.0, -300.0];
+        let plain = p.solve_constrained(&t, tau, f_res, v0, w0, dt);
+        let same = p.without_free_rolling_overshoot(&t, plain, tau, f_res, v0, w0, dt);
+        assert_eq!((same.dv, same.dw), (plain.dv, plain.dw));
+        // A physical crossing on the stable side: a wheel just ahead of the car (s = +0.001)
+        // braked hard enough to end behind it. μ is concave there, so the chord is (slightly)
+        // stiffer than the start's slope and the step is solved again; it still crosses, by
+        // nearly as much.
+        let w0 = [1.001 * v0 / r, v0 / r];
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let t = p.tyre_linearisation(v0, s0);
+        let tau = [-3000.0, 0.0];
+        let plain = p.solve_constrained(&t, tau, f_res, v0, w0, dt);
+        let ahead = |sol: &ConstrainedStep| r * (w0[0] + sol.dw[0]) - (v0 + sol.dv);
+        assert!(ahead(&plain) < 0.0, "crosses to behind: {}", ahead(&plain));
+        let chord_c = t.f0[0] / (s0[0] * v0);
+        assert!(chord_c >= t.c[0] && chord_c < 1.001 * t.c[0], "{chord_c} vs {}", t.c[0]);
+        let again = p.without_free_rolling_overshoot(&t, plain, tau, f_res, v0, w0, dt);
+        assert!(ahead(&again) < 0.0 && (again.dw[0] - plain.dw[0]).abs() < 1e-3 * plain.dw[0].abs());
+        assert_ne!(again.dw[0], plain.dw[0], "solved again");
+        // A crossing made by the car slowing: the front wheel a hair behind free rolling, no
+        // torque on it, the rear braked hard. The car's Δv < 0 alone carries the slip velocity
+        // R·ω − v over zero (with v₁ = v⁰ + Δv; v⁰ − Δv would miss it).
+        let w0 = [(1.0 - 1e-7) * v0 / r, 0.9 * v0 / r];
+        let s0 = [tire::slip(w0[0], r, v0), tire::slip(w0[1], r, v0)];
+        let t = p.tyre_linearisation(v0, s0);
+        let tau = [0.0, -3000.0];
+        let plain = p.solve_constrained(&t, tau, f_res, v0, w0, dt);
+        assert!(plain.dv < 0.0 && ahead(&plain) > 0.0, "{plain:?}: {}", ahead(&plain));
+        let again = p.without_free_rolling_overshoot(&t, plain, tau, f_res, v0, w0, dt);
+        assert_ne!(again.dw[0], plain.dw[0], "solved again");
+        assert!(ahead(&again) < ahead(&plain), "{} vs {}", ahead(&again), ahead(&plain));
+    }
+
     #[test]
     fn energies_accessors_and_the_clock_by_hand() {
         // Not the default car, so that `config()` returning a default one would show.
