@@ -1030,6 +1030,37 @@ mod tests {
         assert!(ahead(&again) < ahead(&plain), "{} vs {}", ahead(&again), ahead(&plain));
     }
 
+    /// The adhesion-limited ideal stop by hand: on ice (peak μ = D = 0.1, the magic formula's
+    /// peak for C > 1) from 100 km/h with drag, x = m/(2c)·ln(1 + c·v₀²/K), K = m·g·(μ + f_r);
+    /// without drag v₀²/(2·g·(μ + f_r)); uphill K grows by m·g·sinθ (and μ + f_r by cosθ);
+    /// downhill steeper than the adhesion holds, no stop at all.
+    #[test]
+    fn the_adhesion_limited_stop_distance_by_hand() {
+        let cfg = VehicleConfig::default();
+        let (m, g, fr) = (cfg.body.mass_kg, crate::units::G, cfg.body.rolling_resistance);
+        let mu = cfg.roads.ice.d;
+        let c = 0.5 * cfg.body.air_density_kgpm3 * cfg.body.drag_coefficient * cfg.body.frontal_area_m2;
+        let v0 = 100.0 / 3.6;
+        let k = m * g * (mu + fr);
+        let hand = m / (2.0 * c) * (1.0 + c * v0 * v0 / k).ln();
+        let x = plant(&cfg).adhesion_limited_stop_distance(Road::Ice, v0).unwrap();
+        assert!((x - hand).abs() < 1e-9 * hand, "{x} vs {hand}");
+        let mut no_drag = cfg.clone();
+        no_drag.body.drag_coefficient = 0.0;
+        let x = plant(&no_drag).adhesion_limited_stop_distance(Road::Ice, v0).unwrap();
+        let hand = v0 * v0 / (2.0 * g * (mu + fr));
+        assert!((x - hand).abs() < 1e-9 * hand, "{x} vs {hand}");
+        let mut uphill = no_drag.clone();
+        uphill.body.grade_pct = 5.0;
+        let th = 0.05f64.atan();
+        let x = plant(&uphill).adhesion_limited_stop_distance(Road::Ice, v0).unwrap();
+        let hand = v0 * v0 / (2.0 * g * ((mu + fr) * th.cos() + th.sin()));
+        assert!((x - hand).abs() < 1e-9 * hand, "{x} vs {hand}");
+        let mut downhill = cfg.clone();
+        downhill.body.grade_pct = -20.0;
+        assert_eq!(plant(&downhill).adhesion_limited_stop_distance(Road::Ice, v0), None);
+    }
+
     #[test]
     fn energies_accessors_and_the_clock_by_hand() {
         // Not the default car, so that `config()` returning a default one would show.
