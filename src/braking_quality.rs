@@ -4,13 +4,14 @@
 //! - **Torque tracking**: the braking torque delivered at the wheels, T_ach = T_f1 + T_f2 +
 //!   max(−T_m,wheel, 0) (friction after ABS and the hold of a locked wheel, plus the motor's
 //!   regenerative wheel torque), against the demand T_total; its integral ∫|T_total − T_ach| dt
-//!   (N·m·s), the part of it that is short of the demand, and the deepest shortfall max(T_total − T_ach) (N·m), also as the deceleration
-//!   that torque would have given, (T_total − T_ach)/(R_t·m_eff) with m_eff = m + ΣJ/R_t²
-//!   (m/s²). Over every plant step with a braking demand while the car moves (v > v_ε).
+//!   (N·m·s), the part of it that is short of the demand, and the deepest shortfall
+//!   max(T_total − T_ach) (N·m), also as the deceleration that torque would have given,
+//!   (T_total − T_ach)/(R_t·m_eff) with m_eff = m + ΣJ/R_t² (m/s²). Over every plant step
+//!   with a braking demand while the car moves (v > v_ε).
 //! - **Jerk**: da/dt of the car's mean deceleration over each control period, between two
 //!   consecutive braking periods that end above v_ε (the stop at standstill itself, a step in
 //!   a to 0, is left out); RMS and peak |da/dt|, m/s³. It includes the demand's own rise: a
-//!   0.3 s ramp to 0.8 g alone is about 26 m/s³.
+//!   0.3 s ramp to 0.8 g is 0.8·g/0.3 s = 26 m/s³.
 //! - **Time in each limit** while braking and moving: the motor held at what it can give (T_m
 //!   within 0.5 N·m of the plant's lower torque bound of the step, which is < 0: the envelope,
 //!   and the BMS charge power or a fault's cap where the command would pass them; a strategy
