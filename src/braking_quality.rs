@@ -13,7 +13,7 @@
 //!   a to 0, is left out); RMS and peak |da/dt|, m/s³. It includes the demand's own rise: a
 //!   0.3 s ramp to 0.8 g is 0.8·g/0.3 s = 26 m/s³.
 //! - **Time in each limit** while braking and moving: the motor held at what it can give (T_m
-//!   within 0.5 N·m of the plant's lower torque bound of the step, which is < 0: the envelope,
+//!   < 0 and within 0.5 N·m of the plant's lower torque bound of the step: the envelope,
 //!   and the BMS charge power or a fault's cap where the command would pass them; a strategy
 //!   asks no more than its own model of these limits allows, so this counts faults and model
 //!   error), the charge current within 1 % of the BMS limit I_max > 0 (a strategy braking at
@@ -105,7 +105,8 @@ impl BrakingQualityTracker {
         if short > q.deepest_dip_nm {
             q.deepest_dip_nm = short;
         }
-        if o.motor_torque_min_nm < 0.0 && o.motor_torque_nm <= o.motor_torque_min_nm + MOTOR_BOUND_TOL_NM {
+        let regenerating = o.motor_torque_nm < 0.0;
+        if regenerating && o.motor_torque_nm <= o.motor_torque_min_nm + MOTOR_BOUND_TOL_NM {
             q.motor_at_bound_s += dt;
         }
         if o.charge_limit_a > 0.0 && -o.battery_current_a >= CHARGE_LIMIT_SHARE * o.charge_limit_a {
@@ -195,9 +196,11 @@ mod tests {
             ..StepOutputs::default()
         };
         t.plant_step(800.0, &state(10.0), &b, 0.5);
-        // C: short by 400 N·m, no bound (T_min = 0), I_max = 0.
+        // C: short by 400 N·m; the motor idle (T_m = 0) within 0.5 N·m of a bound of −0.3 N·m
+        // (a nearly full pack): not held at a limit, it is not braking. I_max = 0.
         let c = StepOutputs {
             friction_front_nm: 400.0,
+            motor_torque_min_nm: -0.3,
             ..StepOutputs::default()
         };
         t.plant_step(800.0, &state(10.0), &c, 0.5);

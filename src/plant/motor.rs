@@ -174,9 +174,10 @@ impl LossMap {
     /// Loss and its partial derivatives (∂/∂T in W/(N·m), ∂/∂ω in W/(rad/s)) of the
     /// bilinear interpolant: one-sided at cell edges (the cell above an inner node), the
     /// inside cell's slope on the table's edge nodes themselves, zero strictly outside. At the
-    /// edge nodes the loss has a kink; the inside slope is the one a feasible direction sees
-    /// when the table spans the motor's envelope (its torque axis runs from −T_reg to T_peak, the
-    /// NMPC's box bound), so a gradient there is not blind to the loss.
+    /// edge nodes the loss has a kink; the inside slope is the one a feasible direction sees:
+    /// the generated table's torque axis runs from −T_reg to T_peak, and the safeguarded Newton
+    /// of [`Motor::regen_torque_for_power`] takes its first step from −T_reg, into the table.
+    /// (The NMPC uses its own smooth interpolant, `optimizer::model::SmoothLoss`.)
     pub fn loss_and_slopes(&self, torque_nm: f64, speed_radps: f64) -> (f64, f64, f64) {
         let w = speed_radps.abs();
         let (i, ft) = table::cell(&self.torque_nm, self.uniform[0], torque_nm);
