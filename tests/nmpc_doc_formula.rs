@@ -7,7 +7,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use brakeblend::config::{Road, VehicleConfig};
-use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
+use brakeblend::optimizer::{Integration, NmpcSettings, Ocp, OcpParams, PredictionModel, PredictionScheme, Workspace};
 use brakeblend::plant::Plant;
 use brakeblend::vehicle_model::VehicleModel;
 
@@ -112,6 +112,107 @@ impl Car {
     }
 }
 
+impl Car {
+    /// §1.2 item 5: f(x) and the linearisation (c_j, k_j) at x (level road).
+    fn rhs(&self, x: [f64; 3], u: f64, demand: f64) -> ([f64; 3], [f64; 2], [f64; 2]) {
+        let (v, w1, w2) = (x[0], x[1], x[2]);
+        let vf = v.max(0.5);
+        let s1 = (self.r * w1 - v) / vf;
+        let s2 = (self.r * w2 - v) / vf;
+        let (mu1, d1) = self.mu(s1);
+        let (mu2, d2) = self.mu(s2);
+        let f_res = self.c_aero * v * v + if v > 0.0 { self.f_r * self.m * G } else { 0.0 };
+        let den = (1.0 - self.h / self.l * (mu2 - mu1)).max(0.1);
+        let acc = ((G / self.l) * (mu1 * self.b + mu2 * self.a) - f_res / self.m) / den;
+        let fz1 = (self.m * G / self.l * (self.b - self.h * acc / G)).max(0.0);
+        let fz2 = (self.m * G / self.l * (self.a + self.h * acc / G)).max(0.0);
+        let pos = |y: f64| 0.5 * (y + (y * y + 1.0).sqrt());
+        let c = [fz1 * pos(d1) / vf, fz2 * pos(d2) / vf];
+        let k = if v > 0.5 { [1.0 + s1, 1.0 + s2] } else { [1.0, 1.0] };
+        let tw = self.i_t * u / self.eta;
+        let tf1 = self.beta * (demand + tw);
+        let tau = [tw - tf1, -tf1 * (1.0 - self.beta) / self.beta];
+        let f = [
+            (mu1 * fz1 + mu2 * fz2 - f_res) / self.m,
+            (tau[0] - self.r * mu1 * fz1) / self.j1,
+            (tau[1] - self.r * mu2 * fz2) / self.j2,
+        ];
+        (f, c, k)
+    }
+
+    /// §1.2 the matrix solve (I − g·A)·δ = r, with locked wheels.
+    fn solve(&self, c: [f64; 2], k: [f64; 2], g: f64, r: [f64; 3], locked: [bool; 2]) -> [f64; 3] {
+        let j = [self.j1, self.j2];
+        let rt = self.r;
+        let (mut p, mut q) = ([0.0; 2], [0.0; 2]);
+        for i in 0..2 {
+            if locked[i] {
+                p[i] = r[i + 1];
+            } else {
+                let den = 1.0 + g * rt * rt * c[i] / j[i];
+                p[i] = r[i + 1] / den;
+                q[i] = g * rt * c[i] * k[i] / (j[i] * den);
+            }
+        }
+        let num = r[0] + (g / self.m) * (c[0] * rt * p[0] + c[1] * rt * p[1]);
+        let den = 1.0 - (g / self.m) * (c[0] * (rt * q[0] - k[0]) + c[1] * (rt * q[1] - k[1]));
+        let dv = num / den;
+        [dv, p[0] + q[0] * dv, p[1] + q[1] * dv]
+    }
+
+    /// §1.2 S(b, start): two Newton iterations on Y = b + g·f(Y) with ω ≥ 0.
+    fn implicit(&self, b: [f64; 3], start: [f64; 3], g: f64, u: f64, demand: f64) -> [f64; 3] {
+        let mut y = start;
+        for _ in 0..2 {
+            let (f, c, k) = self.rhs(y, u, demand);
+            let mut r = [0.0; 3];
+            let mut locked = [false; 2];
+            for i in 0..3 {
+                r[i] = b[i] + g * f[i] - y[i];
+            }
+            for i in 0..2 {
+                if y[i + 1] <= 0.0 && b[i + 1] + g * f[i + 1] <= 0.0 {
+                    locked[i] = true;
+                    r[i + 1] = -y[i + 1];
+                }
+            }
+            let d = self.solve(c, k, g, r, locked);
+            for i in 0..3 {
+                y[i] += d[i];
+            }
+            y[1] = y[1].max(0.0);
+            y[2] = y[2].max(0.0);
+        }
+        y
+    }
+
+    /// §1.2 `sdirk2`: M = clamp(⌈25/v₀⌉, 1, 10) substeps of the two-stage SDIRK.
+    fn sdirk2(&self, x: [f64; 3], u: f64, demand: f64, dt: f64, v0: f64) -> [f64; 3] {
+        let m = ((25.0 / v0).ceil() as usize).clamp(1, 10);
+        let gam = 1.0 - 1.0 / 2f64.sqrt();
+        let h = dt / m as f64;
+        let mut x = x;
+        for _ in 0..m {
+            let y1 = self.implicit(x, x, gam * h, u, demand);
+            let mut b2 = [0.0; 3];
+            for i in 0..3 {
+                b2[i] = x[i] + (1.0 - gam) / gam * (y1[i] - x[i]);
+            }
+            let start = [b2[0], b2[1].max(0.0), b2[2].max(0.0)];
+            x = self.implicit(b2, start, gam * h, u, demand);
+        }
+        x
+    }
+
+    /// One period of `scheme`.
+    fn period(&self, scheme: PredictionScheme, x: [f64; 3], u: f64, demand: f64, dt: f64, v0: f64) -> [f64; 3] {
+        match scheme {
+            PredictionScheme::Sdirk2 => self.sdirk2(x, u, demand, dt, v0),
+            PredictionScheme::LinearlyImplicitEuler => self.step(x, u, demand, dt),
+        }
+    }
+}
+
 /// §1.2 loss on the default parametric map: linear in speed between the table's speed nodes
 /// of the quadratic-in-T model (the Hermite reproduces it exactly).
 fn loss(cfg: &VehicleConfig, t: f64, w: f64) -> f64 {
@@ -134,13 +235,24 @@ fn loss(cfg: &VehicleConfig, t: f64, w: f64) -> f64 {
 
 #[test]
 fn the_cost_on_the_doc_page_is_the_cost_in_the_code() {
+    for scheme in [PredictionScheme::Sdirk2, PredictionScheme::LinearlyImplicitEuler] {
+        cost_on_the_page(scheme);
+    }
+}
+
+fn cost_on_the_page(scheme: PredictionScheme) {
     let cfg = VehicleConfig::default();
     let road = Road::Dry;
     let plant = Plant::new(&cfg, road).unwrap();
     let s = NmpcSettings::default();
     let n = 6;
+    let mut model = PredictionModel::new(&VehicleModel::of(&plant));
+    model.integration = Integration {
+        scheme,
+        ..Integration::default()
+    };
     let ocp = Ocp {
-        model: PredictionModel::new(&VehicleModel::of(&plant)),
+        model,
         cost: s.cost_config(),
         horizon: n,
         dt_s: s.dt_s,
@@ -184,7 +296,7 @@ fn the_cost_on_the_doc_page_is_the_cost_in_the_code() {
             j_p -= w.w_p * preg;
             j_pi += s.current_penalty * w.w_p * p.ocv_v * i_ref * sp((ichg - p.charge_limit_a) / i_ref).powi(2);
             prev = u[i];
-            x = c.step(x, u[i], p.demand_nm, s.dt_s);
+            x = c.period(scheme, x, u[i], p.demand_nm, s.dt_s, p.x0[0]);
         }
     }
     let total = j_du + j_s + j_p + j_ps + j_pi;
@@ -217,13 +329,38 @@ fn the_cost_on_the_doc_page_is_the_cost_in_the_code() {
     // And the states the page predicts are the code's.
     let mut xc = p.x0;
     for (i, ui) in u.iter().enumerate() {
-        xc = c.step(xc, *ui, p.demand_nm, s.dt_s);
+        xc = c.period(scheme, xc, *ui, p.demand_nm, s.dt_s, p.x0[0]);
         for k in 0..3 {
             assert!(
                 (ws.x[i + 1][k] - xc[k]).abs() <= 1e-10 * (1.0 + xc[k].abs()),
-                "x[{}][{k}]",
+                "{scheme:?} x[{}][{k}]",
                 i + 1
             );
         }
     }
+}
+
+/// A wheel that locks within the horizon (ice, 3 m/s, 0.6 g): the page's lock rule gives the
+/// code's states, and the front wheel does stand still.
+#[test]
+fn a_locking_wheel_on_the_page_is_the_code_s() {
+    let cfg = VehicleConfig::default();
+    let road = Road::Ice;
+    let vm = VehicleModel::new(&cfg, road).unwrap();
+    let m = PredictionModel::new(&vm);
+    let c = car(&cfg, road);
+    let v = 3.0;
+    let x0 = [v, v * 0.95 / c.r, v * 0.98 / c.r];
+    let demand = 0.6 * c.m * G * c.r;
+    let (mut xc, mut xp) = (x0, x0);
+    let mut locked = false;
+    for _ in 0..10 {
+        xc = m.stage(xc, -20.0, demand, 0.01, m.integration.substeps(v));
+        xp = c.sdirk2(xp, -20.0, demand, 0.01, v);
+        for k in 0..3 {
+            assert!((xc[k] - xp[k]).abs() <= 1e-10 * (1.0 + xp[k].abs()), "{xc:?} vs {xp:?}");
+        }
+        locked |= xc[1] == 0.0;
+    }
+    assert!(locked, "the front wheel did not lock: {xc:?}");
 }

@@ -205,11 +205,14 @@ fn error_feedback_is_the_one_step_prediction_error_and_can_be_switched_off() {
         c.command(&inp1);
         let e = c.correction();
         if feedback {
-            let pred = c.ocp().model.step(
+            // The stage the previous solve predicted with: its substeps at its measured speed.
+            let m = &c.ocp().model;
+            let pred = m.stage(
                 [inp0.v_mps, inp0.omega_front, inp0.omega_rear],
                 cmd0.motor_torque_nm,
                 demand,
                 0.01,
+                m.integration.substeps(inp0.v_mps),
             );
             let want = [
                 inp1.v_mps - pred[0],

@@ -1,6 +1,8 @@
 //! The NMPC's optimal-control problem and its solvers (SPEC §5.1; docs/nmpc.md).
 //!
-//! - [`model`] — the prediction model, one linearly implicit Euler step of (v, ω₁, ω₂);
+//! - [`model`] — the prediction model of (v, ω₁, ω₂): substeps of a two-stage L-stable SDIRK
+//!   with the wheel lock (default), or one linearly implicit Euler step;
+//! - [`accuracy`] — the model against a fine-step reference on a grid of states (issue 11);
 //! - [`ocp`] — cost with its three terms and the soft-constraint penalties, exact gradient by
 //!   a backward (adjoint) sweep, exact and Gauss-Newton Hessians;
 //! - [`solver`] — projected Newton (default) and `optimization_engine` PANOC;
@@ -10,6 +12,7 @@
 //!
 //! The closed-loop controller built on these is [`crate::strategy::nmpc::Nmpc`].
 
+pub mod accuracy;
 pub mod dual;
 pub mod model;
 pub mod ocp;
@@ -17,7 +20,7 @@ pub mod problem_file;
 pub mod settings;
 pub mod solver;
 
-pub use model::PredictionModel;
+pub use model::{Integration, PredictionModel, PredictionScheme};
 pub use ocp::{CostConfig, CostTerms, Ocp, OcpParams, Weights, Workspace, TORQUE_SCALE_NM};
 pub use settings::{HessianKind, NmpcSettings, SolverKind};
 pub use solver::{SolveReport, SolveStatus, Solver, SolverOptions};

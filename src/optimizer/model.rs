@@ -33,6 +33,7 @@
 //! (never reached in practice) and, in ∂/∂ω, at the loss map's speed nodes.
 
 use super::dual::Real;
+use serde::{Deserialize, Serialize};
 use crate::config::Calibration;
 use crate::plant::motor::Motor;
 use crate::plant::tire::{Pacejka, SLIP_SPEED_FLOOR_MPS};
@@ -43,6 +44,83 @@ use crate::vehicle_model::VehicleModel;
 /// δ of the smooth max pos(μ') = ½(μ' + √(μ'² + δ²)) in the implicit tyre stiffness, 1/slip.
 /// Small against the small-slip stiffness B·C·D (19 on the dry set).
 pub const STIFFNESS_SMOOTHING: f64 = 1.0;
+
+/// γ = 1 − 1/√2 of the two-stage L-stable SDIRK (Alexander 1977, SIAM J. Numer. Anal. 14,
+/// Table 1; Hairer & Wanner, *Solving ODEs II*, §IV.6): order 2, stiffly accurate.
+pub const SDIRK2_GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
+
+/// Newton iterations per SDIRK stage (a fixed count, so one stage is one smooth, exactly
+/// differentiable map: the dual numbers carry the derivatives of the iterations themselves).
+pub const NEWTON_ITERATIONS: usize = 2;
+
+/// How the prediction model integrates one control period (docs/nmpc.md §1.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictionScheme {
+    /// M substeps of the two-stage L-stable SDIRK ([`SDIRK2_GAMMA`]), each stage's implicit
+    /// equation Y = b + γh·f(Y) solved by [`NEWTON_ITERATIONS`] Newton iterations from the
+    /// stage's start, with the wheel lock ω ≥ 0 as a complementarity; M from the measured
+    /// speed ([`Integration::substeps`]). The default: accurate to 0.01 in slip at every stage
+    /// of the accuracy grid wherever the demand is within adhesion (issue 11).
+    #[default]
+    Sdirk2,
+    /// One linearly implicit Euler step per period (module docs, item 5; the plant's scheme
+    /// and the model up to issue 11). Cheap, but unstable near the μ peak at low speed.
+    LinearlyImplicitEuler,
+}
+
+impl PredictionScheme {
+    /// Snake-case name, as in settings files and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            PredictionScheme::Sdirk2 => "sdirk2",
+            PredictionScheme::LinearlyImplicitEuler => "linearly_implicit_euler",
+        }
+    }
+}
+
+/// The prediction model's integration of one control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Integration {
+    /// The scheme.
+    pub scheme: PredictionScheme,
+    /// v_sub, m/s: [`PredictionScheme::Sdirk2`] takes M = clamp(⌈v_sub/v₀⌉, 1, M_max)
+    /// substeps per period at the measured speed v₀ (held over a solve, so the discrete
+    /// problem is one smooth function of the decision).
+    pub substep_speed_mps: f64,
+    /// M_max, substeps per period.
+    pub max_substeps: usize,
+}
+
+impl Default for Integration {
+    fn default() -> Self {
+        Self {
+            scheme: PredictionScheme::Sdirk2,
+            substep_speed_mps: 25.0,
+            max_substeps: 10,
+        }
+    }
+}
+
+impl Integration {
+    /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) substeps at measured speed `v0_mps` (1 for the linearly
+    /// implicit Euler scheme; M_max at or below standstill and for a non-finite speed).
+    pub fn substeps(&self, v0_mps: f64) -> usize {
+        if self.scheme == PredictionScheme::LinearlyImplicitEuler {
+            return 1;
+        }
+        let m_max = self.max_substeps.max(1);
+        if !(v0_mps > 0.0) || !v0_mps.is_finite() {
+            return m_max;
+        }
+        let m = (self.substep_speed_mps / v0_mps).ceil();
+        if m >= m_max as f64 {
+            m_max
+        } else {
+            (m as usize).max(1)
+        }
+    }
+}
 
 /// The motor's bench loss map as the OCP sees it: the same node values as the plant's
 /// [`crate::plant::motor::LossMap`], interpolated by a **cubic Hermite in torque** (node slopes
@@ -193,6 +271,8 @@ pub struct PredictionModel {
     pub stiffness_smoothing: f64,
     /// The loss map as the OCP interpolates it.
     pub loss: SmoothLoss,
+    /// How one control period is integrated ([`PredictionModel::stage`]).
+    pub integration: Integration,
     /// cos θ, sin θ of the grade, and the derived constants (computed once).
     cos_grade: f64,
     sin_grade: f64,
@@ -219,6 +299,7 @@ impl PredictionModel {
             inertia_rear: m.inertia_rear(),
             stiffness_smoothing: STIFFNESS_SMOOTHING,
             loss: SmoothLoss::new(&m.motor().map),
+            integration: Integration::default(),
             cos_grade: m.body().grade_rad.cos(),
             sin_grade: m.body().grade_rad.sin(),
             rolling_n: m.body().rolling_force(1.0),
@@ -288,10 +369,11 @@ impl PredictionModel {
         self.front_share * (demand_nm + self.wheel_torque(motor_torque_nm.min(0.0)))
     }
 
-    /// One model step of length `dt` from `x` = (v, ω₁, ω₂) under motor torque `t` with demand
-    /// `demand_nm` (module docs, items 1–5).
+    /// The tyre forces and their linearisation at `x` (module docs, items 1–3 and 5):
+    /// F⁰_j = μ_j·F_zj (N), c_j = F_zj·pos(μ'_j)/v_f (N·s/m), k_j = −v_f·∂s_j/∂v (–), and
+    /// F_res = ½ρC_dA_F·v² + f_r·m·g·cosθ·[v > 0] (N).
     #[inline(always)]
-    pub fn step<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64) -> [S; 3] {
+    fn tyre<S: Real>(&self, x: [S; 3]) -> Tyre<S> {
         let r = self.tire_radius_m;
         let (v, w1, w2) = (x[0], x[1], x[2]);
         let vf = if v.val() > SLIP_SPEED_FLOOR_MPS {
@@ -307,35 +389,158 @@ impl PredictionModel {
         let resist = v * v * self.body.aero_coeff + roll;
         let accel = self.load_transfer_accel(mu1, mu2, resist);
         let (fz1, fz2) = self.axle_loads(accel);
-        let f01 = mu1 * fz1;
-        let f02 = mu2 * fz2;
-        let c1 = fz1 * pos(d1, self.stiffness_smoothing) / vf;
-        let c2 = fz2 * pos(d2, self.stiffness_smoothing) / vf;
         // −v_f·∂s_j/∂v (SPEC §2 slip): s = R·ω/v − 1 above the floor, so ∂s/∂v = −(1 + s)/v;
         // below it v_f = v_ε is constant and ∂s/∂v = −1/v_ε. Dimensionless.
-        let (k1, k2) = if v.val() > SLIP_SPEED_FLOOR_MPS {
-            (s1 + 1.0, s2 + 1.0)
+        let k = if v.val() > SLIP_SPEED_FLOOR_MPS {
+            [s1 + 1.0, s2 + 1.0]
         } else {
-            (S::cst(1.0), S::cst(1.0))
+            [S::cst(1.0), S::cst(1.0)]
         };
+        Tyre {
+            f0: [mu1 * fz1, mu2 * fz2],
+            c: [
+                fz1 * pos(d1, self.stiffness_smoothing) / vf,
+                fz2 * pos(d2, self.stiffness_smoothing) / vf,
+            ],
+            k,
+            resist,
+        }
+    }
+
+    /// Wheel torques (τ₁, τ₂), N·m (module docs, item 4): τ₁ = T_m,wheel − T_f1,
+    /// τ₂ = −T_f2 with T_f1 = β·(T_total + T_m,wheel), T_f2 = T_f1·(1 − β)/β.
+    #[inline(always)]
+    fn wheel_torques<S: Real>(&self, t: S, demand_nm: f64) -> [S; 2] {
         let beta = self.front_share;
         let tw = self.wheel_torque(t);
-        let tau1 = tw * (1.0 - beta) - beta * demand_nm;
-        let tau2 = -(tw + demand_nm) * (1.0 - beta);
-        let (j1, j2) = (self.inertia_front, self.inertia_rear);
-        let dd1 = c1 * (dt * r * r) + j1;
-        let dd2 = c2 * (dt * r * r) + j2;
-        let a1 = f01 + c1 * (dt * r) * (tau1 - f01 * r) / dd1;
-        let a2 = f02 + c2 * (dt * r) * (tau2 - f02 * r) / dd2;
-        let b1 = -(c1 * k1 * j1) / dd1;
-        let b2 = -(c2 * k2 * j2) / dd2;
-        let m = self.body.mass_kg;
-        let dv = (a1 + a2 - resist - self.grade_n) * dt / (-(b1 + b2) * dt + m);
-        let f1 = a1 + b1 * dv;
-        let f2 = a2 + b2 * dv;
-        let dw1 = (tau1 - f1 * r) * (dt / j1);
-        let dw2 = (tau2 - f2 * r) * (dt / j2);
-        [v + dv, w1 + dw1, w2 + dw2]
+        [tw * (1.0 - beta) - beta * demand_nm, -(tw + demand_nm) * (1.0 - beta)]
+    }
+
+    /// Solves (I − g·A)·δ = r for δ = (δv, δω₁, δω₂), with A the Jacobian of the continuous
+    /// model in which the tyre force is linearised as in item 5 (F_j ≈ F⁰_j + c_j·(R·δω_j −
+    /// k_j·δv), F_z held): δω_j = (r_j + g·R·c_j·k_j·δv/J_j)/(1 + g·R²·c_j/J_j) and
+    /// δv·(1 − (g/m)·Σ c_j·(R·q_j − k_j)) = r_v + (g/m)·Σ c_j·R·p_j, where δω_j = p_j + q_j·δv.
+    /// A wheel in `locked` has no dynamics (δω_j = r_j); its tyre still couples into v.
+    /// With g = Δt and r = Δt·f(x) this is item 5's linearly implicit Euler step.
+    #[inline(always)]
+    fn newton_solve<S: Real>(&self, ty: &Tyre<S>, g: f64, r: [S; 3], locked: [bool; 2]) -> [S; 3] {
+        let rt = self.tire_radius_m;
+        let inertia = [self.inertia_front, self.inertia_rear];
+        let gm = g / self.body.mass_kg;
+        let mut p = [S::cst(0.0); 2];
+        let mut q = [S::cst(0.0); 2];
+        let mut lhs = S::cst(1.0);
+        let mut rhs = r[0];
+        for j in 0..2 {
+            if locked[j] {
+                p[j] = r[j + 1];
+            } else {
+                let den = ty.c[j] * (g * rt * rt / inertia[j]) + 1.0;
+                p[j] = r[j + 1] / den;
+                q[j] = ty.c[j] * ty.k[j] * (g * rt / inertia[j]) / den;
+            }
+            rhs = rhs + ty.c[j] * p[j] * (gm * rt);
+            lhs = lhs - ty.c[j] * (q[j] * rt - ty.k[j]) * gm;
+        }
+        let dv = rhs / lhs;
+        [dv, p[0] + q[0] * dv, p[1] + q[1] * dv]
+    }
+
+    /// The continuous model's right-hand side f(x) = (v̇, ω̇₁, ω̇₂) (m/s², rad/s², rad/s²;
+    /// eq. 1, 6, 7 with SPEC §3's signs) and its tyre linearisation.
+    #[inline(always)]
+    fn rhs<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64) -> ([S; 3], Tyre<S>) {
+        let ty = self.tyre(x);
+        let tau = self.wheel_torques(t, demand_nm);
+        let rt = self.tire_radius_m;
+        let f = [
+            (ty.f0[0] + ty.f0[1] - ty.resist - self.grade_n) / self.body.mass_kg,
+            (tau[0] - ty.f0[0] * rt) / self.inertia_front,
+            (tau[1] - ty.f0[1] * rt) / self.inertia_rear,
+        ];
+        (f, ty)
+    }
+
+    /// Y = b + g·f(Y) with ω_j ≥ 0, by [`NEWTON_ITERATIONS`] Newton iterations from `y`
+    /// (the matrix of [`PredictionModel::newton_solve`] at each iterate). A wheel at ω_j = 0
+    /// whose update b_j + g·f_j(Y) would turn it backwards is locked (ω_j = 0, no tangents:
+    /// a friction brake holds a wheel, it cannot drive it backwards).
+    #[inline(always)]
+    fn implicit_stage<S: Real>(&self, b: [S; 3], mut y: [S; 3], g: f64, t: S, demand_nm: f64) -> [S; 3] {
+        for _ in 0..NEWTON_ITERATIONS {
+            let (f, ty) = self.rhs(y, t, demand_nm);
+            let mut r = [b[0] + f[0] * g - y[0], b[1] + f[1] * g - y[1], b[2] + f[2] * g - y[2]];
+            let mut locked = [false; 2];
+            for j in 0..2 {
+                if y[j + 1].val() <= 0.0 && (b[j + 1] + f[j + 1] * g).val() <= 0.0 {
+                    locked[j] = true;
+                    r[j + 1] = -y[j + 1];
+                }
+            }
+            let d = self.newton_solve(&ty, g, r, locked);
+            for i in 0..3 {
+                y[i] = y[i] + d[i];
+            }
+            for j in 1..3 {
+                if y[j].val() < 0.0 {
+                    y[j] = S::cst(0.0);
+                }
+            }
+        }
+        y
+    }
+
+    /// One control period of length `dt` from `x` under motor torque `t` and demand
+    /// `demand_nm`, in `substeps` substeps of the model's [`Integration::scheme`] (docs/nmpc.md
+    /// §1.2): the prediction's stage map x_{i+1} = Φ(x_i, u_i). `substeps` is
+    /// [`Integration::substeps`] of the measured speed, held over a solve.
+    #[inline(always)]
+    pub fn stage<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64, substeps: usize) -> [S; 3] {
+        match self.integration.scheme {
+            PredictionScheme::LinearlyImplicitEuler => self.step(x, t, demand_nm, dt),
+            PredictionScheme::Sdirk2 => {
+                let m = substeps.max(1);
+                let h = dt / m as f64;
+                let g = SDIRK2_GAMMA * h;
+                let w = (1.0 - SDIRK2_GAMMA) / SDIRK2_GAMMA;
+                let mut x = x;
+                for _ in 0..m {
+                    // Stage 1: Y₁ = x + γh·f(Y₁).
+                    let y1 = self.implicit_stage(x, x, g, t, demand_nm);
+                    // Stage 2: Y₂ = x + (1 − γ)h·f(Y₁) + γh·f(Y₂), with h·f(Y₁) = (Y₁ − x)/γ
+                    // (the residual-consistent form); x⁺ = Y₂ (stiffly accurate).
+                    let b2 = [
+                        x[0] + (y1[0] - x[0]) * w,
+                        x[1] + (y1[1] - x[1]) * w,
+                        x[2] + (y1[2] - x[2]) * w,
+                    ];
+                    let mut y0 = b2;
+                    for yj in y0.iter_mut().skip(1) {
+                        if yj.val() < 0.0 {
+                            *yj = S::cst(0.0);
+                        }
+                    }
+                    x = self.implicit_stage(b2, y0, g, t, demand_nm);
+                }
+                x
+            }
+        }
+    }
+
+    /// [`PredictionModel::stage`] with the substeps of the model's integration at the state's
+    /// own speed (a one-off prediction; a solve holds the measured speed's count instead).
+    pub fn predict(&self, x: [f64; 3], t: f64, demand_nm: f64, dt: f64) -> [f64; 3] {
+        self.stage(x, t, demand_nm, dt, self.integration.substeps(x[0]))
+    }
+
+    /// One linearly implicit Euler step of length `dt` from `x` = (v, ω₁, ω₂) under motor
+    /// torque `t` with demand `demand_nm` (module docs, items 1–5; no wheel lock): the
+    /// [`PredictionScheme::LinearlyImplicitEuler`] stage and the plant's unlocked scheme.
+    #[inline(always)]
+    pub fn step<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64) -> [S; 3] {
+        let (f, ty) = self.rhs(x, t, demand_nm);
+        let d = self.newton_solve(&ty, dt, [f[0] * dt, f[1] * dt, f[2] * dt], [false; 2]);
+        [x[0] + d[0], x[1] + d[1], x[2] + d[2]]
     }
 
     /// Regenerated electrical power P_reg = −T_m·ω_m − Loss(T_m, ω_m) (eq. 25), W, with
@@ -369,6 +574,19 @@ impl PredictionModel {
         let demand = demand_nm.max(0.0) * self.gear_efficiency / self.gear_ratio;
         -(env * fade).min(demand)
     }
+}
+
+/// The tyre forces of both axles at one state and their linearisation (item 5).
+#[derive(Clone, Copy)]
+struct Tyre<S> {
+    /// F⁰_j = μ_j·F_zj, N.
+    f0: [S; 2],
+    /// c_j = F_zj·pos(μ'_j)/v_f, N·s/m.
+    c: [S; 2],
+    /// k_j = −v_f·∂s_j/∂v, –.
+    k: [S; 2],
+    /// F_res, N.
+    resist: S,
 }
 
 /// Smooth max(y, 0): ½·(y + √(y² + δ²)).

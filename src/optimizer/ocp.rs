@@ -193,6 +193,13 @@ pub struct Ocp {
 }
 
 impl Ocp {
+    /// Substeps per stage of this instance: [`super::model::Integration::substeps`] at the
+    /// measured speed, held over the horizon and the solve.
+    #[inline(always)]
+    pub fn substeps(&self, p: &OcpParams) -> usize {
+        self.model.integration.substeps(p.x0[0])
+    }
+
     /// Corrected output y_i = x_i + e (i ≥ 1), generic.
     #[inline(always)]
     fn output<S: Real>(p: &OcpParams, i: usize, x: [S; 3]) -> [S; 3] {
@@ -260,12 +267,13 @@ impl Ocp {
         let n = self.horizon;
         debug_assert!(u.len() >= n && ws.capacity >= n);
         let m = &self.model;
+        let ms = self.substeps(p);
         ws.x[0] = p.x0;
         for i in 0..n {
             let y = Self::output(p, i, ws.x[i]);
             ws.slip[i] = m.slip(y[1], y[0]);
             ws.preg[i] = m.regen_power(u[i], y[1]);
-            ws.x[i + 1] = m.step(ws.x[i], u[i], p.demand_nm, self.dt_s);
+            ws.x[i + 1] = m.stage(ws.x[i], u[i], p.demand_nm, self.dt_s, ms);
         }
         let y = Self::output(p, n, ws.x[n]);
         ws.slip[n] = m.slip(y[1], y[0]);
@@ -304,6 +312,7 @@ impl Ocp {
     pub fn cost(&self, p: &OcpParams, u: &[f64], _ws: &mut Workspace) -> f64 {
         let n = self.horizon;
         let m = &self.model;
+        let ms = self.substeps(p);
         let mut x = p.x0;
         let mut prev = p.prev_torque_nm;
         let mut j = 0.0;
@@ -315,7 +324,7 @@ impl Ocp {
             j += self.power_cost(p, m.regen_power(ui, y[1])).0;
             j += self.cost.weights.w_u * self.smooth_abs(ui - prev).0;
             prev = ui;
-            x = m.step(x, ui, p.demand_nm, self.dt_s);
+            x = m.stage(x, ui, p.demand_nm, self.dt_s, ms);
         }
         let y = Self::output(p, n, x);
         j += self.slip_cost(p, m.slip(y[1], y[0])).0;
@@ -329,6 +338,7 @@ impl Ocp {
     pub fn gradient(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, grad: &mut [f64]) -> f64 {
         let n = self.horizon;
         let m = &self.model;
+        let ms = self.substeps(p);
         ws.x[0] = p.x0;
         for i in 0..=n {
             let x = ws.x[i];
@@ -346,7 +356,7 @@ impl Ocp {
             ws.dp_duu[i] = pr_uu;
             ws.dp_dx[i] = [pr.d[0], pr.d[1], pr.d[2]];
             ws.dp_du[i] = pr.d[3];
-            let nx = m.step(xd, ud, p.demand_nm, self.dt_s);
+            let nx = m.stage(xd, ud, p.demand_nm, self.dt_s, ms);
             for r in 0..3 {
                 ws.x[i + 1][r] = nx[r].v;
                 ws.jac_x[i][r] = [nx[r].d[0], nx[r].d[1], nx[r].d[2]];
@@ -390,6 +400,7 @@ impl Ocp {
     /// the ΔT term (handled apart); for i = N, L_N = ℓ_N(x).
     fn stage_lagrangian_gradient(&self, p: &OcpParams, i: usize, x: [f64; 3], u: f64, lam_next: [f64; 3]) -> [f64; 4] {
         let m = &self.model;
+        let ms = self.substeps(p);
         let xd = [D4::var(x[0], 0), D4::var(x[1], 1), D4::var(x[2], 2)];
         let ud = D4::var(u, 3);
         let y = Self::output(p, i, xd);
@@ -404,12 +415,21 @@ impl Ocp {
         if i < self.horizon {
             let pr = m.regen_power(ud, y[1]);
             let (_, dlp, _, _) = self.power_cost(p, pr.v);
-            let nx = m.step(xd, ud, p.demand_nm, self.dt_s);
+            let nx = m.stage(xd, ud, p.demand_nm, self.dt_s, ms);
             for k in 0..4 {
                 g[k] += dlp * pr.d[k] + lam_next[0] * nx[0].d[k] + lam_next[1] * nx[1].d[k] + lam_next[2] * nx[2].d[k];
             }
         }
         g
+    }
+
+    /// λ_{i+1}ᵀ·∂Φ/∂u at (x, u), the model part of ∂L_i/∂u.
+    fn stage_model_gradient(&self, p: &OcpParams, x: [f64; 3], u: f64, lam_next: [f64; 3]) -> f64 {
+        let xd = [D4::cst(x[0]), D4::cst(x[1]), D4::cst(x[2])];
+        let nx = self
+            .model
+            .stage(xd, D4::var(u, 3), p.demand_nm, self.dt_s, self.substeps(p));
+        lam_next[0] * nx[0].d[3] + lam_next[1] * nx[1].d[3] + lam_next[2] * nx[2].d[3]
     }
 
     /// Forward sensitivities S_i = ∂x_i/∂u (into `ws.sens`, zero for j ≥ i), from the stage
@@ -430,8 +450,8 @@ impl Ocp {
     /// forward sensitivities and L_i the stage Lagrangian with the adjoints λ_{i+1} of the
     /// gradient pass. The state columns of each 4 × 4 ∇²L_i are forward differences (step
     /// 1e-8·(1 + |x_k|)) of its exact dual-number gradient, symmetrised; ∂²L_i/∂u² is
-    /// analytic (Φ is affine in u); stage 0 needs only that (x_0 is fixed). 3N + 1 stage
-    /// evaluations, O(N³) assembly.
+    /// analytic in the power cost plus a forward difference of the exact λ_{i+1}ᵀ·∂Φ/∂u; stage 0
+    /// needs only that (x_0 is fixed). 5N + 1 stage evaluations, O(N³) assembly.
     pub fn exact_hessian(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
         let n = self.horizon;
         hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
@@ -441,14 +461,20 @@ impl Ocp {
             let ui = if i < n { u[i] } else { 0.0 };
             let lam_next = if i < n { ws.lam[i + 1] } else { [0.0; 3] };
             let mut hs = [[0.0; 4]; 4];
-            // Φ is affine in u (τ is), so ∂²L_i/∂u² = ℓ_P''·P_u² + ℓ_P'·P_uu exactly.
+            // ∂²L_i/∂u² = ℓ_P''·P_u² + ℓ_P'·P_uu (analytic) + λ_{i+1}ᵀ·∂²Φ/∂u² (a forward
+            // difference of the exact dual ∂Φ/∂u; zero for the linearly implicit Euler stage,
+            // which is affine in u).
             if i < n {
+                let hu = 1e-8 * (1.0 + ui.abs());
+                let d0 = self.stage_model_gradient(p, x, ui, lam_next);
+                let d1 = self.stage_model_gradient(p, x, ui + hu, lam_next);
+                hs[3][3] += (d1 - d0) / hu;
                 let (_, dlp, _, _) = self.power_cost(p, ws.preg[i]);
                 let iref = Self::i_ref(p);
                 let hnorm = (ws.preg[i] / p.ocv_v - p.charge_limit_a) / iref;
                 let ddlp = self.current_weight(p) * smooth_pos_sq_curvature(hnorm, self.cost.penalty_smoothing)
                     / (iref * iref * p.ocv_v * p.ocv_v);
-                hs[3][3] = ddlp * ws.dp_du[i] * ws.dp_du[i] + dlp * ws.dp_duu[i];
+                hs[3][3] += ddlp * ws.dp_du[i] * ws.dp_du[i] + dlp * ws.dp_duu[i];
             }
             // x_0 is fixed (S_0 = 0): only the u block of stage 0 enters the reduced Hessian.
             if i > 0 {

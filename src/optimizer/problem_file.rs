@@ -8,6 +8,7 @@
 use super::ocp::{CostTerms, Ocp, OcpParams, Weights, Workspace};
 use super::settings::{HessianKind, NmpcSettings, SolverKind};
 use super::solver::{Solver, SolverOptions};
+use super::model::PredictionScheme;
 use super::PredictionModel;
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
@@ -61,6 +62,12 @@ pub struct ProblemSolver {
     /// Back-off b of the slip limit, fraction of s_max (0.05), in [0, 0.5): the OCP enforces
     /// s₁ ≥ −(1 − b)·s_max.
     pub slip_backoff: f64,
+    /// Integration of one period in the prediction (`sdirk2`, `linearly_implicit_euler`).
+    pub prediction_scheme: PredictionScheme,
+    /// v_sub of the substep count M = clamp(⌈v_sub/v₀⌉, 1, M_max), m/s (25).
+    pub substep_speed_mps: f64,
+    /// M_max, substeps per period (10).
+    pub max_substeps: usize,
 }
 
 impl Default for ProblemSolver {
@@ -77,6 +84,9 @@ impl Default for ProblemSolver {
             current_penalty: s.current_penalty,
             penalty_smoothing: s.penalty_smoothing,
             slip_backoff: s.slip_backoff,
+            prediction_scheme: s.prediction_scheme,
+            substep_speed_mps: s.substep_speed_mps,
+            max_substeps: s.max_substeps,
         }
     }
 }
@@ -262,6 +272,9 @@ impl ProblemFile {
             max_iterations: o.max_iterations,
             time_budget_us: o.time_budget_us,
             tolerance: o.tolerance,
+            prediction_scheme: o.prediction_scheme,
+            substep_speed_mps: o.substep_speed_mps,
+            max_substeps: o.max_substeps,
         }
     }
 }
@@ -315,7 +328,8 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
     };
     let vehicle = VehicleModel::new(&cfg, pf.road)?;
     let settings = pf.settings();
-    let model = PredictionModel::new(&vehicle);
+    let mut model = PredictionModel::new(&vehicle);
+    model.integration = settings.integration();
     let st = &pf.state;
     let charge_limit = pf
         .charge_current_limit_a
@@ -372,6 +386,8 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
         hessian: settings.hessian.name().to_string(),
         horizon: n,
         dt_s: settings.dt_s,
+        prediction_scheme: settings.prediction_scheme.name().to_string(),
+        substeps: ocp.substeps(&params),
         motor_torque_nm: u.clone(),
         motor_wheel_torque_nm: wheel,
         friction_front_nm: friction,
@@ -434,6 +450,10 @@ pub struct ProblemSolution {
     pub horizon: usize,
     /// Prediction step, s.
     pub dt_s: f64,
+    /// Integration scheme of the prediction (`sdirk2`, `linearly_implicit_euler`).
+    pub prediction_scheme: String,
+    /// Substeps per period M of this instance (1 for `linearly_implicit_euler`).
+    pub substeps: usize,
     /// The plan T_m(k..k+N−1), N·m (< 0 generating).
     pub motor_torque_nm: Vec<f64>,
     /// The plan's wheel torques, N·m.

@@ -1,5 +1,6 @@
 //! [`NmpcSettings`]: every tunable of the NMPC in one validated, serde-able struct.
 
+use super::model::{Integration, PredictionScheme};
 use super::ocp::{CostConfig, Weights};
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -107,6 +108,14 @@ pub struct NmpcSettings {
     pub time_budget_us: Option<f64>,
     /// Convergence: ‖z − P(z − ∇_z J)‖_∞ ≤ this, with z = T_m/100 N·m (1e-6), > 0.
     pub tolerance: f64,
+    /// Integration of one control period in the prediction (sdirk2; docs/nmpc.md §1.2):
+    /// `sdirk2` or `linearly_implicit_euler` (the model up to issue 11).
+    pub prediction_scheme: PredictionScheme,
+    /// v_sub, m/s (25), in (0, 1000]: sdirk2 takes M = clamp(⌈v_sub/v₀⌉, 1, M_max) substeps per
+    /// period at the measured speed v₀.
+    pub substep_speed_mps: f64,
+    /// M_max, substeps per period (10), in 1..=100.
+    pub max_substeps: usize,
 }
 
 impl Default for NmpcSettings {
@@ -127,6 +136,9 @@ impl Default for NmpcSettings {
             max_iterations: 30,
             time_budget_us: None,
             tolerance: 1e-6,
+            prediction_scheme: PredictionScheme::Sdirk2,
+            substep_speed_mps: Integration::default().substep_speed_mps,
+            max_substeps: Integration::default().max_substeps,
         }
     }
 }
@@ -247,7 +259,30 @@ impl NmpcSettings {
             self.tolerance > 0.0 && self.tolerance <= 1.0,
             "in (0, 1] (projected-gradient norm; looser accepts a warm start that is not an optimum)",
         )?;
+        finite(
+            file,
+            &k("substep_speed_mps"),
+            self.substep_speed_mps,
+            self.substep_speed_mps > 0.0 && self.substep_speed_mps <= 1000.0,
+            "in (0, 1000] m/s",
+        )?;
+        if self.max_substeps == 0 || self.max_substeps > 100 {
+            return Err(Error::invalid(
+                file,
+                &k("max_substeps"),
+                format!("{}: must be in 1..=100", self.max_substeps),
+            ));
+        }
         Ok(())
+    }
+
+    /// The prediction model's integration.
+    pub fn integration(&self) -> Integration {
+        Integration {
+            scheme: self.prediction_scheme,
+            substep_speed_mps: self.substep_speed_mps,
+            max_substeps: self.max_substeps,
+        }
     }
 
     /// The cost part of the settings.

@@ -160,8 +160,10 @@ impl Nmpc {
     pub fn new(model: &VehicleModel, settings: NmpcSettings) -> Result<Self> {
         settings.validate()?;
         let n = settings.horizon;
+        let mut prediction = PredictionModel::new(model);
+        prediction.integration = settings.integration();
         let ocp = Ocp {
-            model: PredictionModel::new(model),
+            model: prediction,
             cost: settings.cost_config(),
             horizon: n,
             dt_s: settings.dt_s,
@@ -367,7 +369,7 @@ impl Strategy for Nmpc {
                 } else {
                     self.settings.dt_s
                 };
-                let pred = model.step(x_prev, t_prev, d_prev, dt);
+                let pred = model.predict(x_prev, t_prev, d_prev, dt);
                 let e = [x0[0] - pred[0], x0[1] - pred[1], x0[2] - pred[2]];
                 if e.iter().all(|v| v.is_finite()) {
                     self.correction = e;
