@@ -5,9 +5,8 @@
 //!
 //! Runs [`brakeblend::optimizer::accuracy::accuracy_grid`] (module docs: road × speed × slip ×
 //! demand × motor torque, one 10-period horizon each, against the continuous model with the
-//! wheel lock integrated at 10 µs by a different method) for the default scheme (`sdirk2`,
-//! substeps from the measured speed) and for the one-step `linearly_implicit_euler` model of
-//! before, and prints per road and speed the largest slip error and the points beyond 0.01
+//! wheel lock integrated at 10 µs by a different method) for `sdirk2` (substeps from the
+//! measured speed) and for the default one-step `linearly_implicit_euler` model, and prints per road and speed the largest slip error and the points beyond 0.01
 //! (issue 11's target), then the totals, within adhesion (z below the road's D) and beyond.
 
 use brakeblend::config::{Road, VehicleConfig};
@@ -29,7 +28,9 @@ fn main() -> brakeblend::error::Result<()> {
             integration.max_substeps
         );
         println!();
-        println!("| road | v0 m/s | substeps | largest slip error | at (s1, z g, T_m N·m, period) | points beyond 0.01 |");
+        println!(
+            "| road | v0 m/s | substeps | largest slip error | at (s1, z g, T_m N·m, period) | points beyond 0.01 |"
+        );
         println!("|---|---:|---:|---:|---|---:|");
         for road in [Road::Dry, Road::Wet, Road::Snow, Road::Ice] {
             for &v in &GRID_SPEEDS_MPS {

@@ -56,7 +56,7 @@ fn wltc_nmpc_recovers_like_series_with_a_smoother_torque() {
 #[test]
 #[ignore]
 fn results_tables() {
-    use brakeblend::optimizer::{HessianKind, SolverKind, Weights};
+    use brakeblend::optimizer::{HessianKind, PredictionScheme, SolverKind, Weights};
     use brakeblend::sim::{run_stop, StopSpec};
     use brakeblend::strategy::parallel::Parallel;
     use brakeblend::strategy::Strategy;
@@ -141,6 +141,13 @@ fn results_tables() {
                 ..NmpcSettings::default()
             },
         ),
+        (
+            "nmpc, prediction_scheme = sdirk2",
+            NmpcSettings {
+                prediction_scheme: PredictionScheme::Sdirk2,
+                ..NmpcSettings::default()
+            },
+        ),
     ];
     for (l, s) in variants {
         rows.push((l.into(), Box::new(Nmpc::new(&VehicleModel::of(&plant), s).unwrap())));
@@ -200,6 +207,19 @@ fn results_tables() {
                         &VehicleModel::of(&plant),
                         NmpcSettings {
                             solver: SolverKind::Panoc,
+                            ..NmpcSettings::default()
+                        },
+                    )
+                    .unwrap(),
+                ),
+            ),
+            (
+                "nmpc, sdirk2",
+                Box::new(
+                    Nmpc::new(
+                        &VehicleModel::of(&plant),
+                        NmpcSettings {
+                            prediction_scheme: PredictionScheme::Sdirk2,
                             ..NmpcSettings::default()
                         },
                     )

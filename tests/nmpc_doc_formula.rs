@@ -347,7 +347,8 @@ fn a_locking_wheel_on_the_page_is_the_code_s() {
     let cfg = VehicleConfig::default();
     let road = Road::Ice;
     let vm = VehicleModel::new(&cfg, road).unwrap();
-    let m = PredictionModel::new(&vm);
+    let mut m = PredictionModel::new(&vm);
+    m.integration.scheme = PredictionScheme::Sdirk2;
     let c = car(&cfg, road);
     let v = 3.0;
     let x0 = [v, v * 0.95 / c.r, v * 0.98 / c.r];

@@ -7,14 +7,18 @@ use brakeblend::optimizer::{Integration, PredictionModel, PredictionScheme};
 use brakeblend::units::G;
 use brakeblend::vehicle_model::VehicleModel;
 
-/// The default scheme: slip error ≤ 0.01 at every period wherever the demand is within
+/// `sdirk2`: slip error ≤ 0.01 at every period wherever the demand is within
 /// adhesion, and ≤ 0.03 everywhere (the 1 g lock-ups within the first period at ≤ 1 m/s are
 /// the only points past 0.01: docs/nmpc.md §6.4). The one-step scheme of before fails the
 /// same grid at most points, so the grid can fail.
 #[test]
 fn sdirk2_tracks_the_fine_step_reference_on_the_grid() {
     let car = VehicleConfig::default();
-    let grid = accuracy_grid(&car, Integration::default(), 1000).unwrap();
+    let sdirk2 = Integration {
+        scheme: PredictionScheme::Sdirk2,
+        ..Integration::default()
+    };
+    let grid = accuracy_grid(&car, sdirk2, 1000).unwrap();
     assert_eq!(grid.len(), 1680);
     for p in &grid {
         let bound = if p.within_adhesion { 0.01 } else { 0.03 };
@@ -38,8 +42,14 @@ fn sdirk2_tracks_the_fine_step_reference_on_the_grid() {
         ..Integration::default()
     };
     let grid = accuracy_grid(&car, old, 1000).unwrap();
-    let beyond = grid.iter().filter(|p| p.within_adhesion && p.max_slip_error > 0.01).count();
-    assert!(beyond > 400, "the one-step scheme passes the grid ({beyond} within adhesion beyond 0.01)");
+    let beyond = grid
+        .iter()
+        .filter(|p| p.within_adhesion && p.max_slip_error > 0.01)
+        .count();
+    assert!(
+        beyond > 400,
+        "the one-step scheme passes the grid ({beyond} within adhesion beyond 0.01)"
+    );
 }
 
 /// The issue's case: dry, 2 m/s, front slip −0.12, 0.5 g, T_m = 0. The one-step model's
@@ -48,7 +58,8 @@ fn sdirk2_tracks_the_fine_step_reference_on_the_grid() {
 #[test]
 fn the_low_speed_case_of_issue_11_settles() {
     let car = VehicleConfig::default();
-    let m = PredictionModel::new(&VehicleModel::new(&car, Road::Dry).unwrap());
+    let mut m = PredictionModel::new(&VehicleModel::new(&car, Road::Dry).unwrap());
+    m.integration.scheme = PredictionScheme::Sdirk2;
     let r = car.wheels.tire_radius_m;
     let demand = 0.5 * car.body.mass_kg * G * r;
     let x0 = [2.0, 2.0 * 0.88 / r, 2.0 * 0.94 / r];
@@ -62,7 +73,10 @@ fn the_low_speed_case_of_issue_11_settles() {
         ff = reference_stage(&m, ff, 0.0, demand, 0.01, 4000);
         old = m.step(old, 0.0, demand, 0.01);
         let (s, sf, sff) = (m.slip(x[1], x[0]), m.slip(f[1], f[0]), m.slip(ff[1], ff[0]));
-        assert!((sf - sff).abs() < 1e-3, "reference not converged at period {k}: {sf} vs {sff}");
+        assert!(
+            (sf - sff).abs() < 1e-3,
+            "reference not converged at period {k}: {sf} vs {sff}"
+        );
         assert!((s - sf).abs() < 0.01, "period {k}: sdirk2 {s} vs reference {sf}");
         assert!(s < 0.0 && s > -0.1, "period {k}: slip {s}");
         old_swing = old_swing.max(m.slip(old[1], old[0]).abs());

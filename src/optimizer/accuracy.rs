@@ -57,7 +57,14 @@ pub struct GridPoint {
 
 /// The reference: `fine_steps` linearly implicit Euler steps of `dt/fine_steps` with the wheel
 /// lock (ω ≥ 0 after each step).
-pub fn reference_stage(m: &PredictionModel, x: [f64; 3], t: f64, demand_nm: f64, dt: f64, fine_steps: usize) -> [f64; 3] {
+pub fn reference_stage(
+    m: &PredictionModel,
+    x: [f64; 3],
+    t: f64,
+    demand_nm: f64,
+    dt: f64,
+    fine_steps: usize,
+) -> [f64; 3] {
     let n = fine_steps.max(1);
     let h = dt / n as f64;
     let mut x = x;

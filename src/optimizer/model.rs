@@ -33,13 +33,13 @@
 //! (never reached in practice) and, in ∂/∂ω, at the loss map's speed nodes.
 
 use super::dual::Real;
-use serde::{Deserialize, Serialize};
 use crate::config::Calibration;
 use crate::plant::motor::Motor;
 use crate::plant::tire::{Pacejka, SLIP_SPEED_FLOOR_MPS};
 use crate::plant::vehicle::Body;
 use crate::units::G;
 use crate::vehicle_model::VehicleModel;
+use serde::{Deserialize, Serialize};
 
 /// δ of the smooth max pos(μ') = ½(μ' + √(μ'² + δ²)) in the implicit tyre stiffness, 1/slip.
 /// Small against the small-slip stiffness B·C·D (19 on the dry set).
@@ -57,16 +57,19 @@ pub const NEWTON_ITERATIONS: usize = 2;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PredictionScheme {
+    /// One linearly implicit Euler step per period (module docs, item 5; the plant's scheme).
+    /// The default: cheap and real-time (docs/nmpc.md §6.4), but inaccurate near and past the
+    /// μ peak at low speed, where it overshoots (1220 of the 1680 points of the accuracy grid
+    /// beyond 0.01 in slip).
+    #[default]
+    LinearlyImplicitEuler,
     /// M substeps of the two-stage L-stable SDIRK ([`SDIRK2_GAMMA`]), each stage's implicit
     /// equation Y = b + γh·f(Y) solved by [`NEWTON_ITERATIONS`] Newton iterations from the
     /// stage's start, with the wheel lock ω ≥ 0 as a complementarity; M from the measured
-    /// speed ([`Integration::substeps`]). The default: accurate to 0.01 in slip at every stage
-    /// of the accuracy grid wherever the demand is within adhesion (issue 11).
-    #[default]
+    /// speed ([`Integration::substeps`]). Accurate to 0.01 in slip at every period of the
+    /// accuracy grid wherever the demand is within adhesion (issue 11), at 4·M evaluations of
+    /// the model per period.
     Sdirk2,
-    /// One linearly implicit Euler step per period (module docs, item 5; the plant's scheme
-    /// and the model up to issue 11). Cheap, but unstable near the μ peak at low speed.
-    LinearlyImplicitEuler,
 }
 
 impl PredictionScheme {
@@ -95,7 +98,7 @@ pub struct Integration {
 impl Default for Integration {
     fn default() -> Self {
         Self {
-            scheme: PredictionScheme::Sdirk2,
+            scheme: PredictionScheme::LinearlyImplicitEuler,
             substep_speed_mps: 25.0,
             max_substeps: 10,
         }
@@ -536,11 +539,31 @@ impl PredictionModel {
     /// One linearly implicit Euler step of length `dt` from `x` = (v, ω₁, ω₂) under motor
     /// torque `t` with demand `demand_nm` (module docs, items 1–5; no wheel lock): the
     /// [`PredictionScheme::LinearlyImplicitEuler`] stage and the plant's unlocked scheme.
+    /// Written in the closed form of item 5 (algebraically the matrix solve of
+    /// [`PredictionModel::stage`]'s Newton iterations with g = Δt, r = Δt·f(x); kept in this
+    /// form, whose rounding the published closed-loop figures were measured with).
     #[inline(always)]
     pub fn step<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64) -> [S; 3] {
-        let (f, ty) = self.rhs(x, t, demand_nm);
-        let d = self.newton_solve(&ty, dt, [f[0] * dt, f[1] * dt, f[2] * dt], [false; 2]);
-        [x[0] + d[0], x[1] + d[1], x[2] + d[2]]
+        let r = self.tire_radius_m;
+        let ty = self.tyre(x);
+        let [tau1, tau2] = self.wheel_torques(t, demand_nm);
+        let [f01, f02] = ty.f0;
+        let [c1, c2] = ty.c;
+        let [k1, k2] = ty.k;
+        let (j1, j2) = (self.inertia_front, self.inertia_rear);
+        let dd1 = c1 * (dt * r * r) + j1;
+        let dd2 = c2 * (dt * r * r) + j2;
+        let a1 = f01 + c1 * (dt * r) * (tau1 - f01 * r) / dd1;
+        let a2 = f02 + c2 * (dt * r) * (tau2 - f02 * r) / dd2;
+        let b1 = -(c1 * k1 * j1) / dd1;
+        let b2 = -(c2 * k2 * j2) / dd2;
+        let m = self.body.mass_kg;
+        let dv = (a1 + a2 - ty.resist - self.grade_n) * dt / (-(b1 + b2) * dt + m);
+        let f1 = a1 + b1 * dv;
+        let f2 = a2 + b2 * dv;
+        let dw1 = (tau1 - f1 * r) * (dt / j1);
+        let dw2 = (tau2 - f2 * r) * (dt / j2);
+        [x[0] + dv, x[1] + dw1, x[2] + dw2]
     }
 
     /// Regenerated electrical power P_reg = −T_m·ω_m − Loss(T_m, ω_m) (eq. 25), W, with

@@ -26,7 +26,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::dual::{Real, D4};
-use super::model::PredictionModel;
+use super::model::{PredictionModel, PredictionScheme};
 use serde::{Deserialize, Serialize};
 
 /// Decision scaling: z = T_m / 100 N·m, so a full regen torque is O(1).
@@ -465,10 +465,12 @@ impl Ocp {
             // difference of the exact dual ∂Φ/∂u; zero for the linearly implicit Euler stage,
             // which is affine in u).
             if i < n {
-                let hu = 1e-8 * (1.0 + ui.abs());
-                let d0 = self.stage_model_gradient(p, x, ui, lam_next);
-                let d1 = self.stage_model_gradient(p, x, ui + hu, lam_next);
-                hs[3][3] += (d1 - d0) / hu;
+                if self.model.integration.scheme != PredictionScheme::LinearlyImplicitEuler {
+                    let hu = 1e-8 * (1.0 + ui.abs());
+                    let d0 = self.stage_model_gradient(p, x, ui, lam_next);
+                    let d1 = self.stage_model_gradient(p, x, ui + hu, lam_next);
+                    hs[3][3] += (d1 - d0) / hu;
+                }
                 let (_, dlp, _, _) = self.power_cost(p, ws.preg[i]);
                 let iref = Self::i_ref(p);
                 let hnorm = (ws.preg[i] / p.ocv_v - p.charge_limit_a) / iref;

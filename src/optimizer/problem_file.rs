@@ -5,10 +5,10 @@
 //! range are errors that name the file and the field (JSON syntax errors also give the line
 //! and column).
 
+use super::model::PredictionScheme;
 use super::ocp::{CostTerms, Ocp, OcpParams, Weights, Workspace};
 use super::settings::{HessianKind, NmpcSettings, SolverKind};
 use super::solver::{Solver, SolverOptions};
-use super::model::PredictionScheme;
 use super::PredictionModel;
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};

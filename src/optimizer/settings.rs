@@ -108,10 +108,12 @@ pub struct NmpcSettings {
     pub time_budget_us: Option<f64>,
     /// Convergence: ‖z − P(z − ∇_z J)‖_∞ ≤ this, with z = T_m/100 N·m (1e-6), > 0.
     pub tolerance: f64,
-    /// Integration of one control period in the prediction (sdirk2; docs/nmpc.md §1.2):
-    /// `sdirk2` or `linearly_implicit_euler` (the model up to issue 11).
+    /// Integration of one control period in the prediction (docs/nmpc.md §1.2):
+    /// `linearly_implicit_euler` (default, one step, real-time) or `sdirk2` (substeps of an
+    /// L-stable SDIRK with the wheel lock: accurate at low speed and past the μ peak, 4·M
+    /// model evaluations per period).
     pub prediction_scheme: PredictionScheme,
-    /// v_sub, m/s (25), in (0, 1000]: sdirk2 takes M = clamp(⌈v_sub/v₀⌉, 1, M_max) substeps per
+    /// v_sub, m/s (25), in (0, 1000]: `sdirk2` takes M = clamp(⌈v_sub/v₀⌉, 1, M_max) substeps per
     /// period at the measured speed v₀.
     pub substep_speed_mps: f64,
     /// M_max, substeps per period (10), in 1..=100.
@@ -136,7 +138,7 @@ impl Default for NmpcSettings {
             max_iterations: 30,
             time_budget_us: None,
             tolerance: 1e-6,
-            prediction_scheme: PredictionScheme::Sdirk2,
+            prediction_scheme: PredictionScheme::LinearlyImplicitEuler,
             substep_speed_mps: Integration::default().substep_speed_mps,
             max_substeps: Integration::default().max_substeps,
         }
