@@ -113,7 +113,7 @@ impl Integration {
             return 1;
         }
         let m_max = self.max_substeps.max(1);
-        if !(v0_mps > 0.0) || !v0_mps.is_finite() {
+        if v0_mps.is_nan() || v0_mps <= 0.0 || v0_mps.is_infinite() {
             return m_max;
         }
         let m = (self.substep_speed_mps / v0_mps).ceil();
@@ -484,9 +484,9 @@ impl PredictionModel {
             for i in 0..3 {
                 y[i] = y[i] + d[i];
             }
-            for j in 1..3 {
-                if y[j].val() < 0.0 {
-                    y[j] = S::cst(0.0);
+            for yj in y.iter_mut().skip(1) {
+                if yj.val() < 0.0 {
+                    *yj = S::cst(0.0);
                 }
             }
         }
