@@ -29,7 +29,9 @@ impl Rng {
     }
 }
 
-fn problem(road: Road, v: f64, s1: f64, s2: f64, z: f64, soc: f64, prev: f64, limit: Option<f64>) -> serde_json::Value {
+/// One minimal problem file: front and rear slips `slips`, demand `z` in g.
+fn problem(road: Road, v: f64, slips: [f64; 2], z: f64, soc: f64, prev: f64, limit: Option<f64>) -> serde_json::Value {
+    let [s1, s2] = slips;
     let car = VehicleConfig::default();
     let r = car.wheels.tire_radius_m;
     let mut p = json!({
@@ -61,7 +63,7 @@ fn main() -> std::io::Result<()> {
         for v in [2.0, 5.0, 12.0, 25.0] {
             for s1 in [0.0, -0.08] {
                 for z in [0.3, 0.7] {
-                    let p = problem(road, v, s1, 0.5 * s1, z, 0.8, -50.0, None);
+                    let p = problem(road, v, [s1, 0.5 * s1], z, 0.8, -50.0, None);
                     let name = format!("grid_{k:03}_{road}_{v}mps_s{}_{z}g.json", -s1);
                     std::fs::write(dir.join(name), serde_json::to_string_pretty(&p)? + "\n")?;
                     k += 1;
@@ -79,7 +81,7 @@ fn main() -> std::io::Result<()> {
         let soc = rng.uniform(0.2, 0.95);
         let prev = rng.uniform(-250.0, 0.0);
         let limit = (rng.uniform(0.0, 3.0) < 1.0).then(|| rng.uniform(20.0, 150.0));
-        let p = problem(road, v, s1, s2, z, soc, prev, limit);
+        let p = problem(road, v, [s1, s2], z, soc, prev, limit);
         std::fs::write(
             dir.join(format!("random_{i:03}.json")),
             serde_json::to_string_pretty(&p)? + "\n",
