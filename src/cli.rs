@@ -11,7 +11,7 @@ use crate::cycle::{Cycle, EMBEDDED};
 use crate::error::{Error, Result};
 use crate::figures::{self, RunKind};
 use crate::metrics::Summary;
-use crate::optimizer::NmpcSettings;
+use crate::optimizer::{NmpcSettings, PredictionScheme};
 use crate::output::OutputDir;
 use crate::provenance::RunInputs;
 use crate::scenario::{self, Scenario};
@@ -168,6 +168,11 @@ struct NmpcArgs {
     /// bounds a solve and results do not depend on the machine's load.
     #[arg(long, value_name = "US")]
     real_time_budget_us: Option<f64>,
+    /// NMPC prediction model's integration of a period: `linearly_implicit_euler` (default,
+    /// one step, real-time) or `sdirk2` (substeps of an L-stable SDIRK with the wheel lock:
+    /// accurate at low speed, costlier; docs/nmpc.md §1.2, §6.4).
+    #[arg(long, value_name = "SCHEME", value_parser = ["linearly_implicit_euler", "sdirk2"])]
+    prediction: Option<String>,
 }
 
 #[derive(Args)]
@@ -332,6 +337,11 @@ fn spec(kind: StrategyKind, a: &NmpcArgs, control_dt_s: f64) -> Result<StrategyS
     }
     nmpc.error_feedback = !a.no_error_feedback;
     nmpc.time_budget_us = a.real_time_budget_us;
+    match a.prediction.as_deref() {
+        Some("sdirk2") => nmpc.prediction_scheme = PredictionScheme::Sdirk2,
+        Some(_) => nmpc.prediction_scheme = PredictionScheme::LinearlyImplicitEuler,
+        None => {}
+    }
     nmpc.validate_in("command line", "nmpc.")?;
     Ok(StrategySpec { kind, nmpc })
 }
@@ -605,6 +615,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         weights: None,
         no_error_feedback: false,
         real_time_budget_us: None,
+        prediction: None,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))

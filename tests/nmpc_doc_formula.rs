@@ -364,4 +364,18 @@ fn a_locking_wheel_on_the_page_is_the_code_s() {
         locked |= xc[1] == 0.0;
     }
     assert!(locked, "the front wheel did not lock: {xc:?}");
+    // A wheel that locks within the first SDIRK stage of a substep (front slip −0.95): the
+    // second stage then starts from b₂ with ω₁ < 0, clamped at 0 (§1.2).
+    for s1 in [-0.95, -0.99] {
+        let x0 = [v, v * (1.0 + s1) / c.r, v * 0.98 / c.r];
+        let xc = m.stage(x0, -20.0, demand, 0.01, 1);
+        let xp = c.sdirk2(x0, -20.0, demand, 0.01, 25.0);
+        assert_eq!(xc[1], 0.0, "s1 = {s1}: {xc:?}");
+        for k in 0..3 {
+            assert!(
+                (xc[k] - xp[k]).abs() <= 1e-12 * (1.0 + xp[k].abs()),
+                "s1 = {s1}: {xc:?} vs {xp:?}"
+            );
+        }
+    }
 }

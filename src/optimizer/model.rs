@@ -10,7 +10,8 @@
 //!    then F_zi from [`crate::plant::vehicle::Body::axle_loads`]`(v̇*)`; F⁰_i = μ_i·F_zi;
 //! 4. torques: T_m,wheel = i_t·T_m/η_g (generating), T_f1 = β·(T_total − |T_m,wheel|) (eq. 11),
 //!    T_f2 = T_f1·(1 − β)/β (eq. 9); τ₁ = T_m,wheel − T_f1, τ₂ = −T_f2;
-//! 5. **linearly implicit Euler** in (v, ω₁, ω₂), the scheme of the unlocked branch of the
+//! 5. **linearly implicit Euler** in (v, ω₁, ω₂) ([`PredictionModel::step`], the default
+//!    [`PredictionScheme::LinearlyImplicitEuler`]), the scheme of the unlocked branch of the
 //!    plant ([`crate::plant::Plant::step`]): the tyre force is linearised in (v, ω_i) about the
 //!    step's start (docs/nmpc.md §1.2 item 5),
 //!    F_i ≈ F⁰_i + c_i·(R·Δω_i − k_i·Δv), with c_i = F_zi·pos(μ'_i)/v_f (N·s/m) and
@@ -22,12 +23,18 @@
 //!    Δv = Δt·(α₁ + α₂ − F_res − m·g·sinθ)/(m − Δt·(β₁ + β₂)), F_i = α_i + β_i·Δv,
 //!    Δω_i = Δt·(τ_i − R·F_i)/J_i.
 //!
+//! [`PredictionScheme::Sdirk2`] ([`PredictionModel::stage`]) instead takes M substeps of a
+//! two-stage L-stable SDIRK of the continuous model f(x), each stage solved by two Newton
+//! iterations with the matrix of item 5 re-evaluated at the iterate, and the wheel lock
+//! ω ≥ 0 (docs/nmpc.md §1.2): accurate near and past the μ peak at low speed, where the
+//! one-step scheme overshoots, at 4·M model evaluations per period.
+//!
 //! J₁ = 2·J_w + J_rotor·i_t², J₂ = 2·J_w (SPEC §3). pos(y) = ½·(y + √(y² + δ²)) with
 //! δ = [`STIFFNESS_SMOOTHING`] is a smooth max(y, 0) (the plant uses the sharp max): on the
 //! stable side of the μ peak the step is implicit in the tyre stiffness and therefore stable at
 //! Δt = 10 ms down to standstill; past the peak it becomes explicit, as the physics is unstable
-//! there (the wheel locks). Unlike the plant the model has no wheel locking, no v ≥ 0 clamp and
-//! no actuator lags: the friction and motor torques act at once. Everything is smooth except
+//! there (the wheel locks). Unlike the plant the one-step model has no wheel locking, no v ≥ 0
+//! clamp and no actuator lags: the friction and motor torques act at once. Everything is smooth except
 //! at v = v_ε (the slip floor: s has a kink there and k_i jumps from 1 + s_i to 1, as ∂s/∂v
 //! does), at the load-transfer denominator clamp and axle-load floors
 //! (never reached in practice) and, in ∂/∂ω, at the loss map's speed nodes.

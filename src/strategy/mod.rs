@@ -83,6 +83,8 @@ pub struct ControllerStats {
     pub dt_s: f64,
     /// Whether the one-step prediction-error feedback (b) is on.
     pub error_feedback: bool,
+    /// The prediction model's integration of a period (`linearly_implicit_euler`, `sdirk2`).
+    pub prediction_scheme: String,
 }
 
 /// Wall-clock solve times of a run, µs (`summary.json` `timing.solve_time_us`): not

@@ -461,6 +461,7 @@ impl Strategy for Nmpc {
             horizon: self.settings.horizon,
             dt_s: self.settings.dt_s,
             error_feedback: self.settings.error_feedback,
+            prediction_scheme: self.settings.prediction_scheme.name().to_string(),
         })
     }
 
