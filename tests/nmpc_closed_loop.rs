@@ -181,50 +181,32 @@ fn results_tables() {
             road,
             ..SimSettings::default()
         };
+        let nmpc =
+            |s: NmpcSettings| -> Box<dyn Strategy> { Box::new(Nmpc::new(&VehicleModel::of(&plant), s).unwrap()) };
+        let d = NmpcSettings::default;
         let mut v: Vec<(&str, Box<dyn Strategy>)> = vec![
             ("series", Box::new(Series::new(&VehicleModel::of(&plant)))),
-            (
-                "nmpc",
-                Box::new(Nmpc::new(&VehicleModel::of(&plant), NmpcSettings::default()).unwrap()),
-            ),
+            ("nmpc", nmpc(d())),
             (
                 "nmpc, gauss_newton",
-                Box::new(
-                    Nmpc::new(
-                        &VehicleModel::of(&plant),
-                        NmpcSettings {
-                            hessian: HessianKind::GaussNewton,
-                            ..NmpcSettings::default()
-                        },
-                    )
-                    .unwrap(),
-                ),
+                nmpc(NmpcSettings {
+                    hessian: HessianKind::GaussNewton,
+                    ..d()
+                }),
             ),
             (
                 "nmpc, panoc",
-                Box::new(
-                    Nmpc::new(
-                        &VehicleModel::of(&plant),
-                        NmpcSettings {
-                            solver: SolverKind::Panoc,
-                            ..NmpcSettings::default()
-                        },
-                    )
-                    .unwrap(),
-                ),
+                nmpc(NmpcSettings {
+                    solver: SolverKind::Panoc,
+                    ..d()
+                }),
             ),
             (
                 "nmpc, sdirk2",
-                Box::new(
-                    Nmpc::new(
-                        &VehicleModel::of(&plant),
-                        NmpcSettings {
-                            prediction_scheme: PredictionScheme::Sdirk2,
-                            ..NmpcSettings::default()
-                        },
-                    )
-                    .unwrap(),
-                ),
+                nmpc(NmpcSettings {
+                    prediction_scheme: PredictionScheme::Sdirk2,
+                    ..d()
+                }),
             ),
         ];
         for (l, s) in v.iter_mut() {

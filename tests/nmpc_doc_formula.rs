@@ -33,6 +33,15 @@ struct Car {
     pe: f64,
 }
 
+/// The tyre forces, their linearisation and the wheel torques at one state (§1.2).
+struct Tyres {
+    f0: [f64; 2],
+    c: [f64; 2],
+    k: [f64; 2],
+    f_res: f64,
+    tau: [f64; 2],
+}
+
 fn car(cfg: &VehicleConfig, road: Road) -> Car {
     let t = cfg.roads.get(road);
     let jw = cfg.wheels.wheel_inertia_kgm2;
@@ -71,8 +80,9 @@ impl Car {
         )
     }
 
-    /// §1.2 items 1–5 (level road).
-    fn step(&self, x: [f64; 3], u: f64, demand: f64, dt: f64) -> [f64; 3] {
+    /// §1.2 items 1–4 and the linearisation of item 5 at x (level road): F⁰_j, c_j, k_j,
+    /// F_res and the wheel torques τ_j.
+    fn tyres(&self, x: [f64; 3], u: f64, demand: f64) -> Tyres {
         let (v, w1, w2) = (x[0], x[1], x[2]);
         let vf = v.max(0.5);
         let s1 = (self.r * w1 - v) / vf;
@@ -85,14 +95,27 @@ impl Car {
         let fz1 = (self.m * G / self.l * (self.b - self.h * acc / G)).max(0.0);
         let fz2 = (self.m * G / self.l * (self.a + self.h * acc / G)).max(0.0);
         let pos = |y: f64| 0.5 * (y + (y * y + 1.0).sqrt());
-        let c = [fz1 * pos(d1) / vf, fz2 * pos(d2) / vf];
-        // k_j = 1 + s_j above the slip-speed floor, 1 below it.
-        let kv = if v > 0.5 { [1.0 + s1, 1.0 + s2] } else { [1.0, 1.0] };
-        let f0 = [mu1 * fz1, mu2 * fz2];
         let tw = self.i_t * u / self.eta;
         let tf1 = self.beta * (demand + tw);
-        let tf2 = tf1 * (1.0 - self.beta) / self.beta;
-        let tau = [tw - tf1, -tf2];
+        Tyres {
+            f0: [mu1 * fz1, mu2 * fz2],
+            c: [fz1 * pos(d1) / vf, fz2 * pos(d2) / vf],
+            // k_j = 1 + s_j above the slip-speed floor, 1 below it.
+            k: if v > 0.5 { [1.0 + s1, 1.0 + s2] } else { [1.0, 1.0] },
+            f_res,
+            tau: [tw - tf1, -tf1 * (1.0 - self.beta) / self.beta],
+        }
+    }
+
+    /// §1.2 `linearly_implicit_euler`, in the page's closed form.
+    fn step(&self, x: [f64; 3], u: f64, demand: f64, dt: f64) -> [f64; 3] {
+        let Tyres {
+            f0,
+            c,
+            k: kv,
+            f_res,
+            tau,
+        } = self.tyres(x, u, demand);
         let j = [self.j1, self.j2];
         let r = self.r;
         let mut al = [0.0; 2];
@@ -105,37 +128,19 @@ impl Car {
         let dv = dt * (al[0] + al[1] - f_res) / (self.m - dt * (be[0] + be[1]));
         let f = [al[0] + be[0] * dv, al[1] + be[1] * dv];
         [
-            v + dv,
-            w1 + dt * (tau[0] - r * f[0]) / j[0],
-            w2 + dt * (tau[1] - r * f[1]) / j[1],
+            x[0] + dv,
+            x[1] + dt * (tau[0] - r * f[0]) / j[0],
+            x[2] + dt * (tau[1] - r * f[1]) / j[1],
         ]
     }
-}
 
-impl Car {
     /// §1.2 item 5: f(x) and the linearisation (c_j, k_j) at x (level road).
     fn rhs(&self, x: [f64; 3], u: f64, demand: f64) -> ([f64; 3], [f64; 2], [f64; 2]) {
-        let (v, w1, w2) = (x[0], x[1], x[2]);
-        let vf = v.max(0.5);
-        let s1 = (self.r * w1 - v) / vf;
-        let s2 = (self.r * w2 - v) / vf;
-        let (mu1, d1) = self.mu(s1);
-        let (mu2, d2) = self.mu(s2);
-        let f_res = self.c_aero * v * v + if v > 0.0 { self.f_r * self.m * G } else { 0.0 };
-        let den = (1.0 - self.h / self.l * (mu2 - mu1)).max(0.1);
-        let acc = ((G / self.l) * (mu1 * self.b + mu2 * self.a) - f_res / self.m) / den;
-        let fz1 = (self.m * G / self.l * (self.b - self.h * acc / G)).max(0.0);
-        let fz2 = (self.m * G / self.l * (self.a + self.h * acc / G)).max(0.0);
-        let pos = |y: f64| 0.5 * (y + (y * y + 1.0).sqrt());
-        let c = [fz1 * pos(d1) / vf, fz2 * pos(d2) / vf];
-        let k = if v > 0.5 { [1.0 + s1, 1.0 + s2] } else { [1.0, 1.0] };
-        let tw = self.i_t * u / self.eta;
-        let tf1 = self.beta * (demand + tw);
-        let tau = [tw - tf1, -tf1 * (1.0 - self.beta) / self.beta];
+        let Tyres { f0, c, k, f_res, tau } = self.tyres(x, u, demand);
         let f = [
-            (mu1 * fz1 + mu2 * fz2 - f_res) / self.m,
-            (tau[0] - self.r * mu1 * fz1) / self.j1,
-            (tau[1] - self.r * mu2 * fz2) / self.j2,
+            (f0[0] + f0[1] - f_res) / self.m,
+            (tau[0] - self.r * f0[0]) / self.j1,
+            (tau[1] - self.r * f0[1]) / self.j2,
         ];
         (f, c, k)
     }
