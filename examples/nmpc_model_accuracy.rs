@@ -60,9 +60,10 @@ fn main() -> brakeblend::error::Result<()> {
             .map(|p| p.max_slip_error)
             .fold(0.0, f64::max);
         let worst_all = grid.iter().map(|p| p.max_slip_error).fold(0.0, f64::max);
+        let diverged = grid.iter().filter(|p| p.diverged).count();
         println!();
         println!(
-            "{}: {} of {} points beyond 0.01 (largest error {:.4}); within adhesion {} of {} (largest {:.4}); beyond adhesion {} of {}.",
+            "{}: {} of {} points beyond 0.01 (largest error {:.4}); within adhesion {} of {} (largest {:.4}); beyond adhesion {} of {}; {diverged} diverged.",
             scheme.name(),
             beyond(&|_| true),
             grid.len(),

@@ -12,20 +12,29 @@
 #![allow(clippy::needless_range_loop)]
 
 use brakeblend::config::{Road, VehicleConfig};
-use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, Workspace};
+use brakeblend::optimizer::{NmpcSettings, Ocp, OcpParams, PredictionModel, PredictionScheme, Workspace};
 use brakeblend::plant::Plant;
 use brakeblend::vehicle_model::VehicleModel;
 use proptest::prelude::*;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-fn ocp(road: Road, horizon: usize) -> Ocp {
+/// The OCP with the one-step prediction, or with `sdirk2` (docs/nmpc.md §1.2), whose stage is
+/// not affine in u and carries the wheel lock.
+fn ocp(road: Road, horizon: usize, sdirk2: bool) -> Ocp {
     let plant = Plant::new(&VehicleConfig::default(), road).unwrap();
     let s = NmpcSettings {
         horizon,
+        prediction_scheme: if sdirk2 {
+            PredictionScheme::Sdirk2
+        } else {
+            PredictionScheme::LinearlyImplicitEuler
+        },
         ..NmpcSettings::default()
     };
+    let mut model = PredictionModel::new(&VehicleModel::of(&plant));
+    model.integration = s.integration();
     Ocp {
-        model: PredictionModel::new(&VehicleModel::of(&plant)),
+        model,
         cost: s.cost_config(),
         horizon,
         dt_s: s.dt_s,
@@ -33,7 +42,7 @@ fn ocp(road: Road, horizon: usize) -> Ocp {
 }
 
 /// A random instance: speed, slips, demand, battery limit (binding or not), correction.
-fn instance() -> impl Strategy<Value = (OcpParams, Vec<f64>, usize, bool)> {
+fn instance() -> impl Strategy<Value = (OcpParams, Vec<f64>, usize, bool, bool)> {
     (
         (1.0f64..35.0, -0.25f64..0.02, -0.1f64..0.02, 0.0f64..6000.0),
         (5.0f64..250.0, 0.03f64..0.3, -0.05f64..0.05, -0.2f64..0.2),
@@ -42,24 +51,27 @@ fn instance() -> impl Strategy<Value = (OcpParams, Vec<f64>, usize, bool)> {
             proptest::collection::vec(0.0f64..1.0, 12),
             any::<bool>(),
             -300.0f64..0.0,
+            any::<bool>(),
         ),
     )
-        .prop_map(|((v, s1, s2, demand), (imax, smax, ev, ew), (n, plan, wet, prev))| {
-            let r = 0.308;
-            let lo = -(demand * 0.97 / 8.28).min(300.0);
-            let p = OcpParams {
-                x0: [v, v * (1.0 + s1) / r, v * (1.0 + s2) / r],
-                prev_torque_nm: prev,
-                demand_nm: demand,
-                ocv_v: 387.0,
-                charge_limit_a: imax,
-                slip_limit: smax,
-                correction: [ev, ew, 0.5 * ew],
-                torque_min_nm: lo,
-            };
-            let u: Vec<f64> = plan.iter().take(n).map(|f| lo * f).collect();
-            (p, u, n, wet)
-        })
+        .prop_map(
+            |((v, s1, s2, demand), (imax, smax, ev, ew), (n, plan, wet, prev, sdirk2))| {
+                let r = 0.308;
+                let lo = -(demand * 0.97 / 8.28).min(300.0);
+                let p = OcpParams {
+                    x0: [v, v * (1.0 + s1) / r, v * (1.0 + s2) / r],
+                    prev_torque_nm: prev,
+                    demand_nm: demand,
+                    ocv_v: 387.0,
+                    charge_limit_a: imax,
+                    slip_limit: smax,
+                    correction: [ev, ew, 0.5 * ew],
+                    torque_min_nm: lo,
+                };
+                let u: Vec<f64> = plan.iter().take(n).map(|f| lo * f).collect();
+                (p, u, n, wet, sdirk2)
+            },
+        )
 }
 
 /// Derivatives compared and skipped (a kink inside the stencil) so far, per test, across
@@ -93,9 +105,9 @@ proptest! {
     #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
 
     #[test]
-    fn adjoint_gradient_matches_central_differences((p, u, n, wet) in instance()) {
+    fn adjoint_gradient_matches_central_differences((p, u, n, wet, sdirk2) in instance()) {
         prop_assume!(p.x0[0] > 0.6); // the slip floor's kink is at v_ε = 0.5 m/s
-        let o = ocp(if wet { Road::Wet } else { Road::Dry }, n);
+        let o = ocp(if wet { Road::Wet } else { Road::Dry }, n, sdirk2);
         let mut ws = Workspace::new(n);
         let mut g = vec![0.0; n];
         let j = o.gradient(&p, &u, &mut ws, &mut g);
@@ -134,9 +146,9 @@ proptest! {
     }
 
     #[test]
-    fn exact_hessian_matches_differences_of_the_gradient((p, u, n, _wet) in instance()) {
+    fn exact_hessian_matches_differences_of_the_gradient((p, u, n, _wet, sdirk2) in instance()) {
         prop_assume!(p.x0[0] > 0.6 && n <= 6);
-        let o = ocp(Road::Dry, n);
+        let o = ocp(Road::Dry, n, sdirk2);
         let mut ws = Workspace::new(n);
         let mut g0 = vec![0.0; n];
         let mut h = vec![0.0; n * n];
@@ -181,7 +193,7 @@ proptest! {
 #[test]
 fn gauss_newton_is_exact_for_the_torque_variation_term() {
     // With only w_u left, J = w_u Σ √(Δ² + ε²) − ε is separable in Δ and both Hessians are exact.
-    let mut o = ocp(Road::Dry, 4);
+    let mut o = ocp(Road::Dry, 4, false);
     o.cost.weights.w_s = 0.0;
     o.cost.weights.w_p = 0.0;
     o.cost.slip_penalty = 0.0;

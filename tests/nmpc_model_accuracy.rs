@@ -23,15 +23,16 @@ fn sdirk2_tracks_the_fine_step_reference_on_the_grid() {
     for p in &grid {
         let bound = if p.within_adhesion { 0.01 } else { 0.03 };
         assert!(
-            p.max_slip_error <= bound,
-            "{} {} m/s s1 {} z {} T_m {}: slip error {} at period {} (bound {bound})",
+            !p.diverged && p.max_slip_error <= bound,
+            "{} {} m/s s1 {} z {} T_m {}: slip error {} at period {} (bound {bound}, diverged {})",
             p.road,
             p.v0_mps,
             p.slip_front,
             p.demand_g,
             p.motor_torque_nm,
             p.max_slip_error,
-            p.worst_stage
+            p.worst_stage,
+            p.diverged
         );
     }
     let beyond = grid.iter().filter(|p| p.max_slip_error > 0.01).count();

@@ -59,6 +59,14 @@ fn example_solves_and_the_output_is_consistent() {
     for (fi, ti) in f.iter().zip(&t) {
         assert!((fi - 0.7 * (3000.0 + ti * 8.28 / 0.97)).abs() < 1e-9);
     }
+    assert_eq!(out["prediction_scheme"], "linearly_implicit_euler");
+    assert_eq!(out["substeps"], 1);
+    // With sdirk2 at 16.7 m/s: M = ⌈25/16.7⌉ = 2 (docs/nmpc.md §1.2), and it still converges.
+    let v: Value = serde_json::from_str(&example_json()).unwrap();
+    let sd = solve(&with(v, &["solver", "prediction_scheme"], "sdirk2".into()));
+    assert_eq!(sd["status"], "converged", "{sd:#}");
+    assert_eq!(sd["prediction_scheme"], "sdirk2");
+    assert_eq!(sd["substeps"], 2);
 }
 
 #[test]
@@ -98,6 +106,12 @@ fn bad_files_name_the_file_and_the_field() {
     assert!(e.contains("`weights.w_u`"), "{e}");
     let e = err(&with(v.clone(), &["solver", "max_iterations"], 0.into()));
     assert!(e.contains("`max_iterations`"), "{e}");
+    let e = err(&with(v.clone(), &["solver", "max_substeps"], 0.into()));
+    assert!(e.contains("`max_substeps`"), "{e}");
+    let e = err(&with(v.clone(), &["solver", "substep_speed_mps"], (-1.0).into()));
+    assert!(e.contains("`substep_speed_mps`"), "{e}");
+    let e = err(&with(v.clone(), &["solver", "prediction_scheme"], "rk4".into()));
+    assert!(e.contains("rk4"), "{e}");
     let e = err(&with(v.clone(), &["initial_guess_nm"], serde_json::json!([1.0, 2.0])));
     assert!(e.contains("`initial_guess_nm`") && e.contains("horizon"), "{e}");
     let e = err(&with(v.clone(), &["demand"], 5.into()));

@@ -58,6 +58,18 @@ fn a_wheel_locked_by_regeneration_alone_gets_no_negative_friction() {
     assert!(worst >= 0.0, "front friction torque down to {worst} N·m");
 }
 
+/// The largest rise of v in one plant step of `dt` over `segments`, m/s, and the speed before
+/// it ((0, 0) if v never rises).
+fn largest_speed_rise(p: &Plant, s: &mut PlantState, segments: &[(f64, ActuatorCommand)], dt: f64) -> (f64, f64) {
+    let mut worst: (f64, f64) = (0.0, 0.0);
+    run(p, s, segments, dt, |b, a, _| {
+        if a.v_mps - b.v_mps > worst.0 {
+            worst = (a.v_mps - b.v_mps, b.v_mps);
+        }
+    });
+    worst
+}
+
 /// Nothing drives the car in a stop (no traction, no grade), so v never rises. At 0.88 m/s on
 /// a wet road the front wheel drops from 2.78 to 0.96 rad/s in one 1 ms step and the car
 /// speeds up by 1.4 mm/s in that step (+1.4 m/s²): the tyre force,
@@ -99,12 +111,7 @@ fn braking_never_speeds_the_car_up_near_standstill() {
         ),
     ];
     let mut s = p.rolling_state(4.986586252786961, 0.05);
-    let mut worst: (f64, f64) = (0.0, 0.0);
-    run(&p, &mut s, &segments, 1e-3, |b, a, _| {
-        if a.v_mps - b.v_mps > worst.0 {
-            worst = (a.v_mps - b.v_mps, b.v_mps);
-        }
-    });
+    let worst = largest_speed_rise(&p, &mut s, &segments, 1e-3);
     assert_eq!(worst.0, 0.0, "v rose by {} m/s in one step at {} m/s", worst.0, worst.1);
 }
 
@@ -166,12 +173,7 @@ fn braking_never_speeds_the_car_up_at_the_largest_plant_step() {
         ),
     ];
     let mut s = p.rolling_state(20.0, 0.5);
-    let mut worst: (f64, f64) = (0.0, 0.0);
-    run(&p, &mut s, &segments, 1e-2, |b, a, _| {
-        if a.v_mps - b.v_mps > worst.0 {
-            worst = (a.v_mps - b.v_mps, b.v_mps);
-        }
-    });
+    let worst = largest_speed_rise(&p, &mut s, &segments, 1e-2);
     assert_eq!(worst.0, 0.0, "v rose by {} m/s in one step at {} m/s", worst.0, worst.1);
 }
 

@@ -47,8 +47,10 @@ pub struct GridPoint {
     pub motor_torque_nm: f64,
     /// Whether z is below the road's peak friction D (the demand is within adhesion).
     pub within_adhesion: bool,
-    /// Largest |Δs| of front or rear slip over the compared periods.
+    /// Largest |Δs| of front or rear slip over the compared periods (finite; see `diverged`).
     pub max_slip_error: f64,
+    /// Whether the model's state became non-finite (the periods from then on not compared).
+    pub diverged: bool,
     /// The period (1-based) of that largest error; 0 if none was compared.
     pub worst_stage: usize,
     /// Substeps per period the model used.
@@ -97,14 +99,12 @@ pub fn accuracy_grid(car: &VehicleConfig, integration: Integration, fine_steps: 
                         let t_m = t0.max(-demand * m.gear_efficiency / m.gear_ratio);
                         let x0 = [v0, v0 * (1.0 + s1) / r, v0 * (1.0 + 0.5 * s1) / r];
                         let (mut c, mut f) = (x0, x0);
-                        let (mut worst, mut stage) = (0.0f64, 0usize);
+                        let (mut worst, mut stage, mut diverged) = (0.0f64, 0usize, false);
                         for k in 0..GRID_STAGES {
                             c = m.stage(c, t_m, demand, GRID_DT_S, substeps);
                             f = reference_stage(&m, f, t_m, demand, GRID_DT_S, fine_steps);
-                            let finite = c.iter().all(|x| x.is_finite());
-                            if !finite {
-                                worst = f64::INFINITY;
-                                stage = k + 1;
+                            if !c.iter().all(|x| x.is_finite()) {
+                                diverged = true;
                                 break;
                             }
                             if c[0] < GRID_STOP_MPS || f[0] < GRID_STOP_MPS {
@@ -125,6 +125,7 @@ pub fn accuracy_grid(car: &VehicleConfig, integration: Integration, fine_steps: 
                             motor_torque_nm: t_m,
                             within_adhesion: z < peak,
                             max_slip_error: worst,
+                            diverged,
                             worst_stage: stage,
                             substeps,
                         });

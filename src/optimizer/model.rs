@@ -875,6 +875,37 @@ mod tests {
         assert!(x[0] < 0.6, "the car brakes: v = {}", x[0]);
     }
 
+    /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) (docs/nmpc.md §1.2) by hand, its guards, and 1 for
+    /// the one-step scheme whatever the speed.
+    #[test]
+    fn substeps_follow_the_documented_rule() {
+        let sd = Integration {
+            scheme: PredictionScheme::Sdirk2,
+            ..Integration::default()
+        };
+        for (v, m) in [
+            (40.0, 1),
+            (25.0, 1),
+            (24.9, 2),
+            (12.5, 2),
+            (10.0, 3),
+            (5.0, 5),
+            (2.6, 10),
+            (2.5, 10),
+            (0.3, 10),
+        ] {
+            assert_eq!(sd.substeps(v), m, "v₀ = {v}");
+        }
+        for v in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            assert_eq!(sd.substeps(v), 10, "v₀ = {v}");
+        }
+        let one = Integration::default();
+        assert_eq!(one.scheme, PredictionScheme::LinearlyImplicitEuler);
+        for v in [0.3, 5.0, 40.0, f64::NAN] {
+            assert_eq!(one.substeps(v), 1);
+        }
+    }
+
     #[test]
     fn dual_step_gives_the_jacobian() {
         let p = plant();
