@@ -1,5 +1,5 @@
 //! Scalars for the prediction model: plain `f64`, and a forward-mode dual number with four
-//! tangents ([`D4`]) that gives the exact Jacobian of one model step with respect to
+//! tangents ([`D4`]; [`Dual`] in general) that gives the exact Jacobian of one model step with respect to
 //! (v, ω₁, ω₂, T_m) in a single evaluation.
 //!
 //! The model step and the stage outputs are written once, generic over [`Real`]; the rollout
@@ -63,134 +63,140 @@ impl Real for f64 {
     }
 }
 
-/// Dual number x + Σ dᵢ·εᵢ with four independent infinitesimals (εᵢεⱼ = 0).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct D4 {
+/// Dual number x + Σ dᵢ·εᵢ with `K` independent infinitesimals (εᵢεⱼ = 0). Every tangent is
+/// computed by the same operations as the value's derivative, tangent by tangent, so the
+/// result does not depend on `K` beyond which tangents exist.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Dual<const K: usize> {
     /// Value part x.
     pub v: f64,
-    /// Tangents d₀…d₃: the partials with respect to the four independent variables
-    /// ((v, ω₁, ω₂, T_m) in the OCP).
-    pub d: [f64; 4],
+    /// Tangents d₀…d_{K−1}: the partials with respect to the K independent variables.
+    pub d: [f64; K],
 }
 
-impl D4 {
-    /// The independent variable number `k` (0..4) with value `v`.
+/// Four tangents: (v, ω₁, ω₂, T_m) in the paper's OCP ([`super::ocp`]).
+pub type D4 = Dual<4>;
+/// Seven tangents: (v, ω₁, ω₂, T_m, T_f1, T_m,cmd, T_f1,cmd) in the actuator-aware OCP
+/// ([`super::actuator_ocp`]).
+pub type D7 = Dual<7>;
+
+impl<const K: usize> Default for Dual<K> {
+    fn default() -> Self {
+        Self { v: 0.0, d: [0.0; K] }
+    }
+}
+
+impl<const K: usize> Dual<K> {
+    /// The independent variable number `k` (0..K) with value `v`.
     #[inline(always)]
     pub fn var(v: f64, k: usize) -> Self {
-        let mut d = [0.0; 4];
+        let mut d = [0.0; K];
         d[k] = 1.0;
         Self { v, d }
     }
     #[inline(always)]
     fn scale(self, f: f64, v: f64) -> Self {
-        Self {
-            v,
-            d: [self.d[0] * f, self.d[1] * f, self.d[2] * f, self.d[3] * f],
+        let mut d = self.d;
+        for dk in d.iter_mut() {
+            *dk *= f;
         }
+        Self { v, d }
     }
 }
 
-impl Add for D4 {
-    type Output = D4;
+impl<const K: usize> Add for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn add(self, o: D4) -> D4 {
-        D4 {
-            v: self.v + o.v,
-            d: [
-                self.d[0] + o.d[0],
-                self.d[1] + o.d[1],
-                self.d[2] + o.d[2],
-                self.d[3] + o.d[3],
-            ],
+    fn add(self, o: Self) -> Self {
+        let mut d = self.d;
+        for (dk, ok) in d.iter_mut().zip(o.d) {
+            *dk += ok;
         }
+        Self { v: self.v + o.v, d }
     }
 }
-impl Sub for D4 {
-    type Output = D4;
+impl<const K: usize> Sub for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn sub(self, o: D4) -> D4 {
-        D4 {
-            v: self.v - o.v,
-            d: [
-                self.d[0] - o.d[0],
-                self.d[1] - o.d[1],
-                self.d[2] - o.d[2],
-                self.d[3] - o.d[3],
-            ],
+    fn sub(self, o: Self) -> Self {
+        let mut d = self.d;
+        for (dk, ok) in d.iter_mut().zip(o.d) {
+            *dk -= ok;
         }
+        Self { v: self.v - o.v, d }
     }
 }
-impl Mul for D4 {
-    type Output = D4;
+impl<const K: usize> Mul for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn mul(self, o: D4) -> D4 {
-        let mut d = [0.0; 4];
+    fn mul(self, o: Self) -> Self {
+        let mut d = [0.0; K];
         for (k, dk) in d.iter_mut().enumerate() {
             *dk = self.d[k] * o.v + self.v * o.d[k];
         }
-        D4 { v: self.v * o.v, d }
+        Self { v: self.v * o.v, d }
     }
 }
-impl Div for D4 {
-    type Output = D4;
+impl<const K: usize> Div for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn div(self, o: D4) -> D4 {
+    fn div(self, o: Self) -> Self {
         let inv = 1.0 / o.v;
         let q = self.v * inv;
-        let mut d = [0.0; 4];
+        let mut d = [0.0; K];
         for (k, dk) in d.iter_mut().enumerate() {
             *dk = (self.d[k] - q * o.d[k]) * inv;
         }
-        D4 { v: q, d }
+        Self { v: q, d }
     }
 }
-impl Neg for D4 {
-    type Output = D4;
+impl<const K: usize> Neg for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn neg(self) -> D4 {
+    fn neg(self) -> Self {
         self.scale(-1.0, -self.v)
     }
 }
-impl Add<f64> for D4 {
-    type Output = D4;
+impl<const K: usize> Add<f64> for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn add(self, c: f64) -> D4 {
-        D4 {
+    fn add(self, c: f64) -> Self {
+        Self {
             v: self.v + c,
             d: self.d,
         }
     }
 }
-impl Sub<f64> for D4 {
-    type Output = D4;
+impl<const K: usize> Sub<f64> for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn sub(self, c: f64) -> D4 {
-        D4 {
+    fn sub(self, c: f64) -> Self {
+        Self {
             v: self.v - c,
             d: self.d,
         }
     }
 }
-impl Mul<f64> for D4 {
-    type Output = D4;
+impl<const K: usize> Mul<f64> for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn mul(self, c: f64) -> D4 {
+    fn mul(self, c: f64) -> Self {
         self.scale(c, self.v * c)
     }
 }
-impl Div<f64> for D4 {
-    type Output = D4;
+impl<const K: usize> Div<f64> for Dual<K> {
+    type Output = Self;
     #[inline(always)]
-    fn div(self, c: f64) -> D4 {
+    fn div(self, c: f64) -> Self {
         let inv = 1.0 / c;
         self.scale(inv, self.v * inv)
     }
 }
 
-impl Real for D4 {
+impl<const K: usize> Real for Dual<K> {
     #[inline(always)]
     fn cst(x: f64) -> Self {
-        D4 { v: x, d: [0.0; 4] }
+        Self { v: x, d: [0.0; K] }
     }
     #[inline(always)]
     fn val(self) -> f64 {
@@ -212,11 +218,11 @@ impl Real for D4 {
     }
     #[inline(always)]
     fn chain2(f: f64, dfa: f64, dfb: f64, a: Self, b: Self) -> Self {
-        let mut d = [0.0; 4];
+        let mut d = [0.0; K];
         for (k, dk) in d.iter_mut().enumerate() {
             *dk = dfa * a.d[k] + dfb * b.d[k];
         }
-        D4 { v: f, d }
+        Self { v: f, d }
     }
 }
 

@@ -459,9 +459,8 @@ impl PredictionModel {
     /// The continuous model's right-hand side f(x) = (v̇, ω̇₁, ω̇₂) (m/s², rad/s², rad/s²;
     /// eq. 1, 6, 7 with SPEC §3's signs) and its tyre linearisation.
     #[inline(always)]
-    fn rhs<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64) -> ([S; 3], Tyre<S>) {
+    fn rhs<S: Real>(&self, x: [S; 3], tau: [S; 2]) -> ([S; 3], Tyre<S>) {
         let ty = self.tyre(x);
-        let tau = self.wheel_torques(t, demand_nm);
         let rt = self.tire_radius_m;
         let f = [
             (ty.f0[0] + ty.f0[1] - ty.resist - self.grade_n) / self.body.mass_kg,
@@ -476,9 +475,9 @@ impl PredictionModel {
     /// whose update b_j + g·f_j(Y) would turn it backwards is locked (ω_j = 0, no tangents:
     /// a friction brake holds a wheel, it cannot drive it backwards).
     #[inline(always)]
-    fn implicit_stage<S: Real>(&self, b: [S; 3], mut y: [S; 3], g: f64, t: S, demand_nm: f64) -> [S; 3] {
+    fn implicit_stage<S: Real>(&self, b: [S; 3], mut y: [S; 3], g: f64, tau: [S; 2]) -> [S; 3] {
         for _ in 0..NEWTON_ITERATIONS {
-            let (f, ty) = self.rhs(y, t, demand_nm);
+            let (f, ty) = self.rhs(y, tau);
             let mut r = [b[0] + f[0] * g - y[0], b[1] + f[1] * g - y[1], b[2] + f[2] * g - y[2]];
             let mut locked = [false; 2];
             for j in 0..2 {
@@ -506,8 +505,17 @@ impl PredictionModel {
     /// [`Integration::substeps`] of the measured speed, held over a solve.
     #[inline(always)]
     pub fn stage<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64, substeps: usize) -> [S; 3] {
+        self.stage_torques(x, self.wheel_torques(t, demand_nm), dt, substeps)
+    }
+
+    /// [`PredictionModel::stage`] under given wheel torques τ = (τ₁, τ₂) other than the
+    /// tyres' (N·m, negative braking), held over the period: the body part of the
+    /// actuator-aware stage map ([`super::actuator_ocp`]), in which the friction torque is a
+    /// state rather than the rest of the demand.
+    #[inline(always)]
+    pub fn stage_torques<S: Real>(&self, x: [S; 3], tau: [S; 2], dt: f64, substeps: usize) -> [S; 3] {
         match self.integration.scheme {
-            PredictionScheme::LinearlyImplicitEuler => self.step(x, t, demand_nm, dt),
+            PredictionScheme::LinearlyImplicitEuler => self.step_torques(x, tau, dt),
             PredictionScheme::Sdirk2 => {
                 let m = substeps.max(1);
                 let h = dt / m as f64;
@@ -516,7 +524,7 @@ impl PredictionModel {
                 let mut x = x;
                 for _ in 0..m {
                     // Stage 1: Y₁ = x + γh·f(Y₁).
-                    let y1 = self.implicit_stage(x, x, g, t, demand_nm);
+                    let y1 = self.implicit_stage(x, x, g, tau);
                     // Stage 2: Y₂ = x + (1 − γ)h·f(Y₁) + γh·f(Y₂), with h·f(Y₁) = (Y₁ − x)/γ
                     // (the residual-consistent form); x⁺ = Y₂ (stiffly accurate).
                     let b2 = [
@@ -530,7 +538,7 @@ impl PredictionModel {
                             *yj = S::cst(0.0);
                         }
                     }
-                    x = self.implicit_stage(b2, y0, g, t, demand_nm);
+                    x = self.implicit_stage(b2, y0, g, tau);
                 }
                 x
             }
@@ -551,9 +559,15 @@ impl PredictionModel {
     /// form, whose rounding the published closed-loop figures were measured with).
     #[inline(always)]
     pub fn step<S: Real>(&self, x: [S; 3], t: S, demand_nm: f64, dt: f64) -> [S; 3] {
+        self.step_torques(x, self.wheel_torques(t, demand_nm), dt)
+    }
+
+    /// [`PredictionModel::step`] under given wheel torques τ = (τ₁, τ₂), N·m.
+    #[inline(always)]
+    pub fn step_torques<S: Real>(&self, x: [S; 3], tau: [S; 2], dt: f64) -> [S; 3] {
         let r = self.tire_radius_m;
         let ty = self.tyre(x);
-        let [tau1, tau2] = self.wheel_torques(t, demand_nm);
+        let [tau1, tau2] = tau;
         let [f01, f02] = ty.f0;
         let [c1, c2] = ty.c;
         let [k1, k2] = ty.k;

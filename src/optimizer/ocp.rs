@@ -35,14 +35,14 @@ pub const TORQUE_SCALE_NM: f64 = 100.0;
 pub const CURRENT_REF_FLOOR_A: f64 = 10.0;
 /// Smooth positive part sp(g) = ½(g + √(g² + τ²)) and its derivative.
 #[inline(always)]
-fn smooth_pos(g: f64, tau: f64) -> (f64, f64) {
+pub(crate) fn smooth_pos(g: f64, tau: f64) -> (f64, f64) {
     let r = (g * g + tau * tau).sqrt();
     (0.5 * (g + r), 0.5 * (1.0 + g / r))
 }
 
 /// d²/dg² of sp(g)², = 2·(sp'² + sp·sp''), sp'' = τ²/(2·r³); ≥ 0 (sp² is convex).
 #[inline(always)]
-fn smooth_pos_sq_curvature(g: f64, tau: f64) -> f64 {
+pub(crate) fn smooth_pos_sq_curvature(g: f64, tau: f64) -> f64 {
     let t2 = tau * tau;
     let r = (g * g + t2).sqrt();
     let (sp, dsp) = (0.5 * (g + r), 0.5 * (1.0 + g / r));
@@ -202,7 +202,7 @@ impl Ocp {
 
     /// Corrected output y_i = x_i + e (i ≥ 1), generic.
     #[inline(always)]
-    fn output<S: Real>(p: &OcpParams, i: usize, x: [S; 3]) -> [S; 3] {
+    pub(crate) fn output<S: Real>(p: &OcpParams, i: usize, x: [S; 3]) -> [S; 3] {
         if i == 0 {
             x
         } else {
@@ -211,7 +211,7 @@ impl Ocp {
     }
 
     #[inline(always)]
-    fn i_ref(p: &OcpParams) -> f64 {
+    pub(crate) fn i_ref(p: &OcpParams) -> f64 {
         p.charge_limit_a.max(CURRENT_REF_FLOOR_A)
     }
 
@@ -225,7 +225,7 @@ impl Ocp {
 
     /// Slip-dependent stage cost ℓ_s(s), dℓ_s/ds, and the penalty's sp(g) and sp'(g).
     #[inline(always)]
-    fn slip_cost(&self, p: &OcpParams, s: f64) -> (f64, f64, f64, f64) {
+    pub(crate) fn slip_cost(&self, p: &OcpParams, s: f64) -> (f64, f64, f64, f64) {
         let c = &self.cost;
         let (g, dg) = smooth_pos((-p.slip_limit - s) / p.slip_limit, c.penalty_smoothing);
         let val = c.weights.w_s * s * s + c.slip_penalty * g * g;
@@ -235,7 +235,7 @@ impl Ocp {
 
     /// Power-dependent stage cost ℓ_P(P), dℓ_P/dP, and the penalty's sp(h) and sp'(h).
     #[inline(always)]
-    fn power_cost(&self, p: &OcpParams, preg: f64) -> (f64, f64, f64, f64) {
+    pub(crate) fn power_cost(&self, p: &OcpParams, preg: f64) -> (f64, f64, f64, f64) {
         let c = &self.cost;
         let iref = Self::i_ref(p);
         let (h, dh) = smooth_pos((preg / p.ocv_v - p.charge_limit_a) / iref, c.penalty_smoothing);
@@ -247,7 +247,7 @@ impl Ocp {
 
     /// d²ℓ_s/ds² (≥ 0): 2·w_s + ρ_s·(sp²)''(g)/s_max².
     #[inline(always)]
-    fn slip_curvature(&self, p: &OcpParams, s: f64) -> f64 {
+    pub(crate) fn slip_curvature(&self, p: &OcpParams, s: f64) -> f64 {
         let g = (-p.slip_limit - s) / p.slip_limit;
         2.0 * self.cost.weights.w_s
             + self.cost.slip_penalty * smooth_pos_sq_curvature(g, self.cost.penalty_smoothing)
@@ -256,7 +256,7 @@ impl Ocp {
 
     /// Smoothed |Δ|: (√(Δ² + ε²) − ε, d/dΔ, d²/dΔ²).
     #[inline(always)]
-    fn smooth_abs(&self, d: f64) -> (f64, f64, f64) {
+    pub(crate) fn smooth_abs(&self, d: f64) -> (f64, f64, f64) {
         let e = self.cost.smoothing_nm;
         let r = (d * d + e * e).sqrt();
         (r - e, d / r, e * e / (r * r * r))
@@ -606,7 +606,7 @@ fn zcol(ws: &Workspace, n: usize, i: usize, a: usize) -> [f64; 4] {
 
 /// hess[:k, :k] += w·r·rᵀ (row-major n × n).
 #[inline(always)]
-fn add_outer(hess: &mut [f64], n: usize, r: &[f64], w: f64) {
+pub(crate) fn add_outer(hess: &mut [f64], n: usize, r: &[f64], w: f64) {
     for (a, ra) in r.iter().enumerate() {
         let wa = w * ra;
         if wa == 0.0 {

@@ -108,11 +108,61 @@ pub struct SolveReport {
     pub evaluations: usize,
 }
 
-/// Solver state and every buffer, allocated once for a horizon of `n` steps.
-pub struct Solver {
+/// What the solvers need of a box-constrained problem: its decisions u (N·m, scaled by the
+/// solver to z = u/[`TORQUE_SCALE_NM`]), their box, J(u), ∇J and a Hessian. The paper's OCP
+/// ([`Ocp`]) and the actuator-aware OCP ([`super::actuator_ocp::ActuatorOcp`]) implement it.
+pub trait BoxProblem {
+    /// Parameters of one instance.
+    type Params;
+    /// Evaluation buffers (allocated once, with the solver).
+    type Workspace;
+    /// Number of decisions.
+    fn dim(&self) -> usize;
+    /// The box lo ≤ u ≤ hi of instance `p`, N·m (lo ≤ hi).
+    fn bounds(&self, p: &Self::Params, lo: &mut [f64], hi: &mut [f64]);
+    /// J(u), leaving the derivative buffers of the last [`BoxProblem::gradient`] valid.
+    fn cost(&self, p: &Self::Params, u: &[f64], ws: &mut Self::Workspace) -> f64;
+    /// J(u) and dJ/du (1/(N·m)) into `grad`.
+    fn gradient(&self, p: &Self::Params, u: &[f64], ws: &mut Self::Workspace, grad: &mut [f64]) -> f64;
+    /// A positive semi-definite Gauss-Newton Hessian (1/(N·m)²) at the point of the last
+    /// gradient, row-major into `hess`.
+    fn gauss_newton(&self, p: &Self::Params, u: &[f64], ws: &mut Self::Workspace, hess: &mut [f64]);
+    /// The exact Hessian at the point of the last gradient into `hess`, or false if the
+    /// problem has none (the solver then uses [`BoxProblem::gauss_newton`]).
+    fn exact_hessian(&self, p: &Self::Params, u: &[f64], ws: &mut Self::Workspace, hess: &mut [f64]) -> bool;
+}
+
+impl BoxProblem for Ocp {
+    type Params = OcpParams;
+    type Workspace = Workspace;
+    fn dim(&self) -> usize {
+        self.horizon
+    }
+    fn bounds(&self, p: &OcpParams, lo: &mut [f64], hi: &mut [f64]) {
+        lo.iter_mut().for_each(|l| *l = p.torque_min_nm.min(0.0));
+        hi.iter_mut().for_each(|h| *h = 0.0);
+    }
+    fn cost(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace) -> f64 {
+        Ocp::cost(self, p, u, ws)
+    }
+    fn gradient(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, grad: &mut [f64]) -> f64 {
+        Ocp::gradient(self, p, u, ws, grad)
+    }
+    fn gauss_newton(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
+        Ocp::gauss_newton(self, p, u, ws, hess)
+    }
+    fn exact_hessian(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) -> bool {
+        Ocp::exact_hessian(self, p, u, ws, hess);
+        true
+    }
+}
+
+/// Solver state and every buffer, allocated once for a problem of `n` decisions (the paper's
+/// OCP by default: `n` = N).
+pub struct Solver<P: BoxProblem = Ocp> {
     n: usize,
     /// Model rollout buffers.
-    pub ws: Workspace,
+    pub ws: P::Workspace,
     z: Vec<f64>,
     u: Vec<f64>,
     g: Vec<f64>,
@@ -124,12 +174,15 @@ pub struct Solver {
     trial: Vec<f64>,
     lo: Vec<f64>,
     hi: Vec<f64>,
+    /// The box in N·m, as the problem gave it.
+    lo_nm: Vec<f64>,
+    hi_nm: Vec<f64>,
     free: Vec<usize>,
     rhs: Vec<f64>,
     panoc: Option<PANOCCache>,
 }
 
-impl std::fmt::Debug for Solver {
+impl<P: BoxProblem> std::fmt::Debug for Solver<P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Solver").field("n", &self.n).finish_non_exhaustive()
     }
@@ -141,13 +194,25 @@ const MAX_BACKTRACKS: usize = 40;
 /// ε̄ of the ε-active set, in z units (1e-4 N·m).
 const ACTIVE_EPS: f64 = 1e-6;
 
-impl Solver {
-    /// Buffers for horizon `n` (≥ 1).
+impl Solver<Ocp> {
+    /// Buffers for the paper's OCP of horizon `n` (≥ 1).
     pub fn new(n: usize) -> Self {
+        Self::with_workspace(n, Workspace::new(n))
+    }
+
+    /// Horizon the buffers are sized for.
+    pub fn horizon(&self) -> usize {
+        self.n
+    }
+}
+
+impl<P: BoxProblem> Solver<P> {
+    /// Buffers for a problem of `n` decisions (≥ 1) with evaluation buffers `ws`.
+    pub fn with_workspace(n: usize, ws: P::Workspace) -> Self {
         let n = n.max(1);
         Self {
             n,
-            ws: Workspace::new(n),
+            ws,
             z: vec![0.0; n],
             u: vec![0.0; n],
             g: vec![0.0; n],
@@ -158,46 +223,49 @@ impl Solver {
             trial: vec![0.0; n],
             lo: vec![0.0; n],
             hi: vec![0.0; n],
+            lo_nm: vec![0.0; n],
+            hi_nm: vec![0.0; n],
             free: Vec::with_capacity(n),
             rhs: vec![0.0; n],
             panoc: None,
         }
     }
 
-    /// Horizon the buffers are sized for.
-    pub fn horizon(&self) -> usize {
+    /// Number of decisions the buffers are sized for.
+    pub fn dim(&self) -> usize {
         self.n
     }
 
-    /// Solves `ocp` for `p`. `u` (N·m, length N) holds the initial guess on entry (projected
-    /// onto the box) and the solution on exit, which always lies in the box.
+    /// Solves `ocp` for `p`. `u` (N·m, length [`BoxProblem::dim`]) holds the initial guess on
+    /// entry (projected onto the box) and the solution on exit, which always lies in the box.
     ///
     /// # Panics
-    /// If `ocp.horizon` differs from the solver's horizon or `u.len()` from either.
-    pub fn solve(&mut self, ocp: &Ocp, p: &OcpParams, u: &mut [f64], opts: &SolverOptions) -> SolveReport {
-        assert_eq!(ocp.horizon, self.n, "solver built for another horizon");
+    /// If `ocp.dim()` differs from the solver's size or `u.len()` from either.
+    pub fn solve(&mut self, ocp: &P, p: &P::Params, u: &mut [f64], opts: &SolverOptions) -> SolveReport {
+        assert_eq!(ocp.dim(), self.n, "solver built for another horizon");
         assert_eq!(u.len(), self.n, "initial guess of the wrong length");
         let start = Instant::now();
-        let lo = (p.torque_min_nm / SCALE).min(0.0);
+        ocp.bounds(p, &mut self.lo_nm, &mut self.hi_nm);
         for i in 0..self.n {
-            self.lo[i] = lo;
-            self.hi[i] = 0.0;
+            self.hi_nm[i] = self.hi_nm[i].max(self.lo_nm[i]);
+            self.lo[i] = self.lo_nm[i] / SCALE;
+            self.hi[i] = self.hi_nm[i] / SCALE;
             let zi = if u[i].is_finite() { u[i] / SCALE } else { 0.0 };
-            self.z[i] = zi.clamp(lo, 0.0);
+            self.z[i] = zi.clamp(self.lo[i], self.hi[i]);
         }
         let mut rep = match opts.kind {
             SolverKind::ProjectedNewton => self.projected_newton(ocp, p, opts, start),
             SolverKind::Panoc => self.panoc(ocp, p, opts, start),
         };
         for i in 0..self.n {
-            u[i] = (self.z[i] * SCALE).clamp(p.torque_min_nm.min(0.0), 0.0);
+            u[i] = (self.z[i] * SCALE).clamp(self.lo_nm[i], self.hi_nm[i]);
         }
         rep.solve_time_us = start.elapsed().as_secs_f64() * 1e6;
         rep
     }
 
     /// J at z (scaled), into `self.u`.
-    fn cost_at(&mut self, ocp: &Ocp, p: &OcpParams, z_is_trial: bool) -> f64 {
+    fn cost_at(&mut self, ocp: &P, p: &P::Params, z_is_trial: bool) -> f64 {
         let src = if z_is_trial { &self.trial } else { &self.z };
         for (ui, zi) in self.u.iter_mut().zip(src) {
             *ui = zi * SCALE;
@@ -206,7 +274,7 @@ impl Solver {
     }
 
     /// J and ∇_z J at `self.z` into `self.g`.
-    fn gradient_at(&mut self, ocp: &Ocp, p: &OcpParams) -> f64 {
+    fn gradient_at(&mut self, ocp: &P, p: &P::Params) -> f64 {
         for (ui, zi) in self.u.iter_mut().zip(&self.z) {
             *ui = zi * SCALE;
         }
@@ -224,9 +292,10 @@ impl Solver {
         pg
     }
 
-    fn projected_newton(&mut self, ocp: &Ocp, p: &OcpParams, opts: &SolverOptions, start: Instant) -> SolveReport {
+    fn projected_newton(&mut self, ocp: &P, p: &P::Params, opts: &SolverOptions, start: Instant) -> SolveReport {
         let n = self.n;
-        let width = -self.lo[0];
+        // The widest box side (every side equal in the paper's OCP).
+        let width = (0..n).fold(0.0_f64, |w, i| w.max(self.hi[i] - self.lo[i]));
         let mut evals = 1;
         let mut f = self.gradient_at(ocp, p);
         let mut iterations = 0;
@@ -279,10 +348,10 @@ impl Solver {
             if exact && reuse_exact && pg <= 0.25 * last_pg {
                 // Previous iteration: exact Hessian, full Newton step, pg cut ≥ 4×: keep it.
                 reused = true;
-            } else if exact {
-                ocp.exact_hessian(p, &self.u, &mut self.ws, &mut self.hess);
+            } else if exact && ocp.exact_hessian(p, &self.u, &mut self.ws, &mut self.hess) {
                 self.hess.iter_mut().for_each(|h| *h *= s2);
             } else {
+                exact = false;
                 ocp.gauss_newton(p, &self.u, &mut self.ws, &mut self.hess);
                 self.hess.iter_mut().for_each(|h| *h *= s2);
             }
@@ -404,7 +473,7 @@ impl Solver {
     /// (into `g_trial` and the workspace), since a full step is usually taken; the backtracks
     /// by plain rollouts. (Quadratic-interpolation backtracking was tried and took more
     /// iterations on the hard-stop instances: the penalty walls make the arc far from a parabola.)
-    fn arc_search(&mut self, ocp: &Ocp, p: &OcpParams, f: f64, evals: &mut usize) -> Option<(f64, bool)> {
+    fn arc_search(&mut self, ocp: &P, p: &P::Params, f: f64, evals: &mut usize) -> Option<(f64, bool)> {
         let mut alpha = 1.0;
         for _ in 0..MAX_BACKTRACKS {
             let mut pred = 0.0;
@@ -441,7 +510,7 @@ impl Solver {
         None
     }
 
-    fn panoc(&mut self, ocp: &Ocp, p: &OcpParams, opts: &SolverOptions, start: Instant) -> SolveReport {
+    fn panoc(&mut self, ocp: &P, p: &P::Params, opts: &SolverOptions, start: Instant) -> SolveReport {
         let n = self.n;
         let cache = self.panoc.get_or_insert_with(|| PANOCCache::new(n, 1e-6, 10));
         cache.reset();

@@ -131,6 +131,75 @@ pub struct NmpcStats {
     pub max_current_violation_a: f64,
 }
 
+impl NmpcStats {
+    /// Counts one solve: its iterations, time and status.
+    pub fn record(&mut self, rep: &SolveReport) {
+        self.solves += 1;
+        self.iterations += rep.iterations as u64;
+        self.times.record(rep.solve_time_us);
+        match rep.status {
+            SolveStatus::Converged => self.status.converged += 1,
+            SolveStatus::Stalled => self.status.stalled += 1,
+            SolveStatus::LineSearchFailed => self.status.line_search_failed += 1,
+            SolveStatus::MaxIterations => self.status.max_iterations += 1,
+            SolveStatus::OutOfTime => self.status.out_of_time += 1,
+            SolveStatus::NotFinite => self.status.not_finite += 1,
+        }
+    }
+
+    /// Counts a period in which the ECU granted no compute time (not a solve) and returns
+    /// the report that stands for it.
+    pub fn starved(&mut self) -> SolveReport {
+        self.starved_periods += 1;
+        self.status.out_of_time += 1;
+        SolveReport {
+            status: SolveStatus::OutOfTime,
+            iterations: 0,
+            solve_time_us: 0.0,
+            cost: f64::NAN,
+            projected_gradient: f64::NAN,
+            evaluations: 0,
+        }
+    }
+
+    /// The `summary.json` statistics of a controller run with `settings`.
+    pub fn controller_stats(&self, settings: &NmpcSettings) -> ControllerStats {
+        ControllerStats {
+            solves: self.solves,
+            iterations_mean: if self.solves > 0 {
+                self.iterations as f64 / self.solves as f64
+            } else {
+                0.0
+            },
+            fallbacks: self.fallbacks,
+            fallbacks_friction_only: self.fallbacks_friction_only,
+            max_slip_violation: self.max_slip_violation.max(0.0),
+            max_current_violation_a: self.max_current_violation_a.max(0.0),
+            status_counts: self.status,
+            no_regen_periods: self.no_regen_periods,
+            starved_periods: self.starved_periods,
+            period_mismatches: self.period_mismatches,
+            solver: settings.solver.name().to_string(),
+            hessian: settings.hessian.name().to_string(),
+            horizon: settings.horizon,
+            dt_s: settings.dt_s,
+            error_feedback: settings.error_feedback,
+            prediction_scheme: settings.prediction_scheme.name().to_string(),
+        }
+    }
+
+    /// The `summary.json` solve times.
+    pub fn solve_times(&self) -> SolveTimes {
+        let t = &self.times;
+        SolveTimes {
+            mean: t.mean(),
+            p50: t.quantile(0.5),
+            p99: t.quantile(0.99),
+            max: t.max(),
+        }
+    }
+}
+
 /// The NMPC strategy. Every buffer is allocated in [`Nmpc::new`].
 #[derive(Debug)]
 pub struct Nmpc {
@@ -259,18 +328,7 @@ impl Nmpc {
     }
 
     fn record(&mut self, rep: &SolveReport) {
-        let s = &mut self.stats;
-        s.solves += 1;
-        s.iterations += rep.iterations as u64;
-        s.times.record(rep.solve_time_us);
-        match rep.status {
-            SolveStatus::Converged => s.status.converged += 1,
-            SolveStatus::Stalled => s.status.stalled += 1,
-            SolveStatus::LineSearchFailed => s.status.line_search_failed += 1,
-            SolveStatus::MaxIterations => s.status.max_iterations += 1,
-            SolveStatus::OutOfTime => s.status.out_of_time += 1,
-            SolveStatus::NotFinite => s.status.not_finite += 1,
-        }
+        self.stats.record(rep);
     }
 
     /// The next move from a solve, or None if the solve failed. `slip_limit` is the road's
@@ -290,18 +348,8 @@ impl Nmpc {
         if compute_budget_us.is_nan() || compute_budget_us <= 0.0 {
             // The ECU granted no time (an overrun): the budget is gone before the first
             // iteration.
-            let rep = SolveReport {
-                status: SolveStatus::OutOfTime,
-                iterations: 0,
-                solve_time_us: 0.0,
-                cost: f64::NAN,
-                projected_gradient: f64::NAN,
-                evaluations: 0,
-            };
             // Not a solve: counted apart, out of the solve counts and times.
-            self.stats.starved_periods += 1;
-            self.stats.status.out_of_time += 1;
-            self.last_report = Some(rep);
+            self.last_report = Some(self.stats.starved());
             return None;
         }
         let rep = if compute_budget_us < self.options.time_budget_us {
@@ -440,39 +488,11 @@ impl Strategy for Nmpc {
     }
 
     fn stats(&self) -> Option<ControllerStats> {
-        let s = &self.stats;
-        Some(ControllerStats {
-            solves: s.solves,
-            iterations_mean: if s.solves > 0 {
-                s.iterations as f64 / s.solves as f64
-            } else {
-                0.0
-            },
-            fallbacks: s.fallbacks,
-            fallbacks_friction_only: s.fallbacks_friction_only,
-            max_slip_violation: s.max_slip_violation.max(0.0),
-            max_current_violation_a: s.max_current_violation_a.max(0.0),
-            status_counts: s.status,
-            no_regen_periods: s.no_regen_periods,
-            starved_periods: s.starved_periods,
-            period_mismatches: s.period_mismatches,
-            solver: self.settings.solver.name().to_string(),
-            hessian: self.settings.hessian.name().to_string(),
-            horizon: self.settings.horizon,
-            dt_s: self.settings.dt_s,
-            error_feedback: self.settings.error_feedback,
-            prediction_scheme: self.settings.prediction_scheme.name().to_string(),
-        })
+        Some(self.stats.controller_stats(&self.settings))
     }
 
     fn solve_times(&self) -> Option<SolveTimes> {
-        let t = &self.stats.times;
-        Some(SolveTimes {
-            mean: t.mean(),
-            p50: t.quantile(0.5),
-            p99: t.quantile(0.99),
-            max: t.max(),
-        })
+        Some(self.stats.solve_times())
     }
 }
 
