@@ -100,6 +100,9 @@ struct FaultsArgs {
     /// How many of the worst cases to print.
     #[arg(long, default_value_t = 10)]
     worst: usize,
+    /// Comma-separated strategies.
+    #[arg(long, value_delimiter = ',', default_value = "friction,parallel,series,nmpc")]
+    strategies: Vec<StrategyKind>,
 }
 
 #[derive(Args)]
@@ -744,11 +747,15 @@ fn cmd_vehicle(a: VehicleArgs) -> Result<()> {
 fn cmd_faults(a: FaultsArgs) -> Result<()> {
     use crate::fault_sweep::{run, summarize, SweepGrid};
     let car = load_vehicle(&a.vehicle, false)?;
-    let grid = if a.reduced {
+    if a.strategies.is_empty() {
+        return Err(Error::Usage("--strategies needs at least one strategy".into()));
+    }
+    let mut grid = if a.reduced {
         SweepGrid::reduced()
     } else {
         SweepGrid::full()
     };
+    grid.strategies = a.strategies.clone();
     let od = OutputDir::create(&a.out, "faults.csv", a.force)?;
     let bar = progress_bar(grid.len() as u64, "faults");
     let t = std::time::Instant::now();

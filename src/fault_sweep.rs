@@ -151,7 +151,8 @@ pub struct SweepGrid {
 
 impl SweepGrid {
     /// The full sweep: 18 fault cases × 6 onsets (before, during and just after the 0.3 s
-    /// demand ramp, mid-stop, late, near standstill) × 4 strategies × 2 stops.
+    /// demand ramp, mid-stop, late, near standstill) × the 4 strategies of
+    /// [`StrategyKind::COMPARISON`] × 2 stops.
     pub fn full() -> Self {
         use FaultKind::*;
         let mut faults = vec![MotorUnavailable, ChargeRefused, NmpcBudgetExhausted];
@@ -172,7 +173,7 @@ impl SweepGrid {
         Self {
             faults,
             onsets_s: vec![-0.2, 0.15, 0.4, 1.5, 3.0, 5.0],
-            strategies: StrategyKind::ALL.to_vec(),
+            strategies: StrategyKind::COMPARISON.to_vec(),
             stops: vec![(80.0, 0.3), (100.0, 0.8)],
         }
     }

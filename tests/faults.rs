@@ -60,8 +60,8 @@ fn check(kinds: &[StrategyKind]) -> (usize, usize) {
 #[test]
 fn every_fault_scenario_keeps_braking_for_every_strategy() {
     let (runs, detections) = check(&StrategyKind::ALL);
-    // 9 fault scenarios: 8 for each of the 4 strategies, the NMPC budget one for nmpc only.
-    assert_eq!(runs, 8 * 4 + 1);
+    // 9 fault scenarios: 8 for each of the 5 strategies, the NMPC budget one for nmpc only.
+    assert_eq!(runs, 8 * StrategyKind::ALL.len() + 1);
     // Detection is checked in every run but friction's two motor faults (its motor is idle).
     assert_eq!(detections, runs - 2);
 }
@@ -74,7 +74,11 @@ fn every_fault_scenario_keeps_braking_for_every_strategy() {
 fn the_reduced_fault_sweep_recovers_actuator_faults_within_the_friction_response() {
     use brakeblend::fault_sweep::{run, SweepGrid};
     let car = VehicleConfig::default();
-    let grid = SweepGrid::reduced();
+    // Every strategy, `nmpc-actuators` too (the CLI's default is the paper's comparison).
+    let grid = SweepGrid {
+        strategies: brakeblend::strategy::StrategyKind::ALL.to_vec(),
+        ..SweepGrid::reduced()
+    };
     let cases = run(&car, &grid, &|| {}).unwrap();
     assert!(cases.len() > 400, "{} cases", cases.len());
     let tau3 = 3.0 * car.brakes.time_constant_s;

@@ -13,6 +13,7 @@
 //! The closed-loop controller built on these is [`crate::strategy::nmpc::Nmpc`].
 
 pub mod accuracy;
+pub mod actuator_ocp;
 pub mod dual;
 pub mod model;
 pub mod ocp;

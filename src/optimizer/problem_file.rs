@@ -275,6 +275,8 @@ impl ProblemFile {
             prediction_scheme: o.prediction_scheme,
             substep_speed_mps: o.substep_speed_mps,
             max_substeps: o.max_substeps,
+            // A problem file is an instance of the paper's OCP, which has no actuator terms.
+            actuator_weights: Default::default(),
         }
     }
 }

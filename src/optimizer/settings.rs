@@ -1,5 +1,6 @@
 //! [`NmpcSettings`]: every tunable of the NMPC in one validated, serde-able struct.
 
+use super::actuator_ocp::ActuatorWeights;
 use super::model::{Integration, PredictionScheme};
 use super::ocp::{CostConfig, Weights};
 use crate::error::{Error, Result};
@@ -118,6 +119,9 @@ pub struct NmpcSettings {
     pub substep_speed_mps: f64,
     /// M_max, substeps per period (10), in 1..=100.
     pub max_substeps: usize,
+    /// w_T (1), w_h (1e-3), ρ_s (1e4) and w_F (10) of `nmpc-actuators` (docs/nmpc.md §8; `nmpc` ignores
+    /// them), the weights in [0, 1e6], ρ_s in [0, 1e9].
+    pub actuator_weights: ActuatorWeights,
 }
 
 impl Default for NmpcSettings {
@@ -141,6 +145,7 @@ impl Default for NmpcSettings {
             prediction_scheme: PredictionScheme::LinearlyImplicitEuler,
             substep_speed_mps: Integration::default().substep_speed_mps,
             max_substeps: Integration::default().max_substeps,
+            actuator_weights: ActuatorWeights::default(),
         }
     }
 }
@@ -275,6 +280,28 @@ impl NmpcSettings {
                 format!("{}: must be in 1..=100", self.max_substeps),
             ));
         }
+        let a = &self.actuator_weights;
+        finite(
+            file,
+            &k("actuator_weights.tracking"),
+            a.tracking,
+            weight(a.tracking),
+            "in [0, 1e6] (per (100 N·m)² of braking-torque error)",
+        )?;
+        finite(
+            file,
+            &k("actuator_weights.friction_variation"),
+            a.friction_variation,
+            weight(a.friction_variation),
+            "in [0, 1e6] (per (100 N·m)² of ΔT_f1,cmd)",
+        )?;
+        finite(
+            file,
+            &k("actuator_weights.slip_penalty"),
+            a.slip_penalty,
+            (0.0..=MAX_PENALTY).contains(&a.slip_penalty),
+            "in [0, 1e9]",
+        )?;
         Ok(())
     }
 

@@ -13,6 +13,7 @@
 
 pub mod friction;
 pub mod nmpc;
+pub mod nmpc_actuators;
 pub mod parallel;
 pub mod series;
 
@@ -135,11 +136,24 @@ pub enum StrategyKind {
     Series,
     /// The paper's nonlinear MPC (SPEC §5.1), default settings unless given a spec.
     Nmpc,
+    /// The NMPC with the actuators' lags in its prediction and the friction command as a
+    /// decision (docs/nmpc.md §8): not the paper's.
+    #[serde(rename = "nmpc-actuators")]
+    NmpcActuators,
 }
 
 impl StrategyKind {
     /// Every strategy, in the order of the comparison table.
-    pub const ALL: [StrategyKind; 4] = [
+    pub const ALL: [StrategyKind; 5] = [
+        StrategyKind::Friction,
+        StrategyKind::Parallel,
+        StrategyKind::Series,
+        StrategyKind::Nmpc,
+        StrategyKind::NmpcActuators,
+    ];
+    /// The paper's comparison: the baselines and the paper's NMPC (the default set of
+    /// `compare`, `suite` and `faults`).
+    pub const COMPARISON: [StrategyKind; 4] = [
         StrategyKind::Friction,
         StrategyKind::Parallel,
         StrategyKind::Series,
@@ -155,6 +169,7 @@ impl StrategyKind {
             StrategyKind::Parallel => "parallel",
             StrategyKind::Series => "series",
             StrategyKind::Nmpc => "nmpc",
+            StrategyKind::NmpcActuators => "nmpc-actuators",
         }
     }
 
@@ -207,6 +222,7 @@ impl StrategySpec {
             StrategyKind::Parallel => Box::new(parallel::Parallel::new(model)),
             StrategyKind::Series => Box::new(series::Series::new(model)),
             StrategyKind::Nmpc => Box::new(nmpc::Nmpc::new(model, self.nmpc.clone())?),
+            StrategyKind::NmpcActuators => Box::new(nmpc_actuators::NmpcActuators::new(model, self.nmpc.clone())?),
         })
     }
 }
@@ -242,7 +258,7 @@ mod tests {
         assert_eq!(StrategyKind::parse("Series").unwrap(), StrategyKind::Series);
         let e = StrategyKind::parse("abs").unwrap_err().to_string();
         assert!(
-            e.contains("abs") && e.contains("friction, parallel, series, nmpc"),
+            e.contains("abs") && e.contains("friction, parallel, series, nmpc, nmpc-actuators"),
             "{e}"
         );
     }

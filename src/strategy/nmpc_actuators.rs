@@ -1,0 +1,345 @@
+//! `nmpc-actuators`: the NMPC with the actuators' dynamics in its prediction and the front
+//! friction command as a second decision (docs/nmpc.md §8,
+//! [`crate::optimizer::actuator_ocp`]). `nmpc` stays the paper's controller.
+//!
+//! Every control period with a braking demand it
+//! 1. takes the measured motor torque as T_m and its own estimate T̂_f1 of the delivered
+//!    front friction: the brake's lag and rate limit ([`crate::plant::brake::FrictionBrake::step`] of its vehicle model, in 1 ms
+//!    steps) run on the friction commands it gave (the frame carries no brake-pressure
+//!    signal; the ECU's additions during an ABS hand-over or a fault are not in it);
+//! 2. computes the one-step prediction error e of (v, ω₁, ω₂) as `nmpc` does (feedback
+//!    correction (b), off with `error_feedback = false`);
+//! 3. solves the actuator-aware OCP warm-started from the previous plan shifted by one
+//!    period (a cold start is the series split: the motor at its bound, no lead);
+//! 4. applies the first move: the motor command c₀ clamped to the ECU's hard limits and the
+//!    demand, and the friction command β·(T_total − |T_m,wheel|) + e₀ with the motor torque
+//!    actually commanded, so the commanded braking is never below the demand. A failed solve
+//!    falls back to the plan shifted for at most `fallback_periods` periods, then to friction
+//!    only (T_f1 = β·T_total), as `nmpc` does.
+//!
+//! With no demand it commands nothing and forgets its plan; T̂_f1 keeps decaying.
+
+use super::nmpc::NmpcStats;
+use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
+use crate::error::Result;
+use crate::optimizer::actuator_ocp::{ActuatorModel, ActuatorOcp, ActuatorParams, ActuatorWorkspace, NU};
+use crate::optimizer::ocp::{Ocp, OcpParams};
+use crate::optimizer::settings::NmpcSettings;
+use crate::optimizer::solver::{SolveReport, Solver, SolverOptions};
+use crate::optimizer::PredictionModel;
+use crate::plant::tire::Pacejka;
+
+/// Step of the friction estimate's integration, s (the brake's lag and rate limit per step,
+/// as the plant applies them at its default step).
+const OBSERVER_STEP_S: f64 = 1e-3;
+
+/// The actuator-aware NMPC strategy. Every buffer is allocated in [`NmpcActuators::new`].
+#[derive(Debug)]
+pub struct NmpcActuators {
+    settings: NmpcSettings,
+    ocp: ActuatorOcp,
+    solver: Solver<ActuatorOcp>,
+    options: SolverOptions,
+    model: VehicleModel,
+    plan: Vec<f64>,
+    plan_valid: bool,
+    plan_offset: usize,
+    guess: Vec<f64>,
+    /// (motor command, lead) of the previous braking period.
+    prev_command: Option<[f64; NU]>,
+    /// (x_0, u_0 applied) of the previous braking period, for the prediction error.
+    last: Option<([f64; 5], [f64; NU], OcpParams)>,
+    correction: [f64; 3],
+    friction_estimate_nm: f64,
+    last_report: Option<SolveReport>,
+    last_instance: Option<ActuatorParams>,
+    stats: NmpcStats,
+}
+
+impl NmpcActuators {
+    /// The controller calibrated with `model` (its actuators and its road's tyre).
+    pub fn new(model: &VehicleModel, settings: NmpcSettings) -> Result<Self> {
+        settings.validate()?;
+        let n = settings.horizon;
+        let mut prediction = PredictionModel::new(model);
+        prediction.integration = settings.integration();
+        let base = Ocp {
+            model: prediction,
+            cost: settings.cost_config(),
+            horizon: n,
+            dt_s: settings.dt_s,
+        };
+        let brake = model.brake();
+        let actuators = ActuatorModel {
+            motor_tau_s: model.motor().time_constant_s,
+            brake_tau_s: brake.time_constant_s,
+            brake_rate_nmps: brake.rate_limit_nmps,
+            brake_max_nm: brake.max_front_torque_nm,
+        };
+        let ocp = ActuatorOcp::new(base, settings.actuator_weights, actuators);
+        let options = SolverOptions {
+            kind: settings.solver,
+            hessian: settings.hessian,
+            max_iterations: settings.max_iterations,
+            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
+            tolerance: settings.tolerance,
+        };
+        Ok(Self {
+            settings,
+            ocp,
+            solver: Solver::with_workspace(NU * n, ActuatorWorkspace::new(n)),
+            options,
+            model: model.clone(),
+            plan: vec![0.0; NU * n],
+            plan_valid: false,
+            plan_offset: 0,
+            guess: vec![0.0; NU * n],
+            prev_command: None,
+            last: None,
+            correction: [0.0; 3],
+            friction_estimate_nm: 0.0,
+            last_report: None,
+            last_instance: None,
+            stats: NmpcStats::default(),
+        })
+    }
+
+    /// The OCP the controller solves.
+    pub fn ocp(&self) -> &ActuatorOcp {
+        &self.ocp
+    }
+
+    /// The last accepted plan (c₀, e₀, c₁, e₁, …), N·m, if any.
+    pub fn plan(&self) -> Option<&[f64]> {
+        self.plan_valid.then_some(&self.plan[..])
+    }
+
+    /// The report of the last solve.
+    pub fn last_report(&self) -> Option<&SolveReport> {
+        self.last_report.as_ref()
+    }
+
+    /// The last instance solved.
+    pub fn last_instance(&self) -> Option<&ActuatorParams> {
+        self.last_instance.as_ref()
+    }
+
+    /// Replaces the prediction model's tyre (a road-friction estimate, as
+    /// [`super::nmpc::Nmpc::set_tire`]).
+    pub fn set_tire(&mut self, tire: Pacejka) {
+        self.ocp.base.model.tire = tire;
+    }
+
+    /// The output correction e used in the last solve.
+    pub fn correction(&self) -> [f64; 3] {
+        self.correction
+    }
+
+    /// The raw counters behind [`Strategy::stats`] and [`Strategy::solve_times`].
+    pub fn counters(&self) -> &NmpcStats {
+        &self.stats
+    }
+
+    /// The controller's estimate of the delivered front friction T̂_f1, N·m.
+    pub fn friction_estimate_nm(&self) -> f64 {
+        self.friction_estimate_nm
+    }
+
+    /// Advances T̂_f1 over `dt` under the front friction command `command_nm`.
+    fn observe_friction(&mut self, command_nm: f64, dt: f64) {
+        let steps = (dt / OBSERVER_STEP_S).round().max(1.0) as usize;
+        let h = dt / steps as f64;
+        for _ in 0..steps {
+            self.friction_estimate_nm = self.model.brake().step(self.friction_estimate_nm, command_nm, h);
+        }
+    }
+
+    fn reset(&mut self) {
+        self.plan_valid = false;
+        self.plan_offset = 0;
+        self.prev_command = None;
+        self.last = None;
+        self.correction = [0.0; 3];
+    }
+
+    /// The first move of a successful solve, or None.
+    fn solve(&mut self, params: &ActuatorParams, compute_budget_us: f64) -> Option<[f64; NU]> {
+        let nd = self.guess.len();
+        if self.plan_valid {
+            for i in 0..nd {
+                self.guess[i] = self.plan[(self.plan_offset * NU + NU + i).min(nd - NU + i % NU)];
+            }
+        } else {
+            // The series split: the motor at its bound, no lead.
+            for i in 0..nd / NU {
+                self.guess[NU * i] = params.base.torque_min_nm;
+                self.guess[NU * i + 1] = 0.0;
+            }
+        }
+        self.last_instance = Some(*params);
+        if compute_budget_us.is_nan() || compute_budget_us <= 0.0 {
+            self.last_report = Some(self.stats.starved());
+            return None;
+        }
+        let opts = if compute_budget_us < self.options.time_budget_us {
+            SolverOptions {
+                time_budget_us: compute_budget_us,
+                ..self.options
+            }
+        } else {
+            self.options
+        };
+        let rep = self.solver.solve(&self.ocp, params, &mut self.guess, &opts);
+        self.stats.record(&rep);
+        self.last_report = Some(rep);
+        if !rep.status.is_success() || !rep.cost.is_finite() || self.guess.iter().any(|u| !u.is_finite()) {
+            return None;
+        }
+        let ws = &self.solver.ws;
+        let n = self.settings.horizon;
+        let slip_limit = params.base.slip_limit / (1.0 - self.settings.slip_backoff);
+        for i in 1..=n {
+            let s = ws.slip[i].max(-1.0);
+            self.stats.max_slip_violation = self.stats.max_slip_violation.max(-slip_limit - s);
+        }
+        for i in 0..n {
+            self.stats.max_current_violation_a = self
+                .stats
+                .max_current_violation_a
+                .max(ws.preg[i] / params.base.ocv_v - params.base.charge_limit_a);
+        }
+        self.plan.copy_from_slice(&self.guess);
+        self.plan_valid = true;
+        self.plan_offset = 0;
+        Some([self.plan[0], self.plan[1]])
+    }
+}
+
+impl Strategy for NmpcActuators {
+    fn name(&self) -> &'static str {
+        "nmpc-actuators"
+    }
+
+    fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
+        let dt = if input.dt_s > 0.0 && input.dt_s.is_finite() {
+            input.dt_s
+        } else {
+            self.settings.dt_s
+        };
+        let demand = if input.demand_nm.is_finite() {
+            input.demand_nm.max(0.0)
+        } else {
+            0.0
+        };
+        if demand <= 0.0 {
+            self.reset();
+            self.observe_friction(0.0, dt);
+            return BrakeCommand::default();
+        }
+        if (input.dt_s - self.settings.dt_s).abs() > 1e-9 * self.settings.dt_s.max(1e-9) {
+            self.stats.period_mismatches += 1;
+        }
+        let motor_now = if input.motor_torque_nm.is_finite() {
+            input.motor_torque_nm
+        } else {
+            0.0
+        };
+        let x0 = [input.v_mps, input.omega_front, input.omega_rear];
+        let x0_full = [x0[0], x0[1], x0[2], motor_now, self.friction_estimate_nm];
+
+        // Feedback correction (b): the body's one-step prediction error.
+        self.correction = [0.0; 3];
+        if self.settings.error_feedback {
+            if let Some((x_prev, u_prev, p_prev)) = self.last {
+                let ms = self.ocp.base.substeps(&p_prev);
+                let (pred, _, _, _) = self.ocp.stage(x_prev, u_prev, p_prev.demand_nm, ms);
+                let e = [x0[0] - pred[0], x0[1] - pred[1], x0[2] - pred[2]];
+                if e.iter().all(|v| v.is_finite()) {
+                    self.correction = e;
+                }
+            }
+        }
+
+        let model = self.ocp.model();
+        let lo = model.torque_lower_bound(input.v_mps, input.omega_front, demand);
+        let hard = self
+            .model
+            .max_regen_motor_torque(input)
+            .min(self.model.motor_for_wheel(demand));
+        let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
+            input.slip_limit
+        } else {
+            self.model.slip_limit()
+        };
+        let (prev_c, prev_e) = match self.prev_command {
+            Some([c, e]) => (c, e),
+            None => (motor_now, 0.0),
+        };
+        let params = ActuatorParams {
+            base: OcpParams {
+                x0,
+                prev_torque_nm: prev_c,
+                demand_nm: demand,
+                ocv_v: input.battery_ocv_v.max(1.0),
+                charge_limit_a: input.charge_current_limit_a.max(0.0),
+                slip_limit: slip_limit * (1.0 - self.settings.slip_backoff),
+                correction: self.correction,
+                torque_min_nm: lo.min(0.0),
+            },
+            motor_nm: motor_now,
+            friction_nm: self.friction_estimate_nm,
+            prev_lead_nm: prev_e,
+        };
+        let planned = if !x0_full.iter().all(|v| v.is_finite()) {
+            None
+        } else {
+            match self.solve(&params, input.compute_budget_us) {
+                Some(u) => Some(u),
+                None => {
+                    self.stats.fallbacks += 1;
+                    let limit = self.settings.fallback_periods.min(self.settings.horizon - 1);
+                    if self.plan_valid && self.plan_offset < limit {
+                        self.plan_offset += 1;
+                        let k = NU * self.plan_offset;
+                        Some([self.plan[k], self.plan[k + 1]])
+                    } else {
+                        self.stats.fallbacks_friction_only += 1;
+                        self.plan_valid = false;
+                        None
+                    }
+                }
+            }
+        };
+        // The move in the OCP's own terms (c, e), and the friction command it makes.
+        let (motor, lead) = match planned {
+            Some([c, e]) => (c.clamp(-hard.max(0.0), 0.0), e.max(0.0)),
+            None => (0.0, 0.0),
+        };
+        let friction = self
+            .ocp
+            .friction_command(demand, motor, lead)
+            .clamp(0.0, self.ocp.actuators.brake_max_nm);
+        if lo > -1e-9 || hard <= 1e-9 {
+            self.stats.no_regen_periods += 1;
+        }
+        self.prev_command = Some([motor, lead]);
+        self.last = Some((x0_full, [motor, lead], params.base));
+        self.observe_friction(friction, dt);
+        BrakeCommand {
+            motor_torque_nm: motor,
+            friction_front_nm: friction,
+        }
+    }
+
+    fn fallbacks(&self) -> u64 {
+        self.stats.fallbacks
+    }
+
+    fn stats(&self) -> Option<ControllerStats> {
+        Some(self.stats.controller_stats(&self.settings))
+    }
+
+    fn solve_times(&self) -> Option<SolveTimes> {
+        Some(self.stats.solve_times())
+    }
+}
