@@ -31,6 +31,10 @@ fn pair(scenario: &str) -> (Summary, Summary) {
     )
 }
 
+fn tracking(s: &Summary) -> f64 {
+    s.braking_quality.torque_tracking_error_nms
+}
+
 fn distance(s: &Summary) -> f64 {
     s.stop.as_ref().expect("a stop").stopping_distance_m
 }
@@ -42,10 +46,7 @@ fn distance(s: &Summary) -> f64 {
 #[test]
 fn dry_stop_tracks_the_demand_and_stops_shorter() {
     let (s, a) = pair("stop");
-    let (ts, ta) = (
-        s.braking_quality.torque_tracking_error_nms,
-        a.braking_quality.torque_tracking_error_nms,
-    );
+    let (ts, ta) = (tracking(&s), tracking(&a));
     assert!(ta < 0.75 * ts, "tracking error {ta} vs series {ts}");
     assert!(
         a.braking_quality.deepest_dip_nm < 0.7 * s.braking_quality.deepest_dip_nm,
@@ -80,10 +81,7 @@ fn wet_stop_tracks_better_for_no_less_recovery() {
         a.recovery_rate,
         s.recovery_rate
     );
-    let (ts, ta) = (
-        s.braking_quality.torque_tracking_error_nms,
-        a.braking_quality.torque_tracking_error_nms,
-    );
+    let (ts, ta) = (tracking(&s), tracking(&a));
     assert!(ta < 0.75 * ts, "tracking error {ta} vs series {ts}");
     assert!(distance(&a) <= distance(&s), "{} vs {}", distance(&a), distance(&s));
     assert!(
@@ -120,10 +118,7 @@ fn wltc_tracks_better_for_the_same_recovery() {
         a.recovery_rate,
         s.recovery_rate
     );
-    let (ts, ta) = (
-        s.braking_quality.torque_tracking_error_nms,
-        a.braking_quality.torque_tracking_error_nms,
-    );
+    let (ts, ta) = (tracking(&s), tracking(&a));
     assert!(ta < 0.85 * ts, "tracking error {ta} vs series {ts}");
     assert_eq!(a.controller.as_ref().unwrap().fallbacks, 0);
 }

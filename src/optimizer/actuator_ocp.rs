@@ -112,6 +112,19 @@ pub struct ActuatorModel {
     pub brake_max_nm: f64,
 }
 
+impl ActuatorModel {
+    /// The actuators of the controller's vehicle model `m`.
+    pub fn of(m: &crate::vehicle_model::VehicleModel) -> Self {
+        let b = m.brake();
+        Self {
+            motor_tau_s: m.motor().time_constant_s,
+            brake_tau_s: b.time_constant_s,
+            brake_rate_nmps: b.rate_limit_nmps,
+            brake_max_nm: b.max_front_torque_nm,
+        }
+    }
+}
+
 /// Parameters of one instance: the paper's, and the actuators' state and last commands.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ActuatorParams {
@@ -743,7 +756,7 @@ mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
     use crate::optimizer::settings::NmpcSettings;
-    use crate::optimizer::solver::{Solver, SolverOptions};
+    use crate::optimizer::solver::Solver;
     use crate::plant::brake::lag_step;
     use crate::vehicle_model::VehicleModel;
 
@@ -757,22 +770,7 @@ mod tests {
             horizon: n,
             ..NmpcSettings::default()
         };
-        let mut pm = PredictionModel::new(&m);
-        pm.integration = s.integration();
-        let base = Ocp {
-            model: pm,
-            cost: s.cost_config(),
-            horizon: n,
-            dt_s: s.dt_s,
-        };
-        let b = m.brake();
-        let act = ActuatorModel {
-            motor_tau_s: m.motor().time_constant_s,
-            brake_tau_s: b.time_constant_s,
-            brake_rate_nmps: b.rate_limit_nmps,
-            brake_max_nm: b.max_front_torque_nm,
-        };
-        ActuatorOcp::new(base, weights, act)
+        ActuatorOcp::new(s.ocp(&m), weights, ActuatorModel::of(&m))
     }
 
     /// A braking instance at `v` m/s with demand `demand` N·m and actuator states (T_m, T_f1).
@@ -1045,14 +1043,7 @@ mod tests {
         let series: Vec<f64> = (0..NU * n).map(|k| lo[k]).collect();
         let mut u = series.clone();
         let mut solver = Solver::<ActuatorOcp>::with_workspace(NU * n, ActuatorWorkspace::new(n));
-        let s = NmpcSettings::default();
-        let opts = SolverOptions {
-            kind: s.solver,
-            hessian: s.hessian,
-            max_iterations: s.max_iterations,
-            time_budget_us: f64::INFINITY,
-            tolerance: s.tolerance,
-        };
+        let opts = NmpcSettings::default().solver_options();
         let rep = solver.solve(&ocp, &p, &mut u, &opts);
         assert!(rep.status.is_success(), "{rep:?}");
         let (h_opt, h_series) = (

@@ -8,7 +8,7 @@
 use super::model::PredictionScheme;
 use super::ocp::{CostTerms, Ocp, OcpParams, Weights, Workspace};
 use super::settings::{HessianKind, NmpcSettings, SolverKind};
-use super::solver::{Solver, SolverOptions};
+use super::solver::Solver;
 use super::PredictionModel;
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
@@ -357,18 +357,7 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
     let n = settings.horizon;
     let mut u = pf.initial_guess_nm.clone().unwrap_or_else(|| vec![lo; n]);
     let mut solver = Solver::new(n);
-    let rep = solver.solve(
-        &ocp,
-        &params,
-        &mut u,
-        &SolverOptions {
-            kind: settings.solver,
-            hessian: settings.hessian,
-            max_iterations: settings.max_iterations,
-            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
-            tolerance: settings.tolerance,
-        },
-    );
+    let rep = solver.solve(&ocp, &params, &mut u, &settings.solver_options());
     let mut ws = Workspace::new(n);
     let terms: CostTerms = ocp.terms(&params, &u, &mut ws);
     let m = &ocp.model;

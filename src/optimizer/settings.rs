@@ -314,6 +314,31 @@ impl NmpcSettings {
         }
     }
 
+    /// The paper's OCP of these settings over the prediction model of the controller's
+    /// vehicle model `m` (its scheme from [`NmpcSettings::integration`]).
+    pub fn ocp(&self, m: &crate::vehicle_model::VehicleModel) -> super::ocp::Ocp {
+        let mut model = super::model::PredictionModel::new(m);
+        model.integration = self.integration();
+        super::ocp::Ocp {
+            model,
+            cost: self.cost_config(),
+            horizon: self.horizon,
+            dt_s: self.dt_s,
+        }
+    }
+
+    /// The solver's options: algorithm, Hessian, budgets (no wall-clock budget: ∞) and
+    /// tolerance.
+    pub fn solver_options(&self) -> super::solver::SolverOptions {
+        super::solver::SolverOptions {
+            kind: self.solver,
+            hessian: self.hessian,
+            max_iterations: self.max_iterations,
+            time_budget_us: self.time_budget_us.unwrap_or(f64::INFINITY),
+            tolerance: self.tolerance,
+        }
+    }
+
     /// The cost part of the settings.
     pub fn cost_config(&self) -> CostConfig {
         CostConfig {

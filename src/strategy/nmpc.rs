@@ -26,7 +26,6 @@ use crate::error::Result;
 use crate::optimizer::ocp::{Ocp, OcpParams};
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{SolveReport, SolveStatus, Solver, SolverOptions};
-use crate::optimizer::PredictionModel;
 use crate::plant::tire::Pacejka;
 
 /// Log-spaced histogram of solve times: bins 1 % wide from 0.1 µs to 10 s; exact mean and max.
@@ -229,21 +228,8 @@ impl Nmpc {
     pub fn new(model: &VehicleModel, settings: NmpcSettings) -> Result<Self> {
         settings.validate()?;
         let n = settings.horizon;
-        let mut prediction = PredictionModel::new(model);
-        prediction.integration = settings.integration();
-        let ocp = Ocp {
-            model: prediction,
-            cost: settings.cost_config(),
-            horizon: n,
-            dt_s: settings.dt_s,
-        };
-        let options = SolverOptions {
-            kind: settings.solver,
-            hessian: settings.hessian,
-            max_iterations: settings.max_iterations,
-            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
-            tolerance: settings.tolerance,
-        };
+        let ocp = settings.ocp(model);
+        let options = settings.solver_options();
         Ok(Self {
             settings,
             ocp,

@@ -23,10 +23,9 @@ use super::nmpc::NmpcStats;
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
 use crate::error::Result;
 use crate::optimizer::actuator_ocp::{ActuatorModel, ActuatorOcp, ActuatorParams, ActuatorWorkspace, NU};
-use crate::optimizer::ocp::{Ocp, OcpParams};
+use crate::optimizer::ocp::OcpParams;
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{SolveReport, Solver, SolverOptions};
-use crate::optimizer::PredictionModel;
 use crate::plant::tire::Pacejka;
 
 /// Step of the friction estimate's integration, s (the brake's lag and rate limit per step,
@@ -61,29 +60,8 @@ impl NmpcActuators {
     pub fn new(model: &VehicleModel, settings: NmpcSettings) -> Result<Self> {
         settings.validate()?;
         let n = settings.horizon;
-        let mut prediction = PredictionModel::new(model);
-        prediction.integration = settings.integration();
-        let base = Ocp {
-            model: prediction,
-            cost: settings.cost_config(),
-            horizon: n,
-            dt_s: settings.dt_s,
-        };
-        let brake = model.brake();
-        let actuators = ActuatorModel {
-            motor_tau_s: model.motor().time_constant_s,
-            brake_tau_s: brake.time_constant_s,
-            brake_rate_nmps: brake.rate_limit_nmps,
-            brake_max_nm: brake.max_front_torque_nm,
-        };
-        let ocp = ActuatorOcp::new(base, settings.actuator_weights, actuators);
-        let options = SolverOptions {
-            kind: settings.solver,
-            hessian: settings.hessian,
-            max_iterations: settings.max_iterations,
-            time_budget_us: settings.time_budget_us.unwrap_or(f64::INFINITY),
-            tolerance: settings.tolerance,
-        };
+        let ocp = ActuatorOcp::new(settings.ocp(model), settings.actuator_weights, ActuatorModel::of(model));
+        let options = settings.solver_options();
         Ok(Self {
             settings,
             ocp,
