@@ -57,7 +57,7 @@ use serde::{Deserialize, Serialize};
 
 /// States: (v, ω₁, ω₂, T_m, T_f1).
 pub const NX: usize = 5;
-/// Decisions per stage: (T_m,cmd, T_f1,cmd).
+/// Decisions per stage: (T_m,cmd, the friction command's lead e).
 pub const NU: usize = 2;
 /// Tangents of a stage: the states, then the decisions.
 const NT: usize = NX + NU;
@@ -83,8 +83,9 @@ pub struct ActuatorWeights {
     pub slip_penalty: f64,
     /// w_F, –: the price of a watt of friction braking relative to the regen reward w_P
     /// (default 10). It sets the exchange rate between tracking and recovery: every watt of
-    /// friction that leads a lag is a watt not regenerated. With 10 the stops recover at
-    /// least what `series` does; 1 tracks closer and recovers less (docs/nmpc.md §8.2).
+    /// friction that leads a lag is a watt not regenerated. With 10 the dry and wet stops
+    /// recover at least what `series` does; 1 tracks closer and recovers less (docs/nmpc.md
+    /// §8.2).
     pub friction_energy: f64,
 }
 

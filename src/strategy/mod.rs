@@ -67,7 +67,8 @@ pub struct ControllerStats {
     pub max_current_violation_a: f64,
     /// How the solves ended.
     pub status_counts: StatusCounts,
-    /// Braking periods with no regen possible (fade, zero envelope): no solve.
+    /// Braking periods with no regen possible (fade, zero envelope): `nmpc` runs no solve
+    /// in them, `nmpc-actuators` still solves for its friction lead.
     pub no_regen_periods: u64,
     /// Braking periods in which the ECU granted no compute time: no solve, a fallback (also
     /// counted in `status_counts.out_of_time`).

@@ -17,7 +17,9 @@
 //!    falls back to the plan shifted for at most `fallback_periods` periods, then to friction
 //!    only (T_f1 = β·T_total), as `nmpc` does.
 //!
-//! With no demand it commands nothing and forgets its plan; T̂_f1 keeps decaying.
+//! It solves also in the periods with no regeneration possible (counted in
+//! `no_regen_periods`): the lead still drives the hydraulics. With no demand it commands
+//! nothing and forgets its plan; T̂_f1 keeps decaying.
 
 use super::nmpc::NmpcStats;
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
