@@ -302,6 +302,13 @@ impl NmpcSettings {
             (0.0..=MAX_PENALTY).contains(&a.slip_penalty),
             "in [0, 1e9]",
         )?;
+        finite(
+            file,
+            &k("actuator_weights.friction_energy"),
+            a.friction_energy,
+            weight(a.friction_energy),
+            "in [0, 1e6] (the price of a watt of friction braking against a watt regenerated)",
+        )?;
         Ok(())
     }
 
@@ -355,13 +362,33 @@ impl NmpcSettings {
 mod tests {
     use super::*;
 
+    /// Each actuator weight of `nmpc-actuators` refuses a negative or NaN value, naming its key.
+    #[test]
+    fn actuator_weights_refuse_negative_and_nan_values() {
+        type Set = fn(&mut NmpcSettings, f64);
+        let cases: [(&str, Set); 4] = [
+            ("tracking", |s, v| s.actuator_weights.tracking = v),
+            ("friction_variation", |s, v| s.actuator_weights.friction_variation = v),
+            ("slip_penalty", |s, v| s.actuator_weights.slip_penalty = v),
+            ("friction_energy", |s, v| s.actuator_weights.friction_energy = v),
+        ];
+        for (key, set) in cases {
+            for bad in [-1.0, f64::NAN] {
+                let mut s = NmpcSettings::default();
+                set(&mut s, bad);
+                let e = s.validate().unwrap_err().to_string();
+                assert!(e.contains(&format!("`actuator_weights.{key}`")), "{key} = {bad}: {e}");
+            }
+        }
+    }
+
     /// Upper bounds (issue 10): a weight or penalty of 1e308 made every solve `not_finite`.
     /// Each bound is accepted, one step past it is refused with the key named (that a solve at
     /// all the bounds at once stays finite: `tests/nmpc_problem_file.rs`).
     #[test]
     fn every_cost_parameter_has_an_upper_bound_that_keeps_the_cost_finite() {
         type Set = fn(&mut NmpcSettings, f64);
-        let cases: [(&str, Set, f64, f64); 8] = [
+        let cases: [(&str, Set, f64, f64); 12] = [
             ("weights.w_u", |s, v| s.weights.w_u = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
             ("weights.w_s", |s, v| s.weights.w_s = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
             ("weights.w_p", |s, v| s.weights.w_p = v, MAX_WEIGHT, 1.01 * MAX_WEIGHT),
@@ -380,6 +407,30 @@ mod tests {
             ("smoothing_nm", |s, v| s.smoothing_nm = v, 1e-6, 0.99e-6),
             ("penalty_smoothing", |s, v| s.penalty_smoothing = v, 1e-9, 0.99e-9),
             ("tolerance", |s, v| s.tolerance = v, 1.0, 1.01),
+            (
+                "actuator_weights.tracking",
+                |s, v| s.actuator_weights.tracking = v,
+                MAX_WEIGHT,
+                1.01 * MAX_WEIGHT,
+            ),
+            (
+                "actuator_weights.friction_variation",
+                |s, v| s.actuator_weights.friction_variation = v,
+                MAX_WEIGHT,
+                1.01 * MAX_WEIGHT,
+            ),
+            (
+                "actuator_weights.slip_penalty",
+                |s, v| s.actuator_weights.slip_penalty = v,
+                MAX_PENALTY,
+                1.01 * MAX_PENALTY,
+            ),
+            (
+                "actuator_weights.friction_energy",
+                |s, v| s.actuator_weights.friction_energy = v,
+                MAX_WEIGHT,
+                1.01 * MAX_WEIGHT,
+            ),
         ];
         for (key, set, ok, bad) in cases {
             let mut s = NmpcSettings::default();
