@@ -28,6 +28,15 @@ use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{SolveReport, SolveStatus, Solver, SolverOptions};
 use crate::plant::tire::Pacejka;
 
+/// The frame's slip limit s_max, or the calibrated road's where the frame has no usable one.
+pub fn frame_slip_limit(frame: &SensorFrame, model: &VehicleModel) -> f64 {
+    if frame.slip_limit > 0.0 && frame.slip_limit.is_finite() {
+        frame.slip_limit
+    } else {
+        model.slip_limit()
+    }
+}
+
 /// Log-spaced histogram of solve times: bins 1 % wide from 0.1 µs to 10 s; exact mean and max.
 #[derive(Debug, Clone)]
 pub struct TimeHistogram {
@@ -184,6 +193,19 @@ impl NmpcStats {
             dt_s: settings.dt_s,
             error_feedback: settings.error_feedback,
             prediction_scheme: settings.prediction_scheme.name().to_string(),
+        }
+    }
+
+    /// Records an applied plan's predicted violations: of the road's slip limit `slip_limit`
+    /// by the front slips `slip` (capped at a locked wheel, s = −1: the one-step model has no
+    /// wheel lock, its ω may go negative when friction alone exceeds the grip) and of the
+    /// instance's charge limit by the regenerated powers `preg` (W).
+    pub fn record_violations(&mut self, slip: &[f64], preg: &[f64], slip_limit: f64, p: &OcpParams) {
+        for s in slip {
+            self.max_slip_violation = self.max_slip_violation.max(-slip_limit - s.max(-1.0));
+        }
+        for pr in preg {
+            self.max_current_violation_a = self.max_current_violation_a.max(pr / p.ocv_v - p.charge_limit_a);
         }
     }
 
@@ -354,18 +376,8 @@ impl Nmpc {
         }
         // Predicted violations at the solution (the solver's last evaluation is there).
         let ws = &self.solver.ws;
-        for i in 1..=n {
-            // Capped at a locked wheel (s = −1): the model has no wheel lock, its ω may go
-            // negative when friction alone exceeds the grip.
-            let s = ws.slip[i].max(-1.0);
-            self.stats.max_slip_violation = self.stats.max_slip_violation.max(-slip_limit - s);
-        }
-        for i in 0..n {
-            self.stats.max_current_violation_a = self
-                .stats
-                .max_current_violation_a
-                .max(ws.preg[i] / params.ocv_v - params.charge_limit_a);
-        }
+        self.stats
+            .record_violations(&ws.slip[1..=n], &ws.preg[..n], slip_limit, params);
         self.plan.copy_from_slice(&self.guess);
         self.plan_valid = true;
         self.plan_offset = 0;
@@ -417,12 +429,7 @@ impl Strategy for Nmpc {
             .model
             .max_regen_motor_torque(input)
             .min(self.model.motor_for_wheel(demand));
-        // A frame without a usable slip limit falls back to the calibrated road's.
-        let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
-            input.slip_limit
-        } else {
-            self.model.slip_limit()
-        };
+        let slip_limit = frame_slip_limit(input, &self.model);
         let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
             // Nothing to optimise: no regen possible.
             self.stats.no_regen_periods += 1;

@@ -21,7 +21,7 @@
 //! `no_regen_periods`): the lead still drives the hydraulics. With no demand it commands
 //! nothing and forgets its plan; T̂_f1 keeps decaying.
 
-use super::nmpc::NmpcStats;
+use super::nmpc::{frame_slip_limit, NmpcStats};
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
 use crate::error::Result;
 use crate::optimizer::actuator_ocp::{ActuatorModel, ActuatorOcp, ActuatorParams, ActuatorWorkspace, NU};
@@ -178,16 +178,8 @@ impl NmpcActuators {
         let ws = &self.solver.ws;
         let n = self.settings.horizon;
         let slip_limit = params.base.slip_limit / (1.0 - self.settings.slip_backoff);
-        for i in 1..=n {
-            let s = ws.slip[i].max(-1.0);
-            self.stats.max_slip_violation = self.stats.max_slip_violation.max(-slip_limit - s);
-        }
-        for i in 0..n {
-            self.stats.max_current_violation_a = self
-                .stats
-                .max_current_violation_a
-                .max(ws.preg[i] / params.base.ocv_v - params.base.charge_limit_a);
-        }
+        self.stats
+            .record_violations(&ws.slip[1..=n], &ws.preg[..n], slip_limit, &params.base);
         self.plan.copy_from_slice(&self.guess);
         self.plan_valid = true;
         self.plan_offset = 0;
@@ -246,11 +238,7 @@ impl Strategy for NmpcActuators {
             .model
             .max_regen_motor_torque(input)
             .min(self.model.motor_for_wheel(demand));
-        let slip_limit = if input.slip_limit > 0.0 && input.slip_limit.is_finite() {
-            input.slip_limit
-        } else {
-            self.model.slip_limit()
-        };
+        let slip_limit = frame_slip_limit(input, &self.model);
         let (prev_c, prev_e) = match self.prev_command {
             Some([c, e]) => (c, e),
             None => (motor_now, 0.0),
