@@ -1,15 +1,16 @@
 //! Solvers for the box-constrained, penalised OCP of [`super::ocp`].
 //!
-//! The decision is scaled, z = T_m/[`TORQUE_SCALE_NM`], with the box lo ≤ z ≤ 0.
+//! The decision is scaled, z = u/[`TORQUE_SCALE_NM`] with u in N·m, and lies in a box
+//! lo ≤ z ≤ hi ([`BoxProblem::bounds`]; the paper's OCP: T_min/100 ≤ z ≤ 0).
 //!
 //! **Projected Gauss-Newton** ([`SolverKind::ProjectedNewton`], the default), after
 //! Bertsekas (1982), "Projected Newton methods for optimization problems with simple
 //! constraints": at z with gradient g and Gauss-Newton Hessian H,
 //! 1. stop if the projected gradient ‖z − P(z − g)‖_∞ ≤ tol (status `Converged`);
-//! 2. ε-active set A = {i : z_i ≤ lo + ε, g_i > 0} ∪ {i : z_i ≥ −ε, g_i < 0} with
-//!    ε = min(0.01, ‖z − P(z − g)‖_∞); free set F = the rest;
+//! 2. ε-active set A = {i : z_i ≤ lo_i + ε, g_i > 0} ∪ {i : z_i ≥ hi_i − ε, g_i < 0} with
+//!    ε = min(1e-6, ‖z − P(z − g)‖_∞) (`ACTIVE_EPS`, z units); free set F = the rest;
 //! 3. direction d_F = −(H_FF + μI)⁻¹ g_F (dense Cholesky, μ = 1e-9·(1 + max diag H)),
-//!    d_A = −g_A/max(H_ii, 1); d_F scaled so that ‖d_F‖_∞ is at most the box width;
+//!    d_A = −g_A/max(H_ii, 1); d_F scaled so that ‖d_F‖_∞ is at most the widest box side;
 //! 4. Armijo search along the projection arc z(α) = P(z + α·d), α = 1, ½, ¼, …:
 //!    J(z(α)) ≤ J(z) + 10⁻⁴·gᵀ(z(α) − z); if it fails the same search is run on the
 //!    projected steepest descent d = −g; if that fails too the iterate cannot be improved in
