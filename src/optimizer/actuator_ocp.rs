@@ -989,6 +989,35 @@ mod tests {
         }
     }
 
+    /// With the actuators settled on their commands and no lead, the stage is the paper's:
+    /// its body states equal [`PredictionModel::stage`] under the paper's split of the same
+    /// demand (eq. 10–11), written independently of this module's wheel torques; the
+    /// friction power is T_f1·ω₁ + T_f2·ω₂ with the plant brake's own rear torque (eq. 9).
+    #[test]
+    fn settled_actuators_give_the_papers_stage() {
+        let ocp = ocp_with(1, ActuatorWeights::default());
+        let m = ocp.model();
+        let brake = model().brake().clone();
+        for (v, slip, demand, c) in [(20.0, -0.03, 2500.0, -120.0), (8.0, -0.08, 4000.0, -60.0)] {
+            let w1 = v * (1.0 + slip) / m.tire_radius_m;
+            let w2 = v * (1.0 + 0.4 * slip) / m.tire_radius_m;
+            let h = ocp.friction_command(demand, c, 0.0);
+            let (nx, tm_mean, ach, pf) = ocp.stage([v, w1, w2, c, h], [c, 0.0], demand, 1);
+            let p_hand = h * w1 + brake.rear_torque(h) * w2;
+            assert!((pf - p_hand).abs() < 1e-9 * p_hand, "P_fric {pf} vs {p_hand} W");
+            let paper = m.stage([v, w1, w2], c, demand, ocp.base.dt_s, 1);
+            for k in 0..3 {
+                assert!(
+                    (nx[k] - paper[k]).abs() < 1e-9 * (1.0 + paper[k].abs()),
+                    "{k}: {nx:?} vs {paper:?}"
+                );
+            }
+            assert_eq!((nx[3], tm_mean), (c, c));
+            assert!((nx[4] - h).abs() < 1e-9 * h);
+            assert!((ach - demand).abs() < 1e-9 * demand, "T_ach {ach} vs demand {demand}");
+        }
+    }
+
     /// The box: motor bounds along the horizon follow the nominal speed into the regen fade,
     /// and the lead is non-negative, so the friction command is never below the rest of the
     /// demand (the series split) of the motor command it comes with.
