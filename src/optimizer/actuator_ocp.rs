@@ -989,6 +989,77 @@ mod tests {
         }
     }
 
+    /// J_act of docs/nmpc.md §8.1 evaluated term by term here, from the instance's own
+    /// numbers and the plant brake's rear torque, equals [`ActuatorOcp::cost`] and the value
+    /// of [`ActuatorOcp::gradient`], with every weight away from its default so that each term
+    /// counts (the stage map itself is checked by the lag and settled-stage tests).
+    #[test]
+    fn cost_equals_the_documented_formula() {
+        let n = 4;
+        let weights = ActuatorWeights {
+            tracking: 2.0,
+            friction_variation: 0.3,
+            slip_penalty: 3e3,
+            friction_energy: 4.0,
+        };
+        let ocp = ocp_with(n, weights);
+        let m = ocp.model();
+        let brake = model().brake().clone();
+        let c = &ocp.base.cost;
+        let mut p = params(&ocp, 14.0, -0.11, 3800.0, -70.0, 900.0);
+        p.base.correction = [0.01, -0.2, 0.1];
+        p.base.charge_limit_a = 40.0;
+        p.prev_lead_nm = 35.0;
+        let u = guess(n, p.base.torque_min_nm, 400.0);
+        let sp = |g: f64| 0.5 * (g + (g * g + c.penalty_smoothing.powi(2)).sqrt());
+        let slip_terms = |x: &[f64; NX], i: usize| {
+            let y = [x[0] + p.base.correction[0], x[1] + p.base.correction[1]];
+            let vf = y[0].max(crate::plant::tire::SLIP_SPEED_FLOOR_MPS);
+            let s1 = (y[1] * m.tire_radius_m - y[0]) / vf;
+            let g = (-p.base.slip_limit - s1) / p.base.slip_limit;
+            assert!(i > 0);
+            c.weights.w_s * s1 * s1 + 3e3 * sp(g) * sp(g)
+        };
+        let mut x = [p.base.x0[0], p.base.x0[1], p.base.x0[2], p.motor_nm, p.friction_nm];
+        let (mut prev_c, mut prev_e) = (p.base.prev_torque_nm, p.prev_lead_nm);
+        let mut j = 0.0;
+        for i in 0..n {
+            if i > 0 {
+                j += slip_terms(&x, i);
+            }
+            let (ci, ei) = (u[2 * i], u[2 * i + 1]);
+            let (nx, tm_mean, ach, _) = ocp.stage(x, [ci, ei], p.base.demand_nm, 1);
+            let w1 = if i > 0 { x[1] + p.base.correction[1] } else { x[1] };
+            let preg = m.regen_power(tm_mean, w1);
+            let iref = p.base.charge_limit_a.max(10.0);
+            let h = sp((preg / p.base.ocv_v - p.base.charge_limit_a) / iref);
+            let tf_mean = m.front_share * (ach + m.wheel_torque(tm_mean));
+            let p_fric = tf_mean * x[1] + brake.rear_torque(tf_mean) * x[2];
+            j += -c.weights.w_p * preg
+                + c.current_penalty * c.weights.w_p * p.base.ocv_v * iref * h * h
+                + 2.0 * ((p.base.demand_nm - ach) / 100.0).powi(2)
+                + 0.3 * ((ei - prev_e) / 100.0).powi(2)
+                + 4.0 * c.weights.w_p * p_fric
+                + c.weights.w_u * (((ci - prev_c).powi(2) + c.smoothing_nm.powi(2)).sqrt() - c.smoothing_nm);
+            prev_c = ci;
+            prev_e = ei;
+            x = nx;
+        }
+        j += slip_terms(&x, n);
+        let code = ocp.cost(&p, &u);
+        assert!(
+            (code - j).abs() <= 1e-12 * j.abs().max(1.0),
+            "code {code} vs formula {j}"
+        );
+        let mut ws = ActuatorWorkspace::new(n);
+        let mut g = vec![0.0; NU * n];
+        let jg = ocp.gradient(&p, &u, &mut ws, &mut g);
+        assert!(
+            (jg - j).abs() <= 1e-12 * j.abs().max(1.0),
+            "gradient pass {jg} vs formula {j}"
+        );
+    }
+
     /// With the actuators settled on their commands and no lead, the stage is the paper's:
     /// its body states equal [`PredictionModel::stage`] under the paper's split of the same
     /// demand (eq. 10–11), written independently of this module's wheel torques; the
