@@ -810,7 +810,14 @@ mod tests {
     #[test]
     fn adjoint_gradient_matches_central_differences() {
         let n = 6;
-        let ocp = ocp_with(n, ActuatorWeights::default());
+        // Weights away from 1, so that a factor on the wrong side of a weight shows.
+        let weights = ActuatorWeights {
+            tracking: 2.5,
+            friction_variation: 0.3,
+            slip_penalty: 3e3,
+            friction_energy: 4.0,
+        };
+        let ocp = ocp_with(n, weights);
         let cases = [
             (20.0, -0.01, 800.0, -40.0, 0.0, 150.0),
             (12.0, -0.12, 3500.0, -150.0, 1500.0, 150.0),
