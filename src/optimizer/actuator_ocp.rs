@@ -317,6 +317,7 @@ impl ActuatorOcp {
     /// `ws.achieved`.
     pub fn rollout(&self, p: &ActuatorParams, u: &[f64], ws: &mut ActuatorWorkspace) {
         let n = self.horizon();
+        debug_assert!(u.len() >= NU * n && ws.capacity >= n);
         let m = &self.base.model;
         let ms = self.base.substeps(&p.base);
         ws.x[0] = Self::x0(p);
@@ -366,6 +367,7 @@ impl ActuatorOcp {
     /// the five states. O(N).
     pub fn gradient(&self, p: &ActuatorParams, u: &[f64], ws: &mut ActuatorWorkspace, grad: &mut [f64]) -> f64 {
         let n = self.horizon();
+        debug_assert!(u.len() >= NU * n && grad.len() >= NU * n && ws.capacity >= n);
         let m = &self.base.model;
         let ms = self.base.substeps(&p.base);
         ws.x[0] = Self::x0(p);
@@ -796,6 +798,17 @@ mod tests {
         }
     }
 
+    /// Every weight away from its default and from 1, so that each term counts and a factor
+    /// on the wrong side of a weight shows.
+    fn off_default_weights() -> ActuatorWeights {
+        ActuatorWeights {
+            tracking: 2.5,
+            friction_variation: 0.3,
+            slip_penalty: 3e3,
+            friction_energy: 4.0,
+        }
+    }
+
     fn guess(n: usize, lo: f64, h: f64) -> Vec<f64> {
         let mut u = vec![0.0; NU * n];
         for i in 0..n {
@@ -810,14 +823,7 @@ mod tests {
     #[test]
     fn adjoint_gradient_matches_central_differences() {
         let n = 6;
-        // Weights away from 1, so that a factor on the wrong side of a weight shows.
-        let weights = ActuatorWeights {
-            tracking: 2.5,
-            friction_variation: 0.3,
-            slip_penalty: 3e3,
-            friction_energy: 4.0,
-        };
-        let ocp = ocp_with(n, weights);
+        let ocp = ocp_with(n, off_default_weights());
         let cases = [
             (20.0, -0.01, 800.0, -40.0, 0.0, 150.0),
             (12.0, -0.12, 3500.0, -150.0, 1500.0, 150.0),
@@ -1003,13 +1009,8 @@ mod tests {
     #[test]
     fn cost_equals_the_documented_formula() {
         let n = 4;
-        let weights = ActuatorWeights {
-            tracking: 2.0,
-            friction_variation: 0.3,
-            slip_penalty: 3e3,
-            friction_energy: 4.0,
-        };
-        let ocp = ocp_with(n, weights);
+        let w = off_default_weights();
+        let ocp = ocp_with(n, w);
         let m = ocp.model();
         let brake = model().brake().clone();
         let c = &ocp.base.cost;
@@ -1025,7 +1026,7 @@ mod tests {
             let s1 = (y[1] * m.tire_radius_m - y[0]) / vf;
             let g = (-p.base.slip_limit - s1) / p.base.slip_limit;
             assert!(i > 0);
-            c.weights.w_s * s1 * s1 + 3e3 * sp(g) * sp(g)
+            c.weights.w_s * s1 * s1 + w.slip_penalty * sp(g) * sp(g)
         };
         let mut x = [p.base.x0[0], p.base.x0[1], p.base.x0[2], p.motor_nm, p.friction_nm];
         let (mut prev_c, mut prev_e) = (p.base.prev_torque_nm, p.prev_lead_nm);
@@ -1044,9 +1045,9 @@ mod tests {
             let p_fric = tf_mean * x[1] + brake.rear_torque(tf_mean) * x[2];
             j += -c.weights.w_p * preg
                 + c.current_penalty * c.weights.w_p * p.base.ocv_v * iref * h * h
-                + 2.0 * ((p.base.demand_nm - ach) / 100.0).powi(2)
-                + 0.3 * ((ei - prev_e) / 100.0).powi(2)
-                + 4.0 * c.weights.w_p * p_fric
+                + w.tracking * ((p.base.demand_nm - ach) / 100.0).powi(2)
+                + w.friction_variation * ((ei - prev_e) / 100.0).powi(2)
+                + w.friction_energy * c.weights.w_p * p_fric
                 + c.weights.w_u * (((ci - prev_c).powi(2) + c.smoothing_nm.powi(2)).sqrt() - c.smoothing_nm);
             prev_c = ci;
             prev_e = ei;

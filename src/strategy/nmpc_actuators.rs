@@ -311,3 +311,67 @@ impl Strategy for NmpcActuators {
         Some(self.stats.solve_times())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::strategy::test_support::{input, model as plant};
+
+    /// The friction estimate is the brake's first-order lag run on the strategy's own
+    /// commands: after one 10 ms period from zero, F·(1 − e^{−Δt/τ_h}) (the rate limit not
+    /// binding, asserted), and with no demand it decays by e^{−Δt/τ_h}. (Where the rate limit
+    /// does not bind, ten 1 ms steps equal one 10 ms step exactly; the 1 ms steps matter only
+    /// where it binds in part, which this test does not reach.)
+    #[test]
+    fn friction_estimate_follows_the_commands_through_the_hydraulic_lag() {
+        let m = plant();
+        let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+        let frame = input(&m, 15.0, 2500.0);
+        let cmd = c.command(&frame);
+        let b = m.brake();
+        let f = cmd.friction_front_nm;
+        assert!(f > 0.0, "{cmd:?}");
+        let a1 = 1.0 - (-OBSERVER_STEP_S / b.time_constant_s).exp();
+        assert!(
+            a1 * f < b.rate_limit_nmps * OBSERVER_STEP_S,
+            "the rate limit binds: pick a smaller demand"
+        );
+        let decay = (-frame.dt_s / b.time_constant_s).exp();
+        let expected = f * (1.0 - decay);
+        assert!(
+            (c.friction_estimate_nm() - expected).abs() < 1e-9 * f,
+            "{} vs {expected}",
+            c.friction_estimate_nm()
+        );
+        let cmd = c.command(&input(&m, 15.0, 0.0));
+        assert_eq!(cmd, BrakeCommand::default());
+        assert!((c.friction_estimate_nm() - expected * decay).abs() < 1e-9 * f);
+        assert!(c.plan().is_none());
+    }
+
+    /// Whatever the solver chooses, the commanded braking at the wheels (the motor's
+    /// regenerative wheel torque plus the friction command over β) is never below the demand.
+    #[test]
+    fn commanded_braking_never_falls_below_the_demand() {
+        let m = plant();
+        let beta = m.brake().front_share;
+        for (v, demand) in [
+            (30.0, 4500.0),
+            (15.0, 800.0),
+            (5.0, 3000.0),
+            (1.0, 2000.0),
+            (0.3, 1500.0),
+        ] {
+            let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+            for _ in 0..5 {
+                let cmd = c.command(&input(&m, v, demand));
+                let commanded = m.wheel_for_motor(-cmd.motor_torque_nm) + cmd.friction_front_nm / beta;
+                assert!(
+                    commanded >= demand - 1e-6,
+                    "v = {v}: {commanded} N·m commanded for {demand} ({cmd:?})"
+                );
+                assert!(cmd.motor_torque_nm <= 0.0 && cmd.friction_front_nm >= 0.0);
+            }
+        }
+    }
+}
