@@ -123,4 +123,5 @@ pub mod sim;
 pub mod strategy;
 pub mod supervisor;
 pub mod table;
+pub mod timeseries;
 pub mod vehicle_model;

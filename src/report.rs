@@ -6,7 +6,7 @@
 use crate::error::{Error, Result};
 use crate::metrics::Summary;
 use crate::output::{create_dir, write_atomic};
-use crate::sim::{RunOutput, Sample, SampleSink};
+use crate::sim::{RunOutput, Sample};
 use std::path::Path;
 
 /// `x` rounded to `digits` (1 ..= 17) significant digits (so the shortest round-trip text is
@@ -28,20 +28,10 @@ pub fn round_significant(x: f64, digits: i32) -> f64 {
 }
 
 /// The time series as CSV text (header = `Sample` field names, which carry the units), every
-/// value to 7 significant digits: far beyond the model's accuracy, a third of the full size.
+/// value to 7 significant digits: far beyond the model's accuracy, a third of the full size
+/// ([`crate::timeseries`]).
 pub fn timeseries_csv(series: &[Sample]) -> Result<Vec<u8>> {
-    let mut w = csv::Writer::from_writer(Vec::with_capacity(series.len() * 200));
-    for s in series {
-        w.serialize(s.map(|x| round_significant(x, 7)))
-            .map_err(|e| Error::Output {
-                what: "time series",
-                message: e.to_string(),
-            })?;
-    }
-    w.into_inner().map_err(|e| Error::Output {
-        what: "time series",
-        message: e.to_string(),
-    })
+    Ok(crate::timeseries::csv_text(series))
 }
 
 /// Writes `summary.json` and (if recorded) `timeseries.csv` into `dir`.
@@ -50,62 +40,7 @@ pub fn write_run(dir: &Path, out: &RunOutput) -> Result<()> {
     write_summary(dir, out)
 }
 
-/// `DIR/timeseries.csv` written sample by sample as a run goes (a [`SampleSink`]): into a
-/// temporary file that [`SampleSink::finish`] renames into place, so a long run holds only a
-/// thinned copy in memory and a failed or killed one leaves no complete-looking file.
-pub struct TimeseriesCsv {
-    tmp: std::path::PathBuf,
-    path: std::path::PathBuf,
-    writer: Option<csv::Writer<std::io::BufWriter<std::fs::File>>>,
-}
-
-impl TimeseriesCsv {
-    /// Starts `dir/timeseries.csv` (creating `dir`).
-    pub fn create(dir: &Path) -> Result<Self> {
-        create_dir(dir)?;
-        let path = dir.join("timeseries.csv");
-        let tmp = dir.join(crate::output::temp_name("timeseries.csv", "tmp"));
-        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(Self {
-            writer: Some(csv::Writer::from_writer(std::io::BufWriter::new(f))),
-            tmp,
-            path,
-        })
-    }
-}
-
-impl SampleSink for TimeseriesCsv {
-    fn push(&mut self, sample: &Sample) -> Result<()> {
-        let w = self.writer.as_mut().expect("not finished");
-        w.serialize(sample.map(|x| round_significant(x, 7)))
-            .map_err(|e| Error::Output {
-                what: "time series",
-                message: e.to_string(),
-            })
-    }
-
-    fn finish(&mut self) -> Result<()> {
-        let Some(w) = self.writer.take() else {
-            return Ok(());
-        };
-        let file = w
-            .into_inner()
-            .map_err(|e| Error::io(&self.tmp, std::io::Error::other(e.to_string())))?
-            .into_inner()
-            .map_err(|e| Error::io(&self.tmp, std::io::Error::other(e.to_string())))?;
-        file.sync_all().map_err(|e| Error::io(&self.tmp, e))?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))
-    }
-}
-
-impl Drop for TimeseriesCsv {
-    /// A run that failed: its partial file is removed.
-    fn drop(&mut self) {
-        if self.writer.is_some() {
-            let _ = std::fs::remove_file(&self.tmp);
-        }
-    }
-}
+pub use crate::timeseries::TimeseriesCsv;
 
 /// Writes `dir/timeseries.csv` (if the run was recorded).
 pub fn write_timeseries(dir: &Path, out: &RunOutput) -> Result<()> {

@@ -30,8 +30,8 @@ use crate::provenance::Provenance;
 use crate::strategy::{SensorFrame, Strategy};
 use crate::vehicle_model::VehicleModel;
 use demand::{CycleDriver, DemandSource, ScriptedStop};
-pub use record::Sample;
 use record::{FaultTracker, StopTracker};
+pub use record::{Sample, SAMPLE_FIELDS};
 
 /// What a run produces.
 #[derive(Debug, Clone)]
@@ -71,8 +71,9 @@ pub trait SampleSink: Send {
 
 /// How many samples a run with a [`SampleSink`] keeps in memory ([`RunOutput::series`], for
 /// figures): beyond it the kept copy is thinned to every 2nd, 4th, ... sample (the sink gets
-/// every one).
-pub const KEPT_SAMPLES_WITH_SINK: usize = 200_000;
+/// every one). 50 000 samples are 14 MB; a figure is a few thousand pixels wide, and a WLTC
+/// run at 100 Hz keeps every 4th sample (25 Hz).
+pub const KEPT_SAMPLES_WITH_SINK: usize = 50_000;
 
 /// The closed loop: the simulated car (plant), the brake ECU's model of it and the settings.
 ///
@@ -518,11 +519,12 @@ mod tests {
         // 300 s at 1 kHz: 300 000 samples, every one to the sink.
         assert_eq!(n.load(std::sync::atomic::Ordering::Relaxed), 300_000);
         assert!(finished.load(std::sync::atomic::Ordering::Relaxed));
-        // Kept: thinned once (200 000 reached) to every 2nd sample: 150 000, 2 ms apart.
-        assert_eq!(out.series.len(), 150_000);
+        // Kept: thinned three times (at 50 000 kept samples, after 50 000, 100 000 and 200 000
+        // recorded) to every 8th sample: 37 500, 8 ms apart.
+        assert_eq!(out.series.len(), 37_500);
         for w in out.series.windows(2) {
             assert!(
-                (w[1].time_s - w[0].time_s - 2e-3).abs() < 1e-9,
+                (w[1].time_s - w[0].time_s - 8e-3).abs() < 1e-9,
                 "{} {}",
                 w[0].time_s,
                 w[1].time_s

@@ -20,11 +20,28 @@ macro_rules! sample {
         }
 
         impl Sample {
+            /// The column names, in order (the CSV header).
+            pub const FIELDS: [&'static str; SAMPLE_FIELDS] = [$(stringify!($name)),*];
+
             /// The sample with `f` applied to every field.
             pub fn map(&self, f: impl Fn(f64) -> f64) -> Sample {
                 Sample { $($name: f(self.$name),)* }
             }
+
+            /// The sample of `values`, in the order of [`Sample::FIELDS`].
+            pub fn from_values(values: &[f64; SAMPLE_FIELDS]) -> Sample {
+                let mut it = values.iter().copied();
+                Sample { $($name: it.next().unwrap_or(f64::NAN),)* }
+            }
+
+            /// The values in the order of [`Sample::FIELDS`].
+            pub fn values(&self) -> [f64; SAMPLE_FIELDS] {
+                [$(self.$name),*]
+            }
         }
+
+        /// The number of columns of a [`Sample`].
+        pub const SAMPLE_FIELDS: usize = [$(stringify!($name)),*].len();
     };
 }
 

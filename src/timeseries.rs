@@ -1,0 +1,329 @@
+//! `timeseries.csv`: the recorded [`Sample`]s as CSV text, every value to 7 significant
+//! digits, and the writer that streams it to disk while a run goes.
+//!
+//! The text of each value is the one the `csv` crate (through `ryu`) writes for
+//! [`round_significant`]`(x, 7)`: the shortest decimal that reads back as that number. It is
+//! produced here without either: the 7-digit mantissa is an integer, written digit by digit,
+//! which is several times faster than rounding in floating point and formatting the rounded
+//! number again (the file holds 35 numbers per sample, 6.3 million for a WLTC run at 100 Hz).
+//! A unit test holds the text equal to the `csv` crate's over the whole range of doubles.
+//!
+//! [`TimeseriesCsv`] formats and writes on a thread of its own, so on a machine with a second
+//! core the file costs the simulation little more than handing over the samples.
+
+use crate::error::{Error, Result};
+use crate::output::create_dir;
+use crate::report::round_significant;
+use crate::sim::{Sample, SampleSink};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, SyncSender};
+use std::thread::JoinHandle;
+
+/// Significant digits of every value in the file.
+pub const DIGITS: i32 = 7;
+
+/// 10^i for i = 0 ..= 22: every one exact in f64.
+const POW10: [f64; 23] = [
+    1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20,
+    1e21, 1e22,
+];
+
+/// Appends the text of `x` rounded to 7 significant digits to `out`: the text `ryu` gives for
+/// [`round_significant`]`(x, 7)` ("0.0", "-0.0", "-12.5", "0.00001249551", "1.5e-7", "NaN", "inf").
+pub fn push_value(out: &mut Vec<u8>, x: f64) {
+    if !x.is_finite() {
+        out.extend_from_slice(if x.is_nan() {
+            b"NaN"
+        } else if x > 0.0 {
+            b"inf"
+        } else {
+            b"-inf"
+        });
+        return;
+    }
+    if x == 0.0 {
+        out.extend_from_slice(if x.is_sign_negative() { b"-0.0" } else { b"0.0" });
+        return;
+    }
+    let a = x.abs();
+    // Decimal exponent e = ⌊log₁₀|x|⌋ and the scale 10^(6 − e), as `round_significant` has
+    // them. Exact scaling (then m/10^n is the double nearest the 7-digit decimal, whose
+    // shortest text is that decimal) needs 0 ≤ 6 − e ≤ 22; outside, the general path.
+    let n = DIGITS - 1 - a.log10().floor() as i32;
+    if !(0..=22).contains(&n) {
+        let r = round_significant(x, DIGITS);
+        let mut b = ryu::Buffer::new();
+        out.extend_from_slice(b.format(r).as_bytes());
+        return;
+    }
+    // The 7-digit mantissa (10^7 where rounding carries over: "10.0" for 9.9999996).
+    let mut m = (a * POW10[n as usize]).round() as u64;
+    let mut k = -n; // x ≈ m·10^k
+    while m % 10 == 0 {
+        m /= 10;
+        k += 1;
+    }
+    let mut digits = [0u8; 20];
+    let mut len = 0;
+    let mut q = m;
+    while q > 0 {
+        digits[19 - len] = b'0' + (q % 10) as u8;
+        q /= 10;
+        len += 1;
+    }
+    let d = &digits[20 - len..];
+    if x < 0.0 {
+        out.push(b'-');
+    }
+    // The layout of `ryu`'s shortest text: kk is the position of the decimal point after the
+    // first digit, 10^(kk−1) ≤ |x| < 10^kk; here kk ≤ 8 (|x| < 10^7 before rounding), inside
+    // `ryu`'s plain-decimal range (kk ≤ 16) for every integer and every |x| ≥ 10^-5.
+    let kk = len as i32 + k;
+    if k >= 0 {
+        out.extend_from_slice(d);
+        out.extend(std::iter::repeat_n(b'0', k as usize));
+        out.extend_from_slice(b".0");
+    } else if kk > 0 {
+        out.extend_from_slice(&d[..kk as usize]);
+        out.push(b'.');
+        out.extend_from_slice(&d[kk as usize..]);
+    } else if -5 < kk && kk <= 0 {
+        out.extend_from_slice(b"0.");
+        out.extend(std::iter::repeat_n(b'0', (-kk) as usize));
+        out.extend_from_slice(d);
+    } else {
+        out.push(d[0]);
+        if len > 1 {
+            out.push(b'.');
+            out.extend_from_slice(&d[1..]);
+        }
+        out.push(b'e');
+        out.extend_from_slice((kk - 1).to_string().as_bytes());
+    }
+}
+
+/// The header line: the [`Sample`] field names (which carry the units), comma separated.
+pub fn header() -> Vec<u8> {
+    let mut out = Sample::FIELDS.join(",").into_bytes();
+    out.push(b'\n');
+    out
+}
+
+/// Appends one sample's line to `out`.
+pub fn push_row(out: &mut Vec<u8>, values: &[f64]) {
+    for (i, &x) in values.iter().enumerate() {
+        if i > 0 {
+            out.push(b',');
+        }
+        push_value(out, x);
+    }
+    out.push(b'\n');
+}
+
+/// The whole time series as CSV text (header, then a line per sample).
+pub fn csv_text(series: &[Sample]) -> Vec<u8> {
+    let mut out = header();
+    out.reserve(series.len() * 280);
+    for s in series {
+        push_row(&mut out, &s.values());
+    }
+    out
+}
+
+/// Samples handed to the writer thread at a time.
+const BATCH: usize = 2048;
+/// Batches in flight between the run and the writer thread (bounds the memory they take).
+const IN_FLIGHT: usize = 4;
+
+type Batch = Vec<[f64; crate::sim::SAMPLE_FIELDS]>;
+
+/// `DIR/timeseries.csv` written sample by sample as a run goes (a [`SampleSink`]): formatted
+/// and written on a thread of its own into a temporary file that [`SampleSink::finish`] syncs
+/// and renames into place, so a long run holds only a thinned copy in memory and a failed or
+/// killed one leaves no complete-looking file.
+pub struct TimeseriesCsv {
+    tmp: PathBuf,
+    path: PathBuf,
+    batch: Batch,
+    sender: Option<SyncSender<Batch>>,
+    worker: Option<JoinHandle<std::io::Result<()>>>,
+}
+
+impl TimeseriesCsv {
+    /// Starts `dir/timeseries.csv` (creating `dir`).
+    pub fn create(dir: &Path) -> Result<Self> {
+        create_dir(dir)?;
+        let path = dir.join("timeseries.csv");
+        let tmp = dir.join(crate::output::temp_name("timeseries.csv", "tmp"));
+        let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        let (sender, receiver) = sync_channel::<Batch>(IN_FLIGHT);
+        let worker = std::thread::Builder::new()
+            .name("timeseries.csv".into())
+            .spawn(move || -> std::io::Result<()> {
+                let mut text = header();
+                for batch in receiver {
+                    for values in &batch {
+                        push_row(&mut text, values);
+                    }
+                    file.write_all(&text)?;
+                    text.clear();
+                }
+                file.write_all(&text)?;
+                file.sync_all()
+            })
+            .map_err(|e| Error::io(&tmp, e))?;
+        Ok(Self {
+            tmp,
+            path,
+            batch: Vec::with_capacity(BATCH),
+            sender: Some(sender),
+            worker: Some(worker),
+        })
+    }
+
+    /// Stops the writer thread and returns how it ended.
+    fn join(&mut self) -> Result<()> {
+        self.sender = None;
+        let Some(worker) = self.worker.take() else {
+            return Ok(());
+        };
+        match worker.join() {
+            Ok(r) => r.map_err(|e| Error::io(&self.tmp, e)),
+            Err(_) => Err(Error::io(
+                &self.tmp,
+                std::io::Error::other("the writer thread panicked"),
+            )),
+        }
+    }
+
+    /// Hands the collected samples to the writer thread; an error is the thread's.
+    fn send(&mut self) -> Result<()> {
+        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let sent = self.sender.as_ref().is_some_and(|s| s.send(batch).is_ok());
+        if sent {
+            return Ok(());
+        }
+        // The thread stopped early: only a write error stops it.
+        self.join()?;
+        Err(Error::io(&self.tmp, std::io::Error::other("the writer thread stopped")))
+    }
+}
+
+impl SampleSink for TimeseriesCsv {
+    fn push(&mut self, sample: &Sample) -> Result<()> {
+        if self.worker.is_none() {
+            return Err(Error::Usage("timeseries.csv: a sample pushed after finish".into()));
+        }
+        self.batch.push(sample.values());
+        if self.batch.len() >= BATCH {
+            self.send()?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        if self.worker.is_none() {
+            return Ok(());
+        }
+        if !self.batch.is_empty() {
+            self.send()?;
+        }
+        self.join()?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| Error::io(&self.path, e))
+    }
+}
+
+impl Drop for TimeseriesCsv {
+    /// A run that failed: the thread is stopped and its partial file removed.
+    fn drop(&mut self) {
+        if self.worker.is_some() {
+            let _ = self.join();
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The `csv` crate's text for x rounded to 7 digits: what the file held before this
+    /// module, and what a user's CSV reader must get back.
+    fn reference(x: f64) -> String {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize([round_significant(x, DIGITS)]).unwrap();
+        String::from_utf8(w.into_inner().unwrap())
+            .unwrap()
+            .trim_end()
+            .to_string()
+    }
+
+    fn text(x: f64) -> String {
+        let mut out = Vec::new();
+        push_value(&mut out, x);
+        String::from_utf8(out).unwrap()
+    }
+
+    #[test]
+    fn every_value_is_written_as_the_csv_crate_writes_it_rounded() {
+        let mut cases = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.1 + 0.2,
+            9.9999996,
+            9999999.5,
+            0.00001249551,
+            -0.00005693406,
+            1.5e-7,
+            1e-5,
+            1e-4,
+            123456789.0,
+            1e16,
+            1e22,
+            1.7e308,
+            f64::MIN_POSITIVE,
+            4.9e-324,
+            -1.079714123e-305,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        // Every decade from 1e-30 to 1e30, each with many mantissas (deterministic LCG).
+        let mut seed: u64 = 0x2545_f491_4f6c_dd1d;
+        for e in -30..=30 {
+            for _ in 0..400 {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = (seed >> 11) as f64 / (1u64 << 53) as f64;
+                let sign = if seed & 1 == 0 { 1.0 } else { -1.0 };
+                cases.push(sign * (1.0 + 9.0 * u) * 10f64.powi(e));
+            }
+            // Values just below a power of ten round up across it.
+            cases.push(10f64.powi(e) * (1.0 - 1e-9));
+        }
+        for x in cases {
+            assert_eq!(text(x), reference(x), "x = {x:e}");
+        }
+    }
+
+    #[test]
+    fn the_text_is_the_whole_series_with_its_header() {
+        let mut s = Sample::FIELDS.map(|_| 0.0);
+        s[0] = 0.01;
+        s[2] = 27.485321;
+        let sample = Sample::from_values(&s);
+        let t = String::from_utf8(csv_text(&[sample, sample])).unwrap();
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert_eq!(lines[0].split(',').count(), crate::sim::SAMPLE_FIELDS);
+        assert!(lines[0].starts_with("time_s,target_speed_kmh,speed_kmh,"));
+        assert!(lines[1].starts_with("0.01,0.0,27.48532,0.0,"), "{}", lines[1]);
+        // The same text as the `csv` crate serialising the rounded sample.
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.serialize(sample.map(|x| round_significant(x, DIGITS))).unwrap();
+        w.serialize(sample.map(|x| round_significant(x, DIGITS))).unwrap();
+        assert_eq!(t.into_bytes(), w.into_inner().unwrap());
+    }
+}
