@@ -60,7 +60,7 @@ pub fn push_value(out: &mut Vec<u8>, x: f64) {
     // The 7-digit mantissa (10^7 where rounding carries over: "10.0" for 9.9999996).
     let mut m = (a * POW10[n as usize]).round() as u64;
     let mut k = -n; // x ≈ m·10^k
-    while m % 10 == 0 {
+    while m.is_multiple_of(10) {
         m /= 10;
         k += 1;
     }
