@@ -113,6 +113,11 @@ struct SolveArgs {
     /// Print a valid problem instance instead of solving.
     #[arg(long, conflicts_with = "problem")]
     example: bool,
+    /// Do not solve: evaluate the cost, prediction and violations at the file's
+    /// `initial_guess_nm` (required, inside the box); status `evaluated`. For checking another
+    /// solver's plan in this OCP (benches/peers/).
+    #[arg(long, requires = "problem")]
+    evaluate: bool,
 }
 
 #[derive(Args, Clone)]
@@ -909,7 +914,11 @@ fn cmd_solve(a: SolveArgs) -> Result<()> {
     let path = a
         .problem
         .ok_or_else(|| Error::Usage("solve: pass --problem FILE.json or --example".into()))?;
-    let v = crate::optimizer::problem_file::solve_file(&path)?;
+    let v = if a.evaluate {
+        crate::optimizer::problem_file::evaluate_file(&path)?
+    } else {
+        crate::optimizer::problem_file::solve_file(&path)?
+    };
     say!("{}", serde_json::to_string_pretty(&v).expect("solution serialises"));
     Ok(())
 }

@@ -1,7 +1,7 @@
 //! `optimizer::problem_file`: the example solves, outputs are consistent, bad files name the
 //! file and the field.
 
-use brakeblend::optimizer::problem_file::{example_json, solve_file, solve_str};
+use brakeblend::optimizer::problem_file::{evaluate_str, example_json, solve_file, solve_str};
 use serde_json::Value;
 
 /// The solution as summary readers see it (its JSON).
@@ -154,4 +154,63 @@ fn a_solve_with_every_cost_parameter_at_its_bound_stays_finite() {
     p["weights"]["w_u"] = 1e308.into();
     let e = solve_str(&p.to_string(), "extreme.json").unwrap_err().to_string();
     assert!(e.contains("extreme.json") && e.contains("`weights.w_u`"), "{e}");
+}
+
+/// `solve --evaluate` (benches/peers/ checks IPOPT's plan with it): at the solver's own plan
+/// it reports the solver's cost and prediction, with no iterations; at a worse plan a higher
+/// cost; a plan outside the box, or none, is refused and names the key.
+#[test]
+fn evaluating_a_plan_gives_its_cost_without_solving() {
+    let ex: Value = serde_json::from_str(&example_json()).unwrap();
+    let solved = solve(&example_json());
+    let plan = solved["motor_torque_nm"].clone();
+    let at_opt: Value = serde_json::to_value(
+        evaluate_str(&with(ex.clone(), &["initial_guess_nm"], plan.clone()), "problem.json").unwrap(),
+    )
+    .unwrap();
+    assert_eq!(at_opt["status"], "evaluated");
+    assert_eq!(at_opt["iterations"], 0);
+    assert_eq!(at_opt["motor_torque_nm"], plan, "the plan is left as given");
+    let (j_opt, j_solved) = (
+        at_opt["cost"]["total"].as_f64().unwrap(),
+        solved["cost"]["total"].as_f64().unwrap(),
+    );
+    assert!(
+        (j_opt - j_solved).abs() <= 1e-12 * j_solved.abs(),
+        "{j_opt} vs {j_solved}"
+    );
+    assert_eq!(at_opt["predicted"], solved["predicted"]);
+    // The optimum's optimality measure is the solver's (small); a plan moved off it is worse.
+    assert!(at_opt["projected_gradient"].as_f64().unwrap() < 1e-5, "{at_opt:#}");
+    let lo = solved["bounds"]["motor_torque_min_nm"].as_f64().unwrap();
+    let moved: Vec<f64> = plan
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| 0.5 * t.as_f64().unwrap())
+        .collect();
+    let worse = evaluate_str(
+        &with(ex.clone(), &["initial_guess_nm"], serde_json::json!(moved)),
+        "p.json",
+    )
+    .unwrap();
+    assert!(worse.cost.total > j_opt + 1e-6, "{} vs {j_opt}", worse.cost.total);
+    assert!(worse.projected_gradient > 1e-3);
+    // Outside the box, or no plan: an error naming the key, not a silently clipped plan.
+    let mut outside = moved.clone();
+    outside[3] = lo - 1.0;
+    let e = evaluate_str(
+        &with(ex.clone(), &["initial_guess_nm"], serde_json::json!(outside)),
+        "p.json",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("p.json") && e.contains("initial_guess_nm[3]") && e.contains("outside the box"),
+        "{e}"
+    );
+    let mut bare = ex.clone();
+    bare.as_object_mut().unwrap().remove("initial_guess_nm");
+    let e = evaluate_str(&bare.to_string(), "p.json").unwrap_err().to_string();
+    assert!(e.contains("initial_guess_nm"), "{e}");
 }

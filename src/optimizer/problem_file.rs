@@ -8,7 +8,7 @@
 use super::model::PredictionScheme;
 use super::ocp::{CostTerms, Ocp, OcpParams, Weights, Workspace};
 use super::settings::{HessianKind, NmpcSettings, SolverKind};
-use super::solver::Solver;
+use super::solver::{SolveReport, SolveStatus, Solver};
 use super::PredictionModel;
 use crate::config::{Road, VehicleConfig};
 use crate::error::{Error, Result};
@@ -315,9 +315,27 @@ pub fn solve_file(path: &Path) -> Result<ProblemSolution> {
     solve_str(&text, &path.display().to_string())
 }
 
+/// Evaluates the problem file at `path` at its `initial_guess_nm` without solving (see
+/// [`evaluate_str`]).
+pub fn evaluate_file(path: &Path) -> Result<ProblemSolution> {
+    let text = crate::input::read_text(path)?;
+    evaluate_str(&text, &path.display().to_string())
+}
+
 /// Solves the problem in `text`; `file_name` names it in errors, and a relative vehicle path
 /// is taken relative to `file_name`'s folder.
 pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
+    run_str(text, file_name, false)
+}
+
+/// The cost terms, prediction and violations of the problem in `text` at its
+/// `initial_guess_nm` (required, inside the box), without solving: status `evaluated`, 0
+/// iterations. For checking another solver's plan in this OCP (benches/peers/).
+pub fn evaluate_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
+    run_str(text, file_name, true)
+}
+
+fn run_str(text: &str, file_name: &str, evaluate_only: bool) -> Result<ProblemSolution> {
     let pf = ProblemFile::parse(text, file_name)?;
     let cfg = if pf.vehicle.trim().eq_ignore_ascii_case("default") {
         VehicleConfig::default()
@@ -358,8 +376,40 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
     };
     let n = settings.horizon;
     let mut u = pf.initial_guess_nm.clone().unwrap_or_else(|| vec![lo; n]);
-    let mut solver = Solver::new(n);
-    let rep = solver.solve(&ocp, &params, &mut u, &settings.solver_options());
+    let rep = if evaluate_only {
+        if pf.initial_guess_nm.is_none() {
+            return Err(Error::Invalid {
+                file: file_name.into(),
+                key: "initial_guess_nm".into(),
+                message: "required to evaluate: the plan to evaluate".into(),
+            });
+        }
+        if let Some((i, t)) = u.iter().enumerate().find(|(_, t)| !(lo..=0.0).contains(*t)) {
+            return Err(Error::Invalid {
+                file: file_name.into(),
+                key: format!("initial_guess_nm[{i}]"),
+                message: format!("{t} N·m is outside the box [{lo}, 0]: not evaluated"),
+            });
+        }
+        // The solver's optimality measure ‖z − P(z − ∇_z J)‖_∞ in its scaled variable.
+        let mut grad = vec![0.0; n];
+        let cost = ocp.gradient(&params, &u, &mut Workspace::new(n), &mut grad);
+        let s = super::ocp::TORQUE_SCALE_NM;
+        let pg = u.iter().zip(&grad).fold(0.0_f64, |m, (ui, gi)| {
+            let z = ui / s;
+            m.max((z - (z - gi * s).clamp(lo / s, 0.0)).abs())
+        });
+        SolveReport {
+            status: SolveStatus::Converged,
+            iterations: 0,
+            solve_time_us: 0.0,
+            cost,
+            projected_gradient: pg,
+            evaluations: 1,
+        }
+    } else {
+        Solver::new(n).solve(&ocp, &params, &mut u, &settings.solver_options())
+    };
     let mut ws = Workspace::new(n);
     let terms: CostTerms = ocp.terms(&params, &u, &mut ws);
     let m = &ocp.model;
@@ -370,7 +420,11 @@ pub fn solve_str(text: &str, file_name: &str) -> Result<ProblemSolution> {
     let y = |i: usize, k: usize| ws.x[i][k] + if i > 0 { params.correction[k] } else { 0.0 };
     Ok(ProblemSolution {
         file: file_name.to_string(),
-        status: rep.status.name().to_string(),
+        status: if evaluate_only {
+            "evaluated".to_string()
+        } else {
+            rep.status.name().to_string()
+        },
         iterations: rep.iterations,
         evaluations: rep.evaluations,
         solve_time_us: rep.solve_time_us,
