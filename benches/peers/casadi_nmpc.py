@@ -19,6 +19,7 @@ Usage: benches/peers/casadi_nmpc.py [--runs 5] [--horizons 5,10,20] [--limit K]
 
 import argparse
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -180,6 +181,9 @@ def main():
     if args.limit:
         files = files[: args.limit]
     work = Path(tempfile.mkdtemp(prefix="peers-casadi-"))
+    import atexit
+
+    atexit.register(shutil.rmtree, work, ignore_errors=True)
     med = statistics.median
     print(f"{len(files)} problem files from {PROBLEMS.relative_to(ROOT)}; IPOPT {ca.__version__} tol "
           f"{args.ipopt_tol:g}, mu_strategy adaptive, exact Hessian, started at T_min as brakeblend is")
@@ -196,7 +200,7 @@ def main():
         sx = ca.nlpsol("sx", "ipopt", nlp, opts)
         c = ca.nlpsol("c", "ipopt", nlp, {**opts, "jit": True, "compiler": "shell",
                                            "jit_options": {"flags": ["-O3"], "verbose": False}})
-        t_bb, t_sx, t_c, cross, worse, better, fails, gap = [], [], [], 0.0, 0, 0, 0, [0.0, 0.0]
+        t_bb, t_sx, t_c, cross, worse, better, fails, gap = [], [], [], 0.0, 0, 0, 0, [(0.0, ''), (0.0, '')]
         for f in files:
             prob = json.loads(f.read_text())
             prob["horizon"] = n
@@ -230,8 +234,10 @@ def main():
             j_cas_ip = float(jf(u_ip, prm))
             cross = max(cross, abs(j_cas_ip - ev["cost"]["total"]) / max(abs(ev["cost"]["total"]), 1e-12))
             j_bb, j_ip = sol["cost"]["total"], ev["cost"]["total"]
-            rel = (j_bb - j_ip) / max(abs(j_ip), 1e-12)
-            gap = [max(gap[0], rel), min(gap[1], rel)]
+            # Relative to |J|, or to 1 where |J| < 1: J is dimensionless, O(1) per stage, and
+            # crosses 0 (the regeneration reward is negative).
+            rel = (j_bb - j_ip) / max(abs(j_ip), 1.0)
+            gap = [max(gap[0], (rel, f.name)), min(gap[1], (rel, f.name))]
             if rel > 1e-8:
                 worse += 1
             elif rel < -1e-8:
@@ -243,13 +249,16 @@ def main():
         print(f"{n:3d} {tb:9.1f}µs {ts:8.0f}µs {tc:8.0f}µs {rs:6.1f}x {rc:6.1f}x {cr:10.1e} "
               f"{wo:11d} {be:9d} {fa:10d}")
     for n, *_, gap in rows:
-        print(f"N = {n}: brakeblend's cost against IPOPT's, worst {100 * gap[0]:+.2e} %, best {100 * gap[1]:+.2e} %")
+        print(f"N = {n}: brakeblend's J − IPOPT's J, over max(|J|, 1): largest {gap[0][0]:+.2e} "
+              f"({gap[0][1]}), smallest {gap[1][0]:+.2e} ({gap[1][1]})")
     print("\nx SX, x C: IPOPT's median time over brakeblend's (target >= 50x against compiled C).")
     print("cross-eval: the largest relative difference between the two OCPs' costs at the same")
     print("plan (each solver's plan in the other's cost); target <= 1e-9.")
     print("J: bb worse / bb better: instances where brakeblend's optimum costs more / less than")
-    print("IPOPT's by more than 1e-8 relative, both in brakeblend's cost (IPOPT's plan clipped to")
-    print("the box it already satisfies to its bound tolerance).")
+    print("IPOPT's by more than 1e-8 of max(|J|, 1), both in brakeblend's cost (IPOPT's plan clipped")
+    print("to the box it already satisfies to its bound tolerance). The OCP is not convex: where")
+    print("they differ, each solver stopped in a different local minimum (or brakeblend's ran out")
+    print("of its 30 iterations: tests/nmpc_problem_set.rs pins those files).")
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -188,6 +189,9 @@ def main():
 
     toml_text, mapping = bolt_vehicle_toml(veh, rho)
     work = Path(tempfile.mkdtemp(prefix="peers-"))
+    import atexit
+
+    atexit.register(shutil.rmtree, work, ignore_errors=True)
     (work / "bolt_ev.toml").write_text(toml_text)
     print("\nVehicle mapping (FASTSim chassis -> brakeblend vehicle file):")
     for k, val in mapping.items():
