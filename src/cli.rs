@@ -141,9 +141,14 @@ struct CommonArgs {
     /// scenario's own faults.
     #[arg(long, value_name = "FILE")]
     fault: Option<PathBuf>,
-    /// Plant integration step, s.
+    /// Plant integration step, s (with --plant-step-tol: the finest step).
     #[arg(long, default_value_t = 1e-3, value_name = "S")]
     plant_dt: f64,
+    /// Adaptive plant step: its local error tolerance, m/s (e.g. 1e-4). Steps up to the
+    /// control period while cruising, --plant-dt under ABS and near the μ peak, by step
+    /// doubling (docs/performance.md). Off by default: the fixed step --plant-dt.
+    #[arg(long, value_name = "M/S")]
+    plant_step_tol: Option<f64>,
     /// Time-series recording rate, Hz.
     #[arg(long, default_value_t = 100.0, value_name = "HZ")]
     record_hz: f64,
@@ -304,6 +309,7 @@ fn settings(c: &CommonArgs) -> Result<SimSettings> {
     }
     let mut s = SimSettings {
         plant_dt_s: c.plant_dt,
+        plant_step_tolerance_mps: c.plant_step_tol,
         record_dt_s: 1.0 / c.record_hz,
         soc0: c.soc0.unwrap_or(0.8),
         road: c.road.unwrap_or(Road::Dry),

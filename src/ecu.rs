@@ -111,10 +111,8 @@ impl BrakeEcu {
         }
         let m = &self.model;
         let gap = (t_total_nm - friction_total_nm).max(0.0);
-        m.motor_for_wheel(gap)
-            .min(-self.last_motor_brake_nm)
-            .min(m.max_regen_motor_torque(frame))
-            .max(0.0)
+        let wanted = m.motor_for_wheel(gap).min(-self.last_motor_brake_nm);
+        m.regen_motor_torque_up_to(frame, wanted).max(0.0)
     }
 
     /// The supervisor (its detections, its mode).

@@ -231,6 +231,11 @@ pub struct Timing {
     /// The controller's solve times, µs (optimisation-based strategies).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub solve_time_us: Option<SolveTimes>,
+    /// Plant steps taken (deterministic: the work the run took); with the adaptive step
+    /// (`plant_step_tolerance_mps`) its trials included.
+    pub plant_steps: usize,
+    /// Trial steps the adaptive step rejected (0 with the fixed step).
+    pub plant_steps_rejected: usize,
 }
 
 /// What one injected fault did (`summary.json` `faults` section).

@@ -32,8 +32,11 @@ pub struct ParameterSet {
 /// Resolved simulation settings.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct SettingsRecord {
-    /// Plant integration step, s.
+    /// Plant integration step, s (the finest, with the adaptive step).
     pub plant_dt_s: f64,
+    /// The adaptive step's local error tolerance, m/s; absent: the fixed step.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub plant_step_tolerance_mps: Option<f64>,
     /// Control period, s.
     pub control_dt_s: f64,
     /// Recording period of the time series, s.
@@ -131,6 +134,7 @@ impl Provenance {
             ecu_model,
             settings: SettingsRecord {
                 plant_dt_s: settings.plant_dt_s,
+                plant_step_tolerance_mps: settings.plant_step_tolerance_mps,
                 control_dt_s: settings.control_dt_s,
                 record_dt_s: settings.record_dt_s,
                 soc0: settings.soc0,

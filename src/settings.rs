@@ -12,8 +12,12 @@ use serde::Serialize;
 /// Step sizes, recording rate and initial conditions of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimSettings {
-    /// Plant integration step, s (default 1 ms; 0.01 ms to 10 ms accepted).
+    /// Plant integration step, s (default 1 ms; 0.01 ms to 10 ms accepted); with the adaptive
+    /// step the finest one.
     pub plant_dt_s: f64,
+    /// Local error tolerance of the adaptive plant step, m/s (`sim::step_control`); `None`
+    /// (the default): the fixed step `plant_dt_s`.
+    pub plant_step_tolerance_mps: Option<f64>,
     /// Control period Δt of driver and strategy, s (default 10 ms; a multiple of the plant step).
     pub control_dt_s: f64,
     /// Recording period of the time series, s (default 10 ms = 100 Hz; a multiple of the
@@ -51,6 +55,7 @@ impl Default for SimSettings {
     fn default() -> Self {
         Self {
             plant_dt_s: 1e-3,
+            plant_step_tolerance_mps: None,
             control_dt_s: 1e-2,
             record_dt_s: 1e-2,
             soc0: 0.8,
@@ -92,6 +97,13 @@ impl SimSettings {
         }
         if !(self.soc0.is_finite() && (0.0..=1.0).contains(&self.soc0)) {
             return Err(Error::Usage(format!("initial SOC {} outside [0, 1]", self.soc0)));
+        }
+        if let Some(tol) = self.plant_step_tolerance_mps {
+            if !(tol.is_finite() && tol > 0.0 && tol <= 1.0) {
+                return Err(Error::Usage(format!(
+                    "adaptive plant step tolerance {tol} m/s outside (0, 1] m/s"
+                )));
+            }
         }
         let per_control = multiple(self.control_dt_s, dt, "control period")?;
         let per_record = multiple(self.record_dt_s, dt, "recording period")?;

@@ -299,9 +299,10 @@ impl Supervisor {
     pub fn expect(&mut self, motor_cmd_nm: f64, input: &SensorFrame) {
         let m = &self.model;
         let w_m = m.gear_ratio() * input.omega_front;
+        // Only a regenerative command needs the bound (a driving one is clamped from above).
         let lo = -m
             .motor()
-            .regen_torque_limit(w_m, input.charge_power_limit_w, f64::INFINITY);
+            .regen_torque_bound_for(w_m, input.charge_power_limit_w, (-motor_cmd_nm).max(0.0));
         let hi = if w_m.is_finite() {
             m.motor().max_drive_torque(w_m)
         } else {

@@ -13,12 +13,29 @@
 
 use crate::error::{Error, Result};
 use crate::output::create_dir;
-use crate::report::round_significant;
 use crate::sim::{Sample, SampleSink};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{sync_channel, SyncSender};
 use std::thread::JoinHandle;
+
+/// `x` rounded to `digits` (1 ..= 17) significant digits (so the shortest round-trip text is
+/// short). Finite for every finite `x`: where the decimal scale 10^(digits − 1 − ⌊log₁₀|x|⌋)
+/// would overflow (|x| below about 1e-290, subnormals included) or underflow, the rounding is
+/// done in decimal text instead.
+pub fn round_significant(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let digits = digits.clamp(1, 17);
+    let exponent = digits - 1 - x.abs().log10().floor() as i32;
+    if exponent.abs() > 290 {
+        let text = format!("{:.*e}", (digits - 1) as usize, x);
+        return text.parse::<f64>().unwrap_or(x) + 0.0;
+    }
+    let scale = 10f64.powi(exponent);
+    (x * scale).round() / scale + 0.0
+}
 
 /// Significant digits of every value in the file.
 pub const DIGITS: i32 = 7;

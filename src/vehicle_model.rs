@@ -189,6 +189,21 @@ impl VehicleModel {
             * self.regen_fade(frame.v_mps)
     }
 
+    /// min(`wanted_nm`, [`VehicleModel::max_regen_motor_torque`]), N·m: the same number to
+    /// the last bit, with the battery limit's root search only where the wish reaches it
+    /// ([`Motor::regen_torque_bound_for`]).
+    pub fn regen_motor_torque_up_to(&self, frame: &SensorFrame, wanted_nm: f64) -> f64 {
+        let fade = self.regen_fade(frame.v_mps);
+        if wanted_nm.is_nan() || wanted_nm < 0.0 || fade <= 0.0 || fade.is_nan() {
+            return wanted_nm.min(self.max_regen_motor_torque(frame));
+        }
+        let w_m = self.gear_ratio * frame.omega_front;
+        let bound = self
+            .motor
+            .regen_torque_bound_for(w_m, frame.charge_power_limit_w, wanted_nm / fade);
+        wanted_nm.min(bound * fade)
+    }
+
     /// Regenerative motor torque magnitude whose wheel torque magnitude is `wheel_nm`
     /// (generating: |T_m| = |T_m,wheel|·η_g/i_t), N·m.
     pub fn motor_for_wheel(&self, wheel_nm: f64) -> f64 {
@@ -249,6 +264,44 @@ mod tests {
         f.v_mps = 1.75;
         f.omega_front = 1.75 / 0.308;
         assert!((m.max_regen_motor_torque(&f) - 0.5 * 300.0).abs() < 1e-9);
+    }
+
+    /// The wish-aware bound is min(wish, bound) to the last bit, across speeds (the fade band
+    /// included), battery limits that bind and that do not, and wishes below, at and above
+    /// the bound (NaN and negative ones too); and it skips the root search it exists to skip.
+    #[test]
+    fn the_bound_up_to_a_wish_is_the_lesser_of_the_two_exactly() {
+        let cfg = VehicleConfig::default();
+        let m = VehicleModel::new(&cfg, Road::Dry).unwrap();
+        let mut checked = 0;
+        for v in [0.3, 1.0, 1.75, 2.9, 5.0, 12.0, 20.0, 33.0, 40.0] {
+            for p_chg in [0.0, 5e3, 4e4, 9.5e4, 1.43e5, 1e9] {
+                let mut f = m.rolling_frame(v, 0.8, 0.0);
+                f.charge_power_limit_w = p_chg;
+                let bound = m.max_regen_motor_torque(&f);
+                for wish in [f64::NAN, -5.0, 0.0, 1.0, 0.5 * bound, bound, 1.5 * bound + 1.0, 1e6] {
+                    let got = m.regen_motor_torque_up_to(&f, wish);
+                    let want = wish.min(bound);
+                    assert!(
+                        got.to_bits() == want.to_bits(),
+                        "v {v}, P {p_chg}, wish {wish}: {got} vs {want}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 9 * 6 * 8);
+        // No binding wish: the envelope comes back without a root search (the bound itself,
+        // at 20 m/s with the battery binding at full torque, needs one).
+        let mut f = m.rolling_frame(20.0, 0.8, 0.0);
+        f.charge_power_limit_w = 4e4;
+        let w_m = m.gear_ratio * f.omega_front;
+        assert_eq!(
+            m.motor.regen_torque_bound_for(w_m, 4e4, 1.0),
+            m.motor.max_regen_torque(w_m),
+            "a 1 N·m wish is far below the 40 kW limit"
+        );
+        assert!(m.motor.regen_torque_limit(w_m, 4e4, f64::INFINITY) < m.motor.max_regen_torque(w_m));
     }
 
     #[test]

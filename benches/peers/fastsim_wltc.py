@@ -32,6 +32,7 @@ import fastsim as fsim
 ROOT = Path(__file__).resolve().parents[2]
 G_BRAKEBLEND = 9.81  # m/s², brakeblend's `units::G`
 BOLT = "2020 Chevrolet Bolt EV thrml.yaml"
+ADAPTIVE_TOL = "1e-4"  # m/s, the adaptive plant step's tolerance (docs/performance.md)
 
 
 def wltc3b():
@@ -198,36 +199,46 @@ def main():
         print(f"  {k:32s} {val:.6g}")
 
     # Timings, alternating so both see the same load.
-    fs_inproc, fs_proc, bb = [], [], {"series": [], "nmpc": []}
-    rss = {"series": [], "nmpc": []}
+    # (label, strategy, extra arguments): the default fixed 1 ms step and the adaptive step.
+    variants = [
+        ("series", "series", []),
+        ("series, adaptive step", "series", ["--plant-step-tol", ADAPTIVE_TOL]),
+        ("nmpc", "nmpc", []),
+        ("nmpc, adaptive step", "nmpc", ["--plant-step-tol", ADAPTIVE_TOL]),
+    ]
+    fs_inproc, fs_proc = [], []
+    bb = {label: [] for label, _, _ in variants}
+    rss = {label: [] for label, _, _ in variants}
     for i in range(args.runs):
         fs_inproc.append(fastsim_run(t, v)[0])
         fs_proc.append(timed_process([sys.executable, "-c", FASTSIM_PROCESS])[0])
-        for strat in bb:
-            out = work / f"{strat}-{i}"
+        for k, (label, strat, extra) in enumerate(variants):
+            out = work / f"{k}-{i}"
             wall, peak = timed_process(
                 [args.brakeblend, "run", "--vehicle", str(work / "bolt_ev.toml"), "--strategy", strat,
-                 "--cycle", "wltc3b", "--no-figures", "--out", str(out)]
+                 "--cycle", "wltc3b", "--no-figures", "--out", str(out), *extra]
             )
-            bb[strat].append(wall)
-            rss[strat].append(peak)
+            bb[label].append(wall)
+            rss[label].append(peak)
     med = statistics.median
     f_in, f_pr = med(fs_inproc), med(fs_proc)
     print(f"\nTimes, median of {args.runs} runs (this machine, this load; read the ratios):")
     print(f"  FASTSim SimDrive construction + run, in process   {1e3 * f_in:9.1f} ms")
     print(f"  FASTSim whole process (python, import, load, run)  {1e3 * f_pr:9.1f} ms")
-    targets = {"series": 3.0, "nmpc": 5.0}
-    for strat, ts in bb.items():
+    print(f"  brakeblend run (whole process, summary + 100 Hz CSV; adaptive: --plant-step-tol {ADAPTIVE_TOL}):")
+    for label, strat, _ in variants:
+        ts = bb[label]
+        target = 3.0 if strat == "series" else 5.0
         r = med(ts) / f_in
-        ok = "meets" if r <= targets[strat] else "misses"
+        ok = "meets" if r <= target else "misses"
         print(
-            f"  brakeblend run --strategy {strat:6s} (whole process, summary + 100 Hz CSV) "
-            f"{1e3 * med(ts):9.1f} ms = {r:5.2f}x FASTSim's run ({ok} <= {targets[strat]:.0f}x); "
-            f"{med(ts) / f_pr:4.2f}x its whole process; {peak_text(rss[strat])}"
+            f"    {label:22s} {1e3 * med(ts):7.1f} ms = {r:5.2f}x FASTSim's run ({ok} <= {target:.0f}x); "
+            f"{med(ts) / f_pr:4.2f}x its whole process; {peak_text(rss[label])}"
         )
 
     # Energy agreement at the wheels.
-    s = json.load(open(work / "series-0" / "summary.json"))
+    s = json.load(open(work / "0-0" / "summary.json"))
+    s_adaptive = json.load(open(work / "1-0" / "summary.json"))
     e = s["energy_kj"]
     fs = {
         "aero": float(d["veh.state.energy_drag_joules"]) / 1e3,
@@ -255,6 +266,11 @@ def main():
         dif = 100 * (ours[k] - fs[k]) / fs[k]
         dtr = 100 * (fine[k] - coarse[k]) / coarse[k]
         print(f"  {k:8s} {ours[k]:11.1f} {fs[k]:10.1f} {dif:+7.2f}% | {coarse[k]:10.1f} {fine[k]:11.1f} {dtr:+7.2f}%")
+    ea = s_adaptive["energy_kj"]
+    print("  with the adaptive step: " + ", ".join(
+        f"{k} {ea[key]:.1f} ({100 * (ea[key] - e[key]) / e[key]:+.3f} % from the fixed step)"
+        for k, key in (("aero", "aero"), ("rolling", "rolling"), ("braking", "cycle_braking_demand"),
+                       ("E_reg", "regen_battery"), ("E_brk", "braking_total"))))
     print(f"  brakeblend's braking delivered at the wheels (E_brk): {e['braking_total']:.1f} kJ; "
           f"its tracking: speed RMSE {s['speed_rmse_kmh']:.4f} km/h")
     print("  A difference the trace's two integrals reproduce is the discretisation (FASTSim's 1 s")

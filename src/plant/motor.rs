@@ -312,6 +312,26 @@ impl Motor {
         }
     }
 
+    /// The battery-limited bound of [`Motor::regen_torque_limit`]`(speed, charge power,
+    /// ∞)` where it is below `wanted_nm`, else the envelope: so min(`wanted_nm`, this) is
+    /// min(`wanted_nm`, the bound) to the last bit, and the root search runs only when the
+    /// wish reaches the battery limit (not on every call, as with ∞). The search starts from
+    /// the envelope, as the bound's own does. For callers that take the lesser of a wish and
+    /// the bound (the strategies, the ECU, the supervisor): measured in docs/performance.md.
+    pub fn regen_torque_bound_for(&self, speed_radps: f64, charge_power_w: f64, wanted_nm: f64) -> f64 {
+        if wanted_nm.is_nan() || wanted_nm < 0.0 || !speed_radps.is_finite() {
+            return self.regen_torque_limit(speed_radps, charge_power_w, f64::INFINITY);
+        }
+        let env = self.max_regen_torque(speed_radps);
+        let probe = wanted_nm.min(env);
+        let p_min = -charge_power_w.max(0.0);
+        if probe > 0.0 && self.electrical_power(-probe, speed_radps) < p_min {
+            self.regen_torque_limit(speed_radps, charge_power_w, f64::INFINITY)
+        } else {
+            env
+        }
+    }
+
     /// The regenerative torque (≤ 0) whose electrical power is no lower than `p_min_w`
     /// (< 0, the most the battery accepts), in [−`t_env`, 0]; returns −`t_env` if that already
     /// satisfies the limit. Safeguarded Newton on P_e(T) − p_min, which is piecewise linear in

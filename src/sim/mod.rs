@@ -15,6 +15,7 @@
 
 pub mod demand;
 pub mod record;
+pub mod step_control;
 
 pub use crate::settings::{RoadSwitch, SimSettings, StopSpec, MAX_RECORDED_SAMPLES};
 
@@ -32,6 +33,7 @@ use crate::vehicle_model::VehicleModel;
 use demand::{CycleDriver, DemandSource, ScriptedStop};
 use record::{FaultTracker, StopTracker};
 pub use record::{Sample, SAMPLE_FIELDS};
+pub use step_control::{StepControl, Substep};
 
 /// What a run produces.
 #[derive(Debug, Clone)]
@@ -273,6 +275,11 @@ impl ClosedLoop {
         let mut sensors = Sensors::new(&settings.faults);
         let mut road_switch = settings.road_switch;
         let mut step_count: usize = 0;
+        // The adaptive step (`step_control`), or the fixed one; its accepted sub-steps.
+        let mut step_control = settings
+            .plant_step_tolerance_mps
+            .map(|tol| StepControl::new(&plant, tol, per_control));
+        let mut substeps: Vec<Substep> = Vec::with_capacity(2);
 
         for k in 0..n_control {
             let t = t_start + k as f64 * control_dt;
@@ -308,50 +315,90 @@ impl ClosedLoop {
                 }
             }
 
-            for _ in 0..per_control {
-                let kin_before = plant.kinetic_energy(&state);
-                let v_before = state.v_mps;
-                let x_before = state.position_m;
-                let o = plant.step(&mut state, &cmd, dt);
-                step_count += 1;
-                // Time from the step counter: no drift from summing dt.
-                state.time_s = t_start + step_count as f64 * dt;
-                let kin_after = plant.kinetic_energy(&state);
-                let slip_limit = plant.slip_limit();
-                metrics.plant_step(&o, &state, kin_before, kin_after, braking, slip_limit, dt);
-                braking_quality.plant_step(t_total, &state, &o, dt);
-                if braking {
-                    fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, &o, dt);
-                }
-                if let Some(st) = stop_tracker.as_mut() {
-                    st.plant_step(v_before, x_before, &state, &o, slip_limit, dt);
-                }
-                if let Some(sw) = road_switch {
-                    if state.v_mps <= sw.below_speed_mps {
-                        plant.set_road(sw.road);
-                        road_switch = None;
+            let mut units = 0;
+            while units < per_control {
+                match step_control.as_mut() {
+                    None => {
+                        let before = state;
+                        let out = plant.step(&mut state, &cmd, dt);
+                        substeps.clear();
+                        substeps.push(Substep {
+                            before,
+                            after: state,
+                            out,
+                            units: 1,
+                        });
+                    }
+                    Some(c) => {
+                        // Steps end on the control and the recording instants.
+                        let left_record = if settings.record {
+                            per_record - step_count % per_record
+                        } else {
+                            usize::MAX
+                        };
+                        c.advance(
+                            &plant,
+                            &mut state,
+                            &cmd,
+                            dt,
+                            (per_control - units).min(left_record),
+                            &mut substeps,
+                        );
                     }
                 }
-                if settings.record && step_count.is_multiple_of(per_record) {
-                    let sample = Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics);
-                    if let Some(sink) = sink.as_mut() {
-                        sink.push(&sample)?;
-                        if series.len() >= KEPT_SAMPLES_WITH_SINK {
-                            // Thin the kept copy to every other sample and keep half as often.
-                            let mut i = 0;
-                            series.retain(|_| {
-                                i += 1;
-                                i % 2 == 1
-                            });
-                            keep_stride *= 2;
-                        }
-                        if recorded.is_multiple_of(keep_stride) {
+                for sub in &substeps {
+                    let h = sub.units as f64 * dt;
+                    let o = sub.out;
+                    step_count += sub.units;
+                    units += sub.units;
+                    state = sub.after;
+                    // Time from the step counter: no drift from summing dt.
+                    state.time_s = t_start + step_count as f64 * dt;
+                    let kin_before = plant.kinetic_energy(&sub.before);
+                    let (v_before, x_before) = (sub.before.v_mps, sub.before.position_m);
+                    let kin_after = plant.kinetic_energy(&state);
+                    let slip_limit = plant.slip_limit();
+                    metrics.plant_step(&o, &state, kin_before, kin_after, braking, slip_limit, h);
+                    braking_quality.plant_step(t_total, &state, &o, h);
+                    if braking {
+                        fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, &o, h);
+                    }
+                    if let Some(st) = stop_tracker.as_mut() {
+                        st.plant_step(v_before, x_before, &state, &o, slip_limit, h);
+                    }
+                    if settings.record && step_count.is_multiple_of(per_record) {
+                        let sample = Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics);
+                        if let Some(sink) = sink.as_mut() {
+                            sink.push(&sample)?;
+                            if series.len() >= KEPT_SAMPLES_WITH_SINK {
+                                // Thin the kept copy to every other sample and keep half as often.
+                                let mut i = 0;
+                                series.retain(|_| {
+                                    i += 1;
+                                    i % 2 == 1
+                                });
+                                keep_stride *= 2;
+                            }
+                            if recorded.is_multiple_of(keep_stride) {
+                                series.push(sample);
+                            }
+                        } else {
                             series.push(sample);
                         }
-                    } else {
-                        series.push(sample);
+                        recorded += 1;
                     }
-                    recorded += 1;
+                    if let Some(sw) = road_switch {
+                        if state.v_mps <= sw.below_speed_mps {
+                            plant.set_road(sw.road);
+                            road_switch = None;
+                            if let Some(c) = step_control.as_mut() {
+                                c.set_road(&plant);
+                            }
+                            // A second half step was taken on the old road: dropped, and
+                            // taken again from here on the new one.
+                            break;
+                        }
+                    }
                 }
             }
             if stop_tracker.as_ref().is_some_and(|s| s.stopped()) {
@@ -392,6 +439,8 @@ impl ClosedLoop {
             timing: Timing {
                 wall_time_s: wall.elapsed().as_secs_f64(),
                 solve_time_us: strategy.solve_times(),
+                plant_steps: step_control.as_ref().map_or(step_count, |c| c.plant_steps),
+                plant_steps_rejected: step_control.as_ref().map_or(0, |c| c.rejected),
             },
         };
         let summary = metrics.finish(&plant, &state, context);

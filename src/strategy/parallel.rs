@@ -39,7 +39,7 @@ impl Strategy for Parallel {
     fn command(&mut self, input: &SensorFrame) -> BrakeCommand {
         let demand = input.demand_nm.max(0.0);
         let wanted = self.model.motor_for_wheel(self.share * demand);
-        let motor = wanted.min(self.model.max_regen_motor_torque(input));
+        let motor = self.model.regen_motor_torque_up_to(input, wanted);
         BrakeCommand {
             motor_torque_nm: -motor,
             friction_front_nm: self.model.friction_front((1.0 - self.share) * demand, 0.0),

@@ -48,7 +48,7 @@ impl Strategy for Series {
         let target = ((s_max + s1) / (s_max - thr)).clamp(0.0, 1.0);
         self.cutback = target.min(self.cutback + self.recovery_rate * input.dt_s);
         let wanted = self.model.motor_for_wheel(demand);
-        let motor = wanted.min(self.model.max_regen_motor_torque(input)) * self.cutback;
+        let motor = self.model.regen_motor_torque_up_to(input, wanted) * self.cutback;
         let regen_wheel = self.model.wheel_for_motor(motor);
         BrakeCommand {
             motor_torque_nm: -motor,
