@@ -46,6 +46,32 @@ const POW10: [f64; 23] = [
     1e21, 1e22,
 ];
 
+/// 10^(i − 17) for i = 0 ..= 25 (1e-17 to 1e8), as the nearest doubles.
+const DECADES: [f64; 26] = [
+    1e-17, 1e-16, 1e-15, 1e-14, 1e-13, 1e-12, 1e-11, 1e-10, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3, 1e-2, 1e-1, 1e0,
+    1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8,
+];
+
+/// ⌊log₁₀ a⌋ for a finite a > 0 in [1e-16, 1e7), by comparison with the decades (no
+/// logarithm); `None` outside. Where `round_significant`'s `log10().floor()` differs from it
+/// (a within a few ulps of a power of ten, where the logarithm rounds onto the integer), both
+/// round a to that power of ten at 7 digits, so the text is the same.
+fn decade(a: f64) -> Option<i32> {
+    if !(DECADES[1]..DECADES[24]).contains(&a) {
+        return None;
+    }
+    // Binary exponent × log₁₀2 (1233/4096), then at most one step either way.
+    let e2 = ((a.to_bits() >> 52) & 0x7ff) as i32 - 1023;
+    let mut e = (e2 * 1233) >> 12;
+    let idx = |e: i32| (e + 17) as usize;
+    if a >= DECADES[idx(e + 1)] {
+        e += 1;
+    } else if a < DECADES[idx(e)] {
+        e -= 1;
+    }
+    Some(e)
+}
+
 /// Appends the text of `x` rounded to 7 significant digits to `out`: the text `ryu` gives for
 /// [`round_significant`]`(x, 7)` ("0.0", "-0.0", "-12.5", "0.00001249551", "1.5e-7", "NaN", "inf").
 pub fn push_value(out: &mut Vec<u8>, x: f64) {
@@ -64,10 +90,16 @@ pub fn push_value(out: &mut Vec<u8>, x: f64) {
         return;
     }
     let a = x.abs();
-    // Decimal exponent e = ⌊log₁₀|x|⌋ and the scale 10^(6 − e), as `round_significant` has
-    // them. Exact scaling (then m/10^n is the double nearest the 7-digit decimal, whose
-    // shortest text is that decimal) needs 0 ≤ 6 − e ≤ 22; outside, the general path.
-    let n = DIGITS - 1 - a.log10().floor() as i32;
+    // Decimal exponent e = ⌊log₁₀|x|⌋ and the scale 10^(6 − e). Exact scaling (then m/10^n is
+    // the double nearest the 7-digit decimal, whose shortest text is that decimal) needs
+    // 0 ≤ 6 − e ≤ 22; outside, the general path.
+    let Some(e) = decade(a) else {
+        let r = round_significant(x, DIGITS);
+        let mut b = ryu::Buffer::new();
+        out.extend_from_slice(b.format(r).as_bytes());
+        return;
+    };
+    let n = DIGITS - 1 - e;
     if !(0..=22).contains(&n) {
         let r = round_significant(x, DIGITS);
         let mut b = ryu::Buffer::new();
@@ -152,6 +184,8 @@ pub fn csv_text(series: &[Sample]) -> Vec<u8> {
 const BATCH: usize = 2048;
 /// Batches in flight between the run and the writer thread (bounds the memory they take).
 const IN_FLIGHT: usize = 4;
+/// Bytes written between early syncs of the file to disk.
+const SYNC_EVERY_BYTES: usize = 4 << 20;
 
 type Batch = Vec<[f64; crate::sim::SAMPLE_FIELDS]>;
 
@@ -174,18 +208,41 @@ impl TimeseriesCsv {
         let path = dir.join("timeseries.csv");
         let tmp = dir.join(crate::output::temp_name("timeseries.csv", "tmp"));
         let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        // The file is synced to disk before it is renamed into place, as every output is
+        // (`output::write_atomic`). A 100 Hz WLTC series is 49 MB, and one sync at the end
+        // would wait for all of it: a third thread syncs what is written every
+        // `SYNC_EVERY_BYTES` while the run goes on, so the last sync finds little left. Its
+        // errors are not lost: the final `sync_all` reports any write-back error of the file.
+        let early = file.try_clone().map_err(|e| Error::io(&tmp, e))?;
+        let (nudge, nudged) = sync_channel::<()>(1);
+        std::thread::Builder::new()
+            .name("timeseries.csv sync".into())
+            .spawn(move || {
+                for () in nudged {
+                    let _ = early.sync_data();
+                }
+            })
+            .map_err(|e| Error::io(&tmp, e))?;
         let (sender, receiver) = sync_channel::<Batch>(IN_FLIGHT);
         let worker = std::thread::Builder::new()
             .name("timeseries.csv".into())
             .spawn(move || -> std::io::Result<()> {
                 let mut text = header();
+                let mut unsynced = 0;
                 for batch in receiver {
                     for values in &batch {
                         push_row(&mut text, values);
                     }
                     file.write_all(&text)?;
+                    unsynced += text.len();
                     text.clear();
+                    if unsynced >= SYNC_EVERY_BYTES {
+                        // Never waits: a sync still running takes this data along.
+                        let _ = nudge.try_send(());
+                        unsynced = 0;
+                    }
                 }
+                drop(nudge);
                 file.write_all(&text)?;
                 file.sync_all()
             })
@@ -265,6 +322,22 @@ impl Drop for TimeseriesCsv {
 mod tests {
     use super::*;
 
+    #[test]
+    fn the_decade_is_the_floor_of_the_logarithm() {
+        for e in -16..7 {
+            let p = 10f64.powi(e);
+            for x in [p, p * 1.5, p * 9.999, p * (1.0 + 1e-12)] {
+                assert_eq!(decade(x), Some(e), "{x:e}");
+            }
+            if e > -16 {
+                assert_eq!(decade(p * (1.0 - 1e-12)), Some(e - 1), "{:e}", p * (1.0 - 1e-12));
+            }
+        }
+        assert_eq!(decade(1e-17), None);
+        assert_eq!(decade(1e7), None);
+        assert_eq!(decade(f64::MIN_POSITIVE), None);
+    }
+
     /// The `csv` crate's text for x rounded to 7 digits: what the file held before this
     /// module, and what a user's CSV reader must get back.
     fn reference(x: f64) -> String {
@@ -317,8 +390,16 @@ mod tests {
                 let sign = if seed & 1 == 0 { 1.0 } else { -1.0 };
                 cases.push(sign * (1.0 + 9.0 * u) * 10f64.powi(e));
             }
-            // Values just below a power of ten round up across it.
-            cases.push(10f64.powi(e) * (1.0 - 1e-9));
+            // Values just below a power of ten round up across it; the doubles next to it
+            // are where a logarithm rounds onto the integer.
+            let p = 10f64.powi(e);
+            cases.push(p * (1.0 - 1e-9));
+            for k in 1..4u64 {
+                cases.push(f64::from_bits(p.to_bits() - k));
+                cases.push(f64::from_bits(p.to_bits() + k));
+            }
+            cases.push(p * (1.0 - 4.9e-8));
+            cases.push(p * (1.0 - 5.1e-8));
         }
         for x in cases {
             assert_eq!(text(x), reference(x), "x = {x:e}");
