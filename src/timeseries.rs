@@ -216,7 +216,7 @@ impl TimeseriesCsv {
         let early = file.try_clone().map_err(|e| Error::io(&tmp, e))?;
         let (nudge, nudged) = sync_channel::<()>(1);
         std::thread::Builder::new()
-            .name("timeseries.csv sync".into())
+            .name("csv sync".into())
             .spawn(move || {
                 for () in nudged {
                     let _ = early.sync_data();

@@ -317,18 +317,9 @@ impl ClosedLoop {
 
             let mut units = 0;
             while units < per_control {
-                match step_control.as_mut() {
-                    None => {
-                        let before = state;
-                        let out = plant.step(&mut state, &cmd, dt);
-                        substeps.clear();
-                        substeps.push(Substep {
-                            before,
-                            after: state,
-                            out,
-                            units: 1,
-                        });
-                    }
+                // The fixed step (taken below, in place) or the adaptive step's sub-steps.
+                let count = match step_control.as_mut() {
+                    None => 1,
                     Some(c) => {
                         // Steps end on the control and the recording instants.
                         let left_record = if settings.record {
@@ -344,30 +335,41 @@ impl ClosedLoop {
                             (per_control - units).min(left_record),
                             &mut substeps,
                         );
+                        substeps.len()
                     }
-                }
-                for sub in &substeps {
-                    let h = sub.units as f64 * dt;
-                    let o = sub.out;
-                    step_count += sub.units;
-                    units += sub.units;
-                    state = sub.after;
+                };
+                let mut taken = substeps.iter();
+                for _ in 0..count {
+                    let fixed;
+                    let (sub_units, o, kin_before, v_before, x_before) = match taken.next() {
+                        Some(sub) if step_control.is_some() => {
+                            state = sub.after;
+                            let b = &sub.before;
+                            (sub.units, &sub.out, plant.kinetic_energy(b), b.v_mps, b.position_m)
+                        }
+                        _ => {
+                            let (kin, v, x) = (plant.kinetic_energy(&state), state.v_mps, state.position_m);
+                            fixed = plant.step(&mut state, &cmd, dt);
+                            (1, &fixed, kin, v, x)
+                        }
+                    };
+                    let h = sub_units as f64 * dt;
+                    step_count += sub_units;
+                    units += sub_units;
                     // Time from the step counter: no drift from summing dt.
                     state.time_s = t_start + step_count as f64 * dt;
-                    let kin_before = plant.kinetic_energy(&sub.before);
-                    let (v_before, x_before) = (sub.before.v_mps, sub.before.position_m);
                     let kin_after = plant.kinetic_energy(&state);
                     let slip_limit = plant.slip_limit();
-                    metrics.plant_step(&o, &state, kin_before, kin_after, braking, slip_limit, h);
-                    braking_quality.plant_step(t_total, &state, &o, h);
+                    metrics.plant_step(o, &state, kin_before, kin_after, braking, slip_limit, h);
+                    braking_quality.plant_step(t_total, &state, o, h);
                     if braking {
-                        fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, &o, h);
+                        fault_tracker.plant_step(t_total, state.time_s - t_start, state.v_mps, o, h);
                     }
                     if let Some(st) = stop_tracker.as_mut() {
-                        st.plant_step(v_before, x_before, &state, &o, slip_limit, h);
+                        st.plant_step(v_before, x_before, &state, o, slip_limit, h);
                     }
                     if settings.record && step_count.is_multiple_of(per_record) {
-                        let sample = Sample::new(&state, &o, &cmd, d.target_mps, t_total, &metrics);
+                        let sample = Sample::new(&state, o, &cmd, d.target_mps, t_total, &metrics);
                         if let Some(sink) = sink.as_mut() {
                             sink.push(&sample)?;
                             if series.len() >= KEPT_SAMPLES_WITH_SINK {
