@@ -31,6 +31,9 @@ pub struct AbsAxle {
     pub cap_nm: f64,
     /// Slip velocity R·ω − v at the previous step, m/s (for u̇).
     pub last_slip_velocity: Option<f64>,
+    /// Length of the previous step, s: u̇ is the change of u over it (the adaptive plant step
+    /// changes the length from one step to the next; 0 before the first step).
+    pub last_step_s: f64,
 }
 
 /// ABS thresholds and rates (from [`Brakes`]).
@@ -84,8 +87,10 @@ impl Abs {
         hydraulic_nm: f64,
         dt: f64,
     ) -> f64 {
-        let rate = axle.last_slip_velocity.map_or(0.0, |u0| (slip_velocity - u0) / dt);
+        let since = if axle.last_step_s > 0.0 { axle.last_step_s } else { dt };
+        let rate = axle.last_slip_velocity.map_or(0.0, |u0| (slip_velocity - u0) / since);
         axle.last_slip_velocity = Some(slip_velocity);
+        axle.last_step_s = dt;
         if !self.enabled || v < self.min_speed_mps {
             axle.active = false;
             axle.releasing = false;
@@ -141,12 +146,31 @@ mod tests {
             releasing: true,
             cap_nm: 500.0,
             last_slip_velocity: Some(-2.0),
+            last_step_s: 1e-3,
         };
         let depth = 0.5 * (a.min_slip + a.release_slip);
         a.step(&mut ax, 0, -depth, -2.0, 20.0, 1500.0, 1e-3);
         assert!(ax.releasing, "u̇ = 0: still releasing");
         a.step(&mut ax, 0, -depth, -1.9, 20.0, 1500.0, 1e-3);
         assert!(!ax.releasing, "u̇ > 0 below the release slip: re-apply");
+    }
+
+    /// u̇ is the change of u over the previous step's length, which the adaptive plant step
+    /// varies: past min_slip, u falls at half the release threshold over a 5 ms step and the
+    /// next step is 1 ms long (over 1 ms the same fall would read as 2.5 times the threshold).
+    #[test]
+    fn the_slip_velocity_rate_is_over_the_previous_steps_length() {
+        let a = abs();
+        let depth = 0.5 * (a.min_slip + a.release_slip);
+        let fall = 0.5 * a.wheel_decel_mps2 * 5e-3;
+        let mut ax = AbsAxle::default();
+        assert_eq!(a.step(&mut ax, 0, -depth, -2.0, 20.0, 1500.0, 5e-3), 1500.0);
+        assert_eq!(a.step(&mut ax, 0, -depth, -2.0 - fall, 20.0, 1500.0, 1e-3), 1500.0);
+        assert!(!ax.active, "no peak passed");
+        // Twice the threshold over the next 1 ms: released.
+        let u = -2.0 - fall - 2.0 * a.wheel_decel_mps2 * 1e-3;
+        a.step(&mut ax, 0, -depth, u, 20.0, 1500.0, 1e-3);
+        assert!(ax.active && ax.releasing);
     }
 
     #[test]
