@@ -15,6 +15,7 @@ use crate::optimizer::{NmpcSettings, PredictionScheme};
 use crate::output::OutputDir;
 use crate::provenance::RunInputs;
 use crate::scenario::{self, Scenario};
+use crate::settings::TimeseriesFormat;
 use crate::sim::{run_cycle, ClosedLoop, RunOutput, SampleSink, SimSettings, StopSpec};
 use crate::strategy::{StrategyKind, StrategySpec};
 use crate::{html, report};
@@ -152,6 +153,10 @@ struct CommonArgs {
     /// Time-series recording rate, Hz.
     #[arg(long, default_value_t = 100.0, value_name = "HZ")]
     record_hz: f64,
+    /// The time series's file: `csv` (timeseries.csv, 7 significant digits) or `parquet`
+    /// (timeseries.parquet, exact doubles, one column per field; pandas and polars read it).
+    #[arg(long, value_enum, default_value_t = TimeseriesFormat::Csv, value_name = "FORMAT")]
+    timeseries_format: TimeseriesFormat,
     /// Skip the PNG figures.
     #[arg(long)]
     no_figures: bool,
@@ -311,6 +316,7 @@ fn settings(c: &CommonArgs) -> Result<SimSettings> {
         plant_dt_s: c.plant_dt,
         plant_step_tolerance_mps: c.plant_step_tol,
         record_dt_s: 1.0 / c.record_hz,
+        timeseries_format: c.timeseries_format,
         soc0: c.soc0.unwrap_or(0.8),
         road: c.road.unwrap_or(Road::Dry),
         ..SimSettings::default()
@@ -404,11 +410,15 @@ impl Job {
         }
     }
 
-    /// Runs the job; a recorded run streams its time series into `dir/timeseries.csv`.
+    /// Runs the job; a recorded run streams its time series into `dir/timeseries.csv` (or
+    /// `.parquet`).
     fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec, dir: &Path) -> Result<RunOutput> {
         let sink = || -> Result<Option<Box<dyn SampleSink>>> {
             Ok(if settings.record {
-                Some(Box::new(report::TimeseriesCsv::create(dir)?))
+                Some(Box::new(crate::timeseries::TimeseriesFile::create_as(
+                    dir,
+                    settings.timeseries_format,
+                )?))
             } else {
                 None
             })

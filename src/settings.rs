@@ -31,12 +31,37 @@ pub struct SimSettings {
     pub driver: DriverGains,
     /// Keep the time series (off for benchmarks and sweeps that need only the summary).
     pub record: bool,
+    /// The file the CLI streams the time series into.
+    pub timeseries_format: TimeseriesFormat,
     /// Optional change of road during the run (a μ-jump).
     pub road_switch: Option<RoadSwitch>,
     /// Injected faults (issue 5), by onset time since the start of the run.
     pub faults: Vec<Fault>,
     /// Files and command line to record in the summary's provenance (the CLI fills them).
     pub inputs: RunInputs,
+}
+
+/// The file the CLI streams a run's time series into ([`crate::timeseries`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+pub enum TimeseriesFormat {
+    /// `timeseries.csv`: every value to 7 significant digits (the default).
+    #[default]
+    Csv,
+    /// `timeseries.parquet`: every value as the exact double, one column per field, plain
+    /// encoding, uncompressed (pandas, polars and Arrow read it directly).
+    Parquet,
+}
+
+impl TimeseriesFormat {
+    /// The file's name.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            TimeseriesFormat::Csv => "timeseries.csv",
+            TimeseriesFormat::Parquet => "timeseries.parquet",
+        }
+    }
 }
 
 /// A road change once the car slows below a speed (e.g. dry → ice halfway through a stop).
@@ -62,6 +87,7 @@ impl Default for SimSettings {
             road: Road::Dry,
             driver: DriverGains::default(),
             record: true,
+            timeseries_format: TimeseriesFormat::Csv,
             road_switch: None,
             faults: Vec::new(),
             inputs: RunInputs::default(),

@@ -1,22 +1,25 @@
-//! `timeseries.csv`: the recorded [`Sample`]s as CSV text, every value to 7 significant
-//! digits, and the writer that streams it to disk while a run goes.
+//! The recorded [`Sample`]s as a file: `timeseries.csv` (every value to 7 significant digits,
+//! the default) or `timeseries.parquet` (`--timeseries-format parquet`: the exact doubles, one
+//! column per field), and the writer that streams it to disk while a run goes.
 //!
-//! The text of each value is the one the `csv` crate (through `ryu`) writes for
+//! The CSV text of each value is the one the `csv` crate (through `ryu`) writes for
 //! [`round_significant`]`(x, 7)`: the shortest decimal that reads back as that number. It is
 //! produced here without either: the 7-digit mantissa is an integer, written digit by digit,
 //! which is several times faster than rounding in floating point and formatting the rounded
 //! number again (the file holds 35 numbers per sample, 6.3 million for a WLTC run at 100 Hz).
 //! A unit test holds the text equal to the `csv` crate's over the whole range of doubles.
 //!
-//! [`TimeseriesCsv`] formats and writes on a thread of its own, so on a machine with a second
-//! core the file costs the simulation little more than handing over the samples.
+//! [`TimeseriesFile`] formats and writes on a thread of its own, so on a machine with a second
+//! core the file costs the simulation little more than handing over the samples; a third
+//! thread syncs the file to disk as it grows.
 
 use crate::error::{Error, Result};
 use crate::output::create_dir;
+use crate::settings::TimeseriesFormat;
 use crate::sim::{Sample, SampleSink};
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{sync_channel, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender};
 use std::thread::JoinHandle;
 
 /// `x` rounded to `digits` (1 ..= 17) significant digits (so the shortest round-trip text is
@@ -189,11 +192,142 @@ const SYNC_EVERY_BYTES: usize = 4 << 20;
 
 type Batch = Vec<[f64; crate::sim::SAMPLE_FIELDS]>;
 
-/// `DIR/timeseries.csv` written sample by sample as a run goes (a [`SampleSink`]): formatted
-/// and written on a thread of its own into a temporary file that [`SampleSink::finish`] syncs
-/// and renames into place, so a long run holds only a thinned copy in memory and a failed or
-/// killed one leaves no complete-looking file.
-pub struct TimeseriesCsv {
+/// A file being written by a writer thread, synced to disk as it grows: it is synced before
+/// it is renamed into place, as every output is (`output::write_atomic`), and a 100 Hz WLTC
+/// series is 49 MB of CSV; one sync at the end would wait for all of it. A thread of its own
+/// syncs what is written every [`SYNC_EVERY_BYTES`] while the run goes on, so the last sync
+/// finds little left. Its errors are not lost: the final `sync_all` reports any write-back
+/// error of the file.
+struct SyncingFile {
+    file: std::fs::File,
+    nudge: SyncSender<()>,
+    unsynced: usize,
+}
+
+impl SyncingFile {
+    fn new(file: std::fs::File) -> std::io::Result<Self> {
+        let early = file.try_clone()?;
+        let (nudge, nudged) = sync_channel::<()>(1);
+        std::thread::Builder::new().name("series sync".into()).spawn(move || {
+            for () in nudged {
+                let _ = early.sync_data();
+            }
+        })?;
+        Ok(Self {
+            file,
+            nudge,
+            unsynced: 0,
+        })
+    }
+
+    /// The last sync: the whole file is on disk when it returns.
+    fn finish(mut self) -> std::io::Result<()> {
+        self.file.flush()?;
+        self.file.sync_all()
+    }
+}
+
+impl Write for SyncingFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.unsynced += n;
+        if self.unsynced >= SYNC_EVERY_BYTES {
+            // Never waits: a sync still running takes this data along.
+            let _ = self.nudge.try_send(());
+            self.unsynced = 0;
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.file.flush()
+    }
+}
+
+/// The CSV writer thread's work: the header, then each batch's lines.
+fn write_csv(receiver: Receiver<Batch>, mut file: SyncingFile) -> std::io::Result<()> {
+    let mut text = header();
+    for batch in receiver {
+        for values in &batch {
+            push_row(&mut text, values);
+        }
+        file.write_all(&text)?;
+        text.clear();
+    }
+    file.write_all(&text)?;
+    file.finish()
+}
+
+/// Rows per Parquet row group (each column chunk 128 KiB of doubles).
+const ROW_GROUP: usize = 16_384;
+
+/// The Parquet schema: one required DOUBLE column per [`Sample`] field, in its order.
+pub fn parquet_schema() -> String {
+    let cols: Vec<String> = Sample::FIELDS
+        .iter()
+        .map(|f| format!("  REQUIRED DOUBLE {f};"))
+        .collect();
+    format!("message timeseries {{\n{}\n}}", cols.join("\n"))
+}
+
+/// The Parquet writer thread's work: the samples gathered column by column, a row group per
+/// [`ROW_GROUP`] rows, plain encoding, no dictionary, no compression, column-chunk statistics.
+fn write_parquet(receiver: Receiver<Batch>, file: SyncingFile) -> std::io::Result<()> {
+    use parquet::basic::Encoding;
+    use parquet::data_type::DoubleType;
+    use parquet::file::properties::{EnabledStatistics, WriterProperties};
+    use parquet::file::writer::SerializedFileWriter;
+    use parquet::schema::parser::parse_message_type;
+    use std::sync::Arc;
+    let pq = |e: parquet::errors::ParquetError| std::io::Error::other(e.to_string());
+    let schema = Arc::new(parse_message_type(&parquet_schema()).map_err(pq)?);
+    let props = Arc::new(
+        WriterProperties::builder()
+            .set_dictionary_enabled(false)
+            .set_encoding(Encoding::PLAIN)
+            .set_statistics_enabled(EnabledStatistics::Chunk)
+            .set_created_by(format!("brakeblend {}", env!("CARGO_PKG_VERSION")))
+            .build(),
+    );
+    let mut writer = SerializedFileWriter::new(file, schema, props).map_err(pq)?;
+    let mut columns: Vec<Vec<f64>> = (0..crate::sim::SAMPLE_FIELDS)
+        .map(|_| Vec::with_capacity(ROW_GROUP))
+        .collect();
+    let flush = |writer: &mut SerializedFileWriter<SyncingFile>, columns: &mut [Vec<f64>]| {
+        let mut group = writer.next_row_group().map_err(pq)?;
+        for column in columns.iter_mut() {
+            let mut w = group
+                .next_column()
+                .map_err(pq)?
+                .ok_or_else(|| std::io::Error::other("parquet: fewer columns than fields"))?;
+            w.typed::<DoubleType>().write_batch(column, None, None).map_err(pq)?;
+            w.close().map_err(pq)?;
+            column.clear();
+        }
+        group.close().map_err(pq)?;
+        Ok::<(), std::io::Error>(())
+    };
+    for batch in receiver {
+        for values in &batch {
+            for (column, x) in columns.iter_mut().zip(values) {
+                column.push(*x);
+            }
+            if columns[0].len() >= ROW_GROUP {
+                flush(&mut writer, &mut columns)?;
+            }
+        }
+    }
+    if !columns[0].is_empty() {
+        flush(&mut writer, &mut columns)?;
+    }
+    writer.into_inner().map_err(pq)?.finish()
+}
+
+/// `DIR/timeseries.csv` or `DIR/timeseries.parquet` written sample by sample as a run goes (a
+/// [`SampleSink`]): formatted and written on a thread of its own into a temporary file that
+/// [`SampleSink::finish`] syncs and renames into place, so a long run holds only a thinned copy
+/// in memory and a failed or killed one leaves no complete-looking file.
+pub struct TimeseriesFile {
     tmp: PathBuf,
     path: PathBuf,
     batch: Batch,
@@ -201,50 +335,30 @@ pub struct TimeseriesCsv {
     worker: Option<JoinHandle<std::io::Result<()>>>,
 }
 
-impl TimeseriesCsv {
+/// The CSV time series's sink (the default format).
+pub type TimeseriesCsv = TimeseriesFile;
+
+impl TimeseriesFile {
     /// Starts `dir/timeseries.csv` (creating `dir`).
     pub fn create(dir: &Path) -> Result<Self> {
+        Self::create_as(dir, TimeseriesFormat::Csv)
+    }
+
+    /// Starts the time series in `format` in `dir` (creating `dir`).
+    pub fn create_as(dir: &Path, format: TimeseriesFormat) -> Result<Self> {
         create_dir(dir)?;
-        let path = dir.join("timeseries.csv");
-        let tmp = dir.join(crate::output::temp_name("timeseries.csv", "tmp"));
-        let mut file = std::fs::File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        // The file is synced to disk before it is renamed into place, as every output is
-        // (`output::write_atomic`). A 100 Hz WLTC series is 49 MB, and one sync at the end
-        // would wait for all of it: a third thread syncs what is written every
-        // `SYNC_EVERY_BYTES` while the run goes on, so the last sync finds little left. Its
-        // errors are not lost: the final `sync_all` reports any write-back error of the file.
-        let early = file.try_clone().map_err(|e| Error::io(&tmp, e))?;
-        let (nudge, nudged) = sync_channel::<()>(1);
-        std::thread::Builder::new()
-            .name("csv sync".into())
-            .spawn(move || {
-                for () in nudged {
-                    let _ = early.sync_data();
-                }
-            })
+        let name = format.file_name();
+        let path = dir.join(name);
+        let tmp = dir.join(crate::output::temp_name(name, "tmp"));
+        let file = std::fs::File::create(&tmp)
+            .and_then(SyncingFile::new)
             .map_err(|e| Error::io(&tmp, e))?;
         let (sender, receiver) = sync_channel::<Batch>(IN_FLIGHT);
         let worker = std::thread::Builder::new()
-            .name("timeseries.csv".into())
-            .spawn(move || -> std::io::Result<()> {
-                let mut text = header();
-                let mut unsynced = 0;
-                for batch in receiver {
-                    for values in &batch {
-                        push_row(&mut text, values);
-                    }
-                    file.write_all(&text)?;
-                    unsynced += text.len();
-                    text.clear();
-                    if unsynced >= SYNC_EVERY_BYTES {
-                        // Never waits: a sync still running takes this data along.
-                        let _ = nudge.try_send(());
-                        unsynced = 0;
-                    }
-                }
-                drop(nudge);
-                file.write_all(&text)?;
-                file.sync_all()
+            .name(name.into())
+            .spawn(move || match format {
+                TimeseriesFormat::Csv => write_csv(receiver, file),
+                TimeseriesFormat::Parquet => write_parquet(receiver, file),
             })
             .map_err(|e| Error::io(&tmp, e))?;
         Ok(Self {
@@ -284,10 +398,13 @@ impl TimeseriesCsv {
     }
 }
 
-impl SampleSink for TimeseriesCsv {
+impl SampleSink for TimeseriesFile {
     fn push(&mut self, sample: &Sample) -> Result<()> {
         if self.worker.is_none() {
-            return Err(Error::Usage("timeseries.csv: a sample pushed after finish".into()));
+            return Err(Error::Usage(format!(
+                "{}: a sample pushed after finish",
+                self.path.display()
+            )));
         }
         self.batch.push(sample.values());
         if self.batch.len() >= BATCH {
@@ -308,7 +425,7 @@ impl SampleSink for TimeseriesCsv {
     }
 }
 
-impl Drop for TimeseriesCsv {
+impl Drop for TimeseriesFile {
     /// A run that failed: the thread is stopped and its partial file removed.
     fn drop(&mut self) {
         if self.worker.is_some() {
@@ -404,6 +521,64 @@ mod tests {
         for x in cases {
             assert_eq!(text(x), reference(x), "x = {x:e}");
         }
+    }
+
+    /// timeseries.parquet holds every sample's exact doubles (bits compared, -0.0 and tiny
+    /// values included) under the field names, over several row groups; a sink dropped
+    /// unfinished leaves neither the file nor its temporary.
+    #[test]
+    fn the_parquet_file_reads_back_bit_for_bit() {
+        use parquet::file::reader::{FileReader, SerializedFileReader};
+        use parquet::record::Field;
+        let dir = tempfile::tempdir().unwrap();
+        let n = ROW_GROUP + 1000;
+        let samples: Vec<Sample> = (0..n)
+            .map(|i| {
+                let mut v = Sample::FIELDS.map(|_| 0.0);
+                for (j, x) in v.iter_mut().enumerate() {
+                    *x = (i as f64 * 0.37 + j as f64).sin() * 10f64.powi(j as i32 % 9 - 4);
+                }
+                v[1] = -0.0;
+                v[2] = 1e-300 * i as f64;
+                Sample::from_values(&v)
+            })
+            .collect();
+        let mut sink = TimeseriesFile::create_as(dir.path(), TimeseriesFormat::Parquet).unwrap();
+        for s in &samples {
+            sink.push(s).unwrap();
+        }
+        sink.finish().unwrap();
+        let file = std::fs::File::open(dir.path().join("timeseries.parquet")).unwrap();
+        let reader = SerializedFileReader::new(file).unwrap();
+        let meta = reader.metadata();
+        assert_eq!(meta.file_metadata().num_rows() as usize, n);
+        assert_eq!(meta.num_row_groups(), 2);
+        let names: Vec<String> = meta
+            .file_metadata()
+            .schema_descr()
+            .columns()
+            .iter()
+            .map(|c| c.name().to_string())
+            .collect();
+        assert_eq!(names, Sample::FIELDS.map(String::from).to_vec());
+        let mut rows = 0;
+        for (i, row) in reader.get_row_iter(None).unwrap().enumerate() {
+            let want = samples[i].values();
+            for (j, (_, field)) in row.unwrap().get_column_iter().enumerate() {
+                let Field::Double(x) = field else {
+                    panic!("column {j}: {field:?}")
+                };
+                assert_eq!(x.to_bits(), want[j].to_bits(), "row {i}, column {}", Sample::FIELDS[j]);
+            }
+            rows += 1;
+        }
+        assert_eq!(rows, n);
+        // Dropped before finish: nothing left behind.
+        let other = tempfile::tempdir().unwrap();
+        let mut sink = TimeseriesFile::create_as(other.path(), TimeseriesFormat::Parquet).unwrap();
+        sink.push(&samples[0]).unwrap();
+        drop(sink);
+        assert_eq!(std::fs::read_dir(other.path()).unwrap().count(), 0);
     }
 
     #[test]

@@ -473,3 +473,45 @@ fn check_args_validates_a_command_line_without_running_it() {
     assert!(err(&["bench", "--runs", "0"]).contains("--runs"));
     assert!(err(&["fly"]).contains("fly"));
 }
+
+/// `--timeseries-format parquet` writes timeseries.parquet (and no CSV) beside the summary;
+/// the adaptive step's tolerance outside (0, 1] m/s is refused naming the value.
+#[test]
+fn the_parquet_series_and_the_adaptive_step_from_the_command_line() {
+    let d = tempfile::tempdir().unwrap();
+    let cycle = write(d.path(), "c.csv", "time_s,speed_kmh\n0,0\n10,40\n20,0\n");
+    let out = d.path().join("run");
+    let o = bb(&[
+        "run",
+        "--cycle",
+        &cycle,
+        "--no-figures",
+        "--timeseries-format",
+        "parquet",
+        "--plant-step-tol",
+        "1e-4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.contains(&"timeseries.parquet".to_string()), "{names:?}");
+    assert!(!names.contains(&"timeseries.csv".to_string()), "{names:?}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"plant_step_tolerance_mps\": 0.0001"), "{summary}");
+    fails_with(
+        &[
+            "run",
+            "--cycle",
+            &cycle,
+            "--plant-step-tol",
+            "0",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["tolerance", "0"],
+    );
+}
