@@ -181,3 +181,22 @@ fn a_tolerance_outside_its_range_is_refused() {
         assert!(e.contains("tolerance"), "{e}");
     }
 }
+
+/// With a 50 ms control period the adaptive step still never exceeds the plant's largest step
+/// (10 ms): on a cruise, 3 plant steps (a trial of 10 ms in two halves) per 10 ms at most.
+#[test]
+fn a_long_control_period_does_not_stretch_the_step_beyond_the_plants_largest() {
+    let car = VehicleConfig::default();
+    let cycle = Cycle::new("cruise", vec![0.0, 60.0], vec![15.0, 15.0]).unwrap();
+    let settings = SimSettings {
+        plant_step_tolerance_mps: Some(1.0),
+        control_dt_s: 0.05,
+        record: false,
+        ..SimSettings::default()
+    };
+    let mut s = StrategyKind::Series.build(&VehicleModel::new(&car, Road::Dry).unwrap());
+    let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
+    // 60 s in 10 ms steps, each a trial of one whole and two half steps: 18 000.
+    assert!(out.timing.plant_steps >= 18_000, "{} plant steps: steps beyond 10 ms", out.timing.plant_steps);
+    assert!(out.timing.plant_steps <= 18_500, "{}", out.timing.plant_steps);
+}
