@@ -197,6 +197,10 @@ fn a_long_control_period_does_not_stretch_the_step_beyond_the_plants_largest() {
     let mut s = StrategyKind::Series.build(&VehicleModel::new(&car, Road::Dry).unwrap());
     let out = run_cycle(&car, &cycle, s.as_mut(), &settings).unwrap().summary;
     // 60 s in 10 ms steps, each a trial of one whole and two half steps: 18 000.
-    assert!(out.timing.plant_steps >= 18_000, "{} plant steps: steps beyond 10 ms", out.timing.plant_steps);
+    assert!(
+        out.timing.plant_steps >= 18_000,
+        "{} plant steps: steps beyond 10 ms",
+        out.timing.plant_steps
+    );
     assert!(out.timing.plant_steps <= 18_500, "{}", out.timing.plant_steps);
 }

@@ -276,13 +276,11 @@ impl ClosedLoop {
         let mut road_switch = settings.road_switch;
         let mut step_count: usize = 0;
         // The adaptive step (`step_control`), or the fixed one; its accepted sub-steps.
-        let mut step_control = settings
-            .plant_step_tolerance_mps
-            .map(|tol| {
-                // At most the control period, and never beyond the plant's largest step.
-                let most = ((crate::plant::MAX_PLANT_STEP_S / dt) * (1.0 + 1e-9)).floor() as usize;
-                StepControl::new(&plant, tol, per_control.min(most.max(1)))
-            });
+        let mut step_control = settings.plant_step_tolerance_mps.map(|tol| {
+            // At most the control period, and never beyond the plant's largest step.
+            let most = ((crate::plant::MAX_PLANT_STEP_S / dt) * (1.0 + 1e-9)).floor() as usize;
+            StepControl::new(&plant, tol, per_control.min(most.max(1)))
+        });
         let mut substeps: Vec<Substep> = Vec::with_capacity(2);
 
         for k in 0..n_control {
