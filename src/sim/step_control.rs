@@ -13,7 +13,8 @@
 //!   err = max(|Δv|, R_t·|Δω₁|, R_t·|Δω₂|)   (m/s),
 //!
 //! and the two half steps are kept if err ≤ tol, else H is halved and the trial repeated. H
-//! doubles after a step with err < tol/4, up to the control period.
+//! doubles after a step with err < tol/4, up to the control period and the plant's largest
+//! step ([`crate::plant::MAX_PLANT_STEP_S`]).
 //!
 //! Fine steps are forced (one unit, no trial) where the error estimate does not see what
 //! matters:
@@ -87,8 +88,8 @@ impl StepControl {
         self.fine_slip
     }
 
-    /// Whether state `s` (with outputs `o` of the step that reached it, if any) needs the fine
-    /// step.
+    /// Whether state `s` needs the fine step (ABS acting, or a slip at or above the fine-step
+    /// slip).
     fn needs_fine(&self, plant: &Plant, s: &PlantState) -> bool {
         if s.abs[0].active || s.abs[1].active {
             return true;
