@@ -350,17 +350,20 @@ impl TimeseriesFile {
         let name = format.file_name();
         let path = dir.join(name);
         let tmp = dir.join(crate::output::temp_name(name, "tmp"));
-        let file = std::fs::File::create(&tmp)
-            .and_then(SyncingFile::new)
-            .map_err(|e| Error::io(&tmp, e))?;
         let (sender, receiver) = sync_channel::<Batch>(IN_FLIGHT);
-        let worker = std::thread::Builder::new()
-            .name(name.into())
-            .spawn(move || match format {
-                TimeseriesFormat::Csv => write_csv(receiver, file),
-                TimeseriesFormat::Parquet => write_parquet(receiver, file),
-            })
-            .map_err(|e| Error::io(&tmp, e))?;
+        let started = std::fs::File::create(&tmp).and_then(SyncingFile::new).and_then(|file| {
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn(move || match format {
+                    TimeseriesFormat::Csv => write_csv(receiver, file),
+                    TimeseriesFormat::Parquet => write_parquet(receiver, file),
+                })
+        });
+        let worker = started.map_err(|e| {
+            // Nothing half-made stays behind.
+            let _ = std::fs::remove_file(&tmp);
+            Error::io(&tmp, e)
+        })?;
         Ok(Self {
             tmp,
             path,
