@@ -412,24 +412,38 @@ proptest! {
         let mut s = p.rolling_state(v0, 0.5);
         let dt = 1e-3;
         let mut o = p.step(&mut s, &ActuatorCommand::default(), dt);
-        for _ in 1..4000 {
+        let mut at_3s = o;
+        for k in 1..4000 {
             o = p.step(&mut s, &ActuatorCommand::default(), dt);
+            if k == 2999 {
+                at_3s = o;
+            }
         }
         let r = car.wheels.tire_radius_m;
         let (jw, i_t) = (car.wheels.wheel_inertia_kgm2, car.driveline.gear_ratio);
         let axles = [2.0 * jw + car.driveline.rotor_inertia_kgm2 * i_t * i_t, 2.0 * jw];
-        for (i, j) in axles.into_iter().enumerate() {
+        let static_slip = |i: usize, j: f64, o: &brakeblend::plant::StepOutputs| {
             let mu_needed = -j * o.accel_mps2 / (r * r * o.normal_force_n[i]);
-            prop_assert!(mu_needed > 0.0, "the car decelerates: {}", o.accel_mps2);
             let (mut lo, mut hi) = (0.0, 0.2);
             for _ in 0..100 {
                 let m = 0.5 * (lo + hi);
                 if p.tire.mu(m) < mu_needed { lo = m } else { hi = m }
             }
-            let s_static = 0.5 * (lo + hi);
+            (mu_needed, 0.5 * (lo + hi))
+        };
+        for (i, j) in axles.into_iter().enumerate() {
+            let (mu_needed, s_static) = static_slip(i, j, &o);
+            prop_assert!(mu_needed > 0.0, "the car decelerates: {}", o.accel_mps2);
+            // The slip follows the static value with its time constant τ = J·v/(R²·F_z·μ'(s)),
+            // which is long on ice at speed (about 1 s for a light car with a large rotor
+            // inertia at 38 m/s): the lag τ·|ds_static/dt| is allowed on top of the 3 %.
+            let (_, slope) = p.tire.mu_and_slope(s_static);
+            let tau = j * s.v_mps / (r * r * o.normal_force_n[i] * slope.max(1e-9));
+            let rate = (s_static - static_slip(i, j, &at_3s).1).abs() / 1.0;
             prop_assert!(
-                (o.slip[i] - s_static).abs() <= 0.03 * s_static,
-                "axle {i}: slip {} vs static {s_static} (v {} m/s, {road})", o.slip[i], s.v_mps
+                (o.slip[i] - s_static).abs() <= 0.03 * s_static + tau * rate,
+                "axle {i}: slip {} vs static {s_static} (v {} m/s, {road}; lag allowance {})",
+                o.slip[i], s.v_mps, tau * rate
             );
         }
     }
