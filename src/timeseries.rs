@@ -5,8 +5,8 @@
 //! The CSV text of each value is the one the `csv` crate (through `ryu`) writes for
 //! [`round_significant`]`(x, 7)`: the shortest decimal that reads back as that number. It is
 //! produced here without either: the 7-digit mantissa is an integer, written digit by digit,
-//! which is several times faster than rounding in floating point and formatting the rounded
-//! number again (the file holds 35 numbers per sample, 6.3 million for a WLTC run at 100 Hz).
+//! with no logarithm (the file holds 35 numbers per sample, 6.3 million for a WLTC run at
+//! 100 Hz; docs/performance.md has what it saved).
 //! A unit test holds the text equal to the `csv` crate's over the whole range of doubles.
 //!
 //! [`TimeseriesFile`] formats and writes on a thread of its own, so on a machine with a second
@@ -78,37 +78,23 @@ fn decade(a: f64) -> Option<i32> {
 /// Appends the text of `x` rounded to 7 significant digits to `out`: the text `ryu` gives for
 /// [`round_significant`]`(x, 7)` ("0.0", "-0.0", "-12.5", "0.00001249551", "1.5e-7", "NaN", "inf").
 pub fn push_value(out: &mut Vec<u8>, x: f64) {
-    if !x.is_finite() {
-        out.extend_from_slice(if x.is_nan() {
-            b"NaN"
-        } else if x > 0.0 {
-            b"inf"
-        } else {
-            b"-inf"
-        });
-        return;
-    }
     if x == 0.0 {
+        // Most columns are zero most of the time.
         out.extend_from_slice(if x.is_sign_negative() { b"-0.0" } else { b"0.0" });
         return;
     }
     let a = x.abs();
-    // Decimal exponent e = ⌊log₁₀|x|⌋ and the scale 10^(6 − e). Exact scaling (then m/10^n is
-    // the double nearest the 7-digit decimal, whose shortest text is that decimal) needs
-    // 0 ≤ 6 − e ≤ 22; outside, the general path.
+    // Decimal exponent e = ⌊log₁₀|x|⌋ and the scale 10^n, n = 6 − e. Exact scaling (then
+    // m/10^n is the double nearest the 7-digit decimal, whose shortest text is that decimal)
+    // needs 0 ≤ n ≤ 22, which `decade`'s range gives; outside it (and for NaN and ±∞) the
+    // general path.
     let Some(e) = decade(a) else {
-        let r = round_significant(x, DIGITS);
         let mut b = ryu::Buffer::new();
-        out.extend_from_slice(b.format(r).as_bytes());
+        out.extend_from_slice(b.format(round_significant(x, DIGITS)).as_bytes());
         return;
     };
     let n = DIGITS - 1 - e;
-    if !(0..=22).contains(&n) {
-        let r = round_significant(x, DIGITS);
-        let mut b = ryu::Buffer::new();
-        out.extend_from_slice(b.format(r).as_bytes());
-        return;
-    }
+    debug_assert!((0..=22).contains(&n));
     // The 7-digit mantissa (10^7 where rounding carries over: "10.0" for 9.9999996).
     let mut m = (a * POW10[n as usize]).round() as u64;
     let mut k = -n; // x ≈ m·10^k

@@ -18,6 +18,7 @@ Usage: benches/peers/casadi_nmpc.py [--runs 5] [--horizons 5,10,20] [--limit K]
 """
 
 import argparse
+import atexit
 import json
 import shutil
 import statistics
@@ -181,8 +182,6 @@ def main():
     if args.limit:
         files = files[: args.limit]
     work = Path(tempfile.mkdtemp(prefix="peers-casadi-"))
-    import atexit
-
     atexit.register(shutil.rmtree, work, ignore_errors=True)
     med = statistics.median
     print(f"{len(files)} problem files from {PROBLEMS.relative_to(ROOT)}; IPOPT {ca.__version__} tol "
@@ -203,6 +202,10 @@ def main():
         t_bb, t_sx, t_c, cross, worse, better, fails, gap = [], [], [], 0.0, 0, 0, 0, [(0.0, ''), (0.0, '')]
         for f in files:
             prob = json.loads(f.read_text())
+            # The OCP here is the default car with the default cost and prediction.
+            custom = [k for k in ("vehicle", "weights", "solver") if k in prob and prob[k] not in ("default", {})]
+            if custom:
+                sys.exit(f"{f.name}: sets {', '.join(custom)}; this script rebuilds only the defaults")
             prob["horizon"] = n
             pf = work / f"{f.stem}_N{n}.json"
             pf.write_text(json.dumps(prob))

@@ -15,6 +15,7 @@ Usage: benches/peers/fastsim_wltc.py [--runs 5] [--brakeblend target/release/bra
 """
 
 import argparse
+import atexit
 import csv
 import json
 import os
@@ -118,12 +119,11 @@ def bolt_vehicle_toml(veh_dict, rho):
 
 
 def trace_integrals(t, v, m_eff, cd_a_rho, f_rr_force, fine_hz=1000):
-    """`f_rr_force` is (FASTSim's, brakeblend's) rolling force, N."""
     """The wheel energies of the cycle trace (kJ), both ways:
     FASTSim's 1 s steps (average speed v̄ per step: P_drag = ½ρC_dA v̄³, the step's braking
     when its net tractive power is negative) and brakeblend's continuous form (the linear
     speed ramp between the 1 Hz points integrated at `fine_hz`: ∫½ρC_dA v³ dt, braking
-    ∫max(0, −P_tractive) dt)."""
+    ∫max(0, −P_tractive) dt). `f_rr_force` is (FASTSim's, brakeblend's) rolling force, N."""
     dt = np.diff(t)
     v0, v1 = v[:-1], v[1:]
     vbar = 0.5 * (v0 + v1)
@@ -190,8 +190,6 @@ def main():
 
     toml_text, mapping = bolt_vehicle_toml(veh, rho)
     work = Path(tempfile.mkdtemp(prefix="peers-"))
-    import atexit
-
     atexit.register(shutil.rmtree, work, ignore_errors=True)
     (work / "bolt_ev.toml").write_text(toml_text)
     print("\nVehicle mapping (FASTSim chassis -> brakeblend vehicle file):")

@@ -343,13 +343,14 @@ impl ClosedLoop {
                 let mut taken = substeps.iter();
                 for _ in 0..count {
                     let fixed;
+                    // `substeps` stays empty with the fixed step.
                     let (sub_units, o, kin_before, v_before, x_before) = match taken.next() {
-                        Some(sub) if step_control.is_some() => {
+                        Some(sub) => {
                             state = sub.after;
                             let b = &sub.before;
                             (sub.units, &sub.out, plant.kinetic_energy(b), b.v_mps, b.position_m)
                         }
-                        _ => {
+                        None => {
                             let (kin, v, x) = (plant.kinetic_energy(&state), state.v_mps, state.position_m);
                             fixed = plant.step(&mut state, &cmd, dt);
                             (1, &fixed, kin, v, x)
