@@ -4,7 +4,9 @@
 # and 10 ms and with the adaptive step (--plant-step-tol 1e-4 on the 1 ms grid; recording off),
 # and prints each run's wall time, plant steps, energies and stopping distance relative to the
 # 0.1 ms run: the accuracy a larger step has to keep (stopping distances within 0.1 %, WLTC
-# energies within 0.1 %).
+# energies within 0.1 %). The ABS-cycled ice stop is also run from five initial speeds
+# 100 ± 0.002 km/h at 0.1 ms, 1 ms and adaptive: how far one run's distance moves with its
+# starting point (the stop's own conditioning) against how far the step moves their mean.
 #
 #   scripts/plant_step.sh [STRATEGY]
 set -euo pipefail
@@ -26,7 +28,15 @@ for dt in $steps; do
       --record-hz 0.001 --no-figures --out "$dir/stop-$road-$dt" > /dev/null
   done
 done
-python3 - "$dir" $steps <<'PY'
+spread="99.998 99.999 100.001 100.002"
+for dt in 0.0001 0.001 adaptive; do
+  if [ "$dt" = adaptive ]; then step=(--plant-dt 0.001 --plant-step-tol 1e-4); else step=(--plant-dt "$dt"); fi
+  for v0 in $spread; do
+    $bin stop --strategy "$strategy" --from-kmh "$v0" --intensity 0.8 --road ice "${step[@]}" \
+      --record-hz 0.001 --no-figures --out "$dir/ice-$v0-$dt" > /dev/null
+  done
+done
+SPREAD="$spread" python3 - "$dir" $steps <<'PY'
 import json, sys
 d, steps = sys.argv[1], sys.argv[2:]
 load = lambda p: json.load(open(f"{d}/{p}/summary.json"))
@@ -50,4 +60,18 @@ for road in ("dry", "wet", "ice"):
         s = run["stop"]
         print(f"  {name(dt):>9}: {100 * (s['stopping_distance_m'] - r['stopping_distance_m']) / r['stopping_distance_m']:+.3f} "
               f"(ABS active {s['abs_active_s']:.3f} s, {run['timing']['plant_steps']} plant steps)")
+import os
+v0s = os.environ["SPREAD"].split()
+def ice(dt):
+    return [load(f"stop-ice-{dt}")["stop"]["stopping_distance_m"]] + [
+        load(f"ice-{v}-{dt}")["stop"]["stopping_distance_m"] for v in v0s]
+ref = ice(steps[0])
+mref = sum(ref) / len(ref)
+print(f"Ice stop from 100 km/h and from {', '.join(v0s)} km/h, relative to the mean at 0.1 ms "
+      f"({mref:.3f} m), %:")
+for dt in (steps[0], "0.001", "adaptive"):
+    d = ice(dt)
+    m = sum(d) / len(d)
+    print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f}, runs from "
+          f"{100 * (min(d) - mref) / mref:+.3f} to {100 * (max(d) - mref) / mref:+.3f}")
 PY

@@ -135,7 +135,9 @@ fn stopping_distance_matches_the_integral_of_the_recorded_speed_and_deceleration
     }
 }
 
-/// Issue 4 asks for 15 % of the μ-limited ideal; the ABS gets within 2.4 %, so 5 % guards it.
+/// Issue 4 asks for 15 % of the μ-limited ideal; the ABS (sampled every 1 ms, its cap's mean
+/// applied over each step) gets within 5.6 %, so 8 % guards it. (Before the cap's mean, the
+/// step's end cap ran half a step ahead of the valves and the stop read 2.4 % over the ideal.)
 #[test]
 fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
     let v0 = kmh_to_mps(100.0);
@@ -150,12 +152,18 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
         assert_eq!(out.summary.wheel_lock_s, 0.0, "{kind}: a wheel locked");
         assert!(m.abs_active_s > 10.0, "{kind}: ABS active only {} s", m.abs_active_s);
         assert!(
-            m.stopping_distance_m < 1.05 * ideal && m.stopping_distance_m > ideal,
+            m.stopping_distance_m < 1.08 * ideal && m.stopping_distance_m > ideal,
             "{kind}: {} m vs ideal {ideal} m",
             m.stopping_distance_m
         );
     }
-    // Without ABS the wheels lock and the stop is longer still.
+    // Without ABS the wheels lock, and the car slides at the locked tyre's μ(s = −1): by hand,
+    // the ideal's formula at that μ, which the stop exceeds only by the 0.3 s ramp's share.
+    // On this ice set the sliding μ is 96 % of the peak (E = 1 flattens the curve), so the
+    // locked stop is *shorter* than the ABS's hunting one (349.0 against 353.7 m): ABS buys
+    // the turning wheels (steerability, which this longitudinal model does not have), not
+    // distance. A test that wanted the locked stop longer would pin the ABS's old half-step
+    // lead (the cap applied at its step's end value), not physics.
     let mut car = VehicleConfig::default();
     car.brakes.abs_enabled = false;
     let settings = SimSettings {
@@ -165,8 +173,18 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
     let mut s = StrategyKind::Friction.build(&VehicleModel::new(&car, Road::Ice).unwrap());
     let locked = run_stop(&car, &StopSpec::default(), s.as_mut(), &settings).unwrap();
     assert!(locked.summary.wheel_lock_s > 10.0);
-    let with_abs = stop(Road::Ice, StrategyKind::Friction);
-    assert!(locked.summary.stop.unwrap().stopping_distance_m > with_abs.summary.stop.unwrap().stopping_distance_m);
+    let p = Plant::new(&car, Road::Ice).unwrap();
+    let mu_slide = p.tire.mu_and_slope(-1.0).0.abs();
+    let (_, mu_peak) = p.tire.peak();
+    assert!(mu_slide < mu_peak && mu_slide > 0.9 * mu_peak, "sliding μ {mu_slide}");
+    let m = car.body.mass_kg;
+    let c = p.body.aero_coeff;
+    let sliding = m / (2.0 * c) * (1.0 + c * v0 * v0 / (m * (mu_slide + car.body.rolling_resistance) * G)).ln();
+    let l = locked.summary.stop.unwrap().stopping_distance_m;
+    assert!(
+        l > sliding && l < 1.02 * sliding,
+        "locked {l} m, sliding by hand {sliding} m"
+    );
 }
 
 #[test]

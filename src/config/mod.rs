@@ -131,6 +131,9 @@ pub struct Brakes {
     pub abs_reapply_rate_nmps: f64,
     /// ABS works above this vehicle speed, m/s (0.5).
     pub abs_min_speed_mps: f64,
+    /// ABS controller's sampling period, s (0.001): it chooses its valve phase at this rate,
+    /// whatever the plant step (every plant step when the step is longer).
+    pub abs_period_s: f64,
 }
 
 impl Default for Brakes {
@@ -147,6 +150,7 @@ impl Default for Brakes {
             abs_release_rate_nmps: 40000.0,
             abs_reapply_rate_nmps: 6000.0,
             abs_min_speed_mps: 0.5,
+            abs_period_s: 0.001,
         }
     }
 }
@@ -829,6 +833,14 @@ impl VehicleConfig {
             0.0,
             10.0,
             "ABS works down to walking pace",
+        )?;
+        within(
+            file,
+            "brakes.abs_period_s",
+            br.abs_period_s,
+            1e-5,
+            0.05,
+            "ABS ECU loops run 1-20 ms",
         )?;
         // Rotating parts: their equivalent mass (4·J_w + J_rotor·i_t²)/R_t² at most 30 % of the
         // car's (a car is 3–5 %).
