@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 strategy=${1:-series}
 cargo build --release --quiet
-bin=target/release/brakeblend
+bin="${CARGO_TARGET_DIR:-target}/release/brakeblend"
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 steps="0.0001 0.001 0.002 0.005 0.01 adaptive"
@@ -70,8 +70,8 @@ mref = sum(ref) / len(ref)
 print(f"Ice stop from 100 km/h and from {', '.join(v0s)} km/h, relative to the mean at 0.1 ms "
       f"({mref:.3f} m), %:")
 for dt in (steps[0], "0.001", "adaptive"):
-    d = ice(dt)
-    m = sum(d) / len(d)
+    xs = ice(dt)
+    m = sum(xs) / len(xs)
     print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f}, runs from "
-          f"{100 * (min(d) - mref) / mref:+.3f} to {100 * (max(d) - mref) / mref:+.3f}")
+          f"{100 * (min(xs) - mref) / mref:+.3f} to {100 * (max(xs) - mref) / mref:+.3f}")
 PY
