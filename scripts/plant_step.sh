@@ -4,9 +4,10 @@
 # and 10 ms and with the adaptive step (--plant-step-tol 1e-4 on the 1 ms grid; recording off),
 # and prints each run's wall time, plant steps, energies and stopping distance relative to the
 # 0.1 ms run: the accuracy a larger step has to keep (stopping distances within 0.1 %, WLTC
-# energies within 0.1 %). The ABS-cycled ice stop is also run from five initial speeds
-# 100 ± 0.002 km/h at 0.1 ms, 1 ms and adaptive: how far one run's distance moves with its
-# starting point (the stop's own conditioning) against how far the step moves their mean.
+# energies within 0.1 %). The ABS-cycled ice stop is also run from 20 initial speeds
+# 99.995 to 100.0045 km/h (0.0005 km/h apart) at 0.1 ms, 1 ms and adaptive: how far one run's
+# distance moves with its starting point (the stop's own conditioning) against how far the
+# step moves their mean (with its standard error).
 #
 #   scripts/plant_step.sh [STRATEGY]
 set -euo pipefail
@@ -28,7 +29,7 @@ for dt in $steps; do
       --record-hz 0.001 --no-figures --out "$dir/stop-$road-$dt" > /dev/null
   done
 done
-spread="99.998 99.999 100.001 100.002"
+spread=$(python3 -c "print(' '.join(f'{100 + i * 0.0005:.4f}' for i in range(-10, 10) if i))")
 for dt in 0.0001 0.001 adaptive; do
   if [ "$dt" = adaptive ]; then step=(--plant-dt 0.001 --plant-step-tol 1e-4); else step=(--plant-dt "$dt"); fi
   for v0 in $spread; do
@@ -65,13 +66,19 @@ v0s = os.environ["SPREAD"].split()
 def ice(dt):
     return [load(f"stop-ice-{dt}")["stop"]["stopping_distance_m"]] + [
         load(f"ice-{v}-{dt}")["stop"]["stopping_distance_m"] for v in v0s]
+def stats(xs):
+    m = sum(xs) / len(xs)
+    sd = (sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) ** 0.5
+    return m, sd
 ref = ice(steps[0])
-mref = sum(ref) / len(ref)
-print(f"Ice stop from 100 km/h and from {', '.join(v0s)} km/h, relative to the mean at 0.1 ms "
-      f"({mref:.3f} m), %:")
+mref, sref = stats(ref)
+print(f"Ice stop from {len(ref)} starting speeds {v0s[0]}..{v0s[-1]} km/h, relative to their mean "
+      f"at 0.1 ms ({mref:.3f} m), %:")
 for dt in (steps[0], "0.001", "adaptive"):
     xs = ice(dt)
-    m = sum(xs) / len(xs)
-    print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f}, runs from "
+    m, sd = stats(xs)
+    se = (sd ** 2 / len(xs) + sref ** 2 / len(ref)) ** 0.5
+    print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f} (standard error of the difference "
+          f"{100 * se / mref:.3f}), one run's standard deviation {100 * sd / mref:.3f}, runs from "
           f"{100 * (min(xs) - mref) / mref:+.3f} to {100 * (max(xs) - mref) / mref:+.3f}")
 PY
