@@ -1,6 +1,6 @@
 //! The command-line front end of the `brakeblend` program (behind the `cli` feature). A thin
 //! layer over the library: parse flags, call [`crate::sim`] / [`crate::scenario`], write
-//! outputs with [`crate::report`], [`crate::figures`] and [`crate::html`].
+//! outputs with [`crate::job`], [`crate::report`] and [`crate::figures`].
 //!
 //! [`main`] is the program; [`check_args`] parses a command line and builds everything the
 //! command would run with (vehicle, cycle, settings, stop, strategy specs), validation
@@ -9,18 +9,19 @@
 use crate::config::{Road, VehicleConfig, DEFAULT_VEHICLE_TOML};
 use crate::cycle::{Cycle, EMBEDDED};
 use crate::error::{Error, Result};
-use crate::figures::{self, RunKind};
+use crate::figures;
+use crate::job::{self, write_one, Job, NmpcOptions, RunOptions, ENERGY_BALANCE_TOLERANCE};
 use crate::metrics::Summary;
-use crate::optimizer::{NmpcSettings, PredictionScheme};
+use crate::optimizer::PredictionScheme;
 use crate::output::OutputDir;
 use crate::provenance::RunInputs;
+use crate::report;
 use crate::scenario::{self, Scenario};
 use crate::settings::TimeseriesFormat;
-use crate::sim::{run_cycle, ClosedLoop, RunOutput, SampleSink, SimSettings, StopSpec};
+use crate::sim::{run_cycle, SimSettings, StopSpec};
 use crate::strategy::{StrategyKind, StrategySpec};
-use crate::{html, report};
 use clap::{Args, Parser, Subcommand};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Writes a line to stdout; a closed pipe (`brakeblend ... | head`) is not an error.
@@ -38,9 +39,6 @@ macro_rules! say_raw {
         let _ = write!(std::io::stdout(), $($t)*);
     }};
 }
-
-/// A run whose energy balance residual exceeds this fails (SPEC §6).
-const ENERGY_BALANCE_TOLERANCE: f64 = 0.01;
 
 #[derive(Parser)]
 #[command(
@@ -294,170 +292,51 @@ struct BenchArgs {
     runs: usize,
 }
 
-/// The vehicle file (or the defaults), validated as every command validates it: the values,
-/// and the car built once (which reads and checks a loss-map CSV it names).
+/// The vehicle file (or the defaults), validated as every command validates it.
 fn load_vehicle(path: &Option<PathBuf>, no_abs: bool) -> Result<VehicleConfig> {
-    let mut car = match path {
-        Some(p) => VehicleConfig::from_file(p)?,
-        None => VehicleConfig::default(),
-    };
-    if no_abs {
-        car.brakes.abs_enabled = false;
+    job::load_vehicle(path.as_deref(), no_abs)
+}
+
+/// The library's run options for the common flags.
+fn options(c: &CommonArgs) -> RunOptions {
+    RunOptions {
+        road: c.road.unwrap_or(Road::Dry),
+        soc0: c.soc0.unwrap_or(0.8),
+        plant_dt_s: c.plant_dt,
+        plant_step_tolerance_mps: c.plant_step_tol,
+        record_hz: c.record_hz,
+        record: true,
+        timeseries_format: c.timeseries_format,
+        fault_file: c.fault.clone(),
+        faults: Vec::new(),
+        vehicle_file: c.vehicle.clone(),
+        command_line: std::env::args().collect(),
+        nmpc: nmpc_options(&c.nmpc),
     }
-    crate::plant::Plant::new(&car, Road::Dry)?;
-    Ok(car)
+}
+
+/// The library's NMPC options for the NMPC flags.
+fn nmpc_options(a: &NmpcArgs) -> NmpcOptions {
+    NmpcOptions {
+        horizon: a.horizon,
+        dt_control_s: a.dt_control,
+        weights: a.weights.clone(),
+        error_feedback: !a.no_error_feedback,
+        real_time_budget_us: a.real_time_budget_us,
+        prediction: a.prediction.as_deref().map(|p| match p {
+            "sdirk2" => PredictionScheme::Sdirk2,
+            _ => PredictionScheme::LinearlyImplicitEuler,
+        }),
+    }
 }
 
 fn settings(c: &CommonArgs) -> Result<SimSettings> {
-    if !(c.record_hz.is_finite() && c.record_hz > 0.0) {
-        return Err(Error::Usage(format!("--record-hz {} must be > 0", c.record_hz)));
-    }
-    let mut s = SimSettings {
-        plant_dt_s: c.plant_dt,
-        plant_step_tolerance_mps: c.plant_step_tol,
-        record_dt_s: 1.0 / c.record_hz,
-        timeseries_format: c.timeseries_format,
-        soc0: c.soc0.unwrap_or(0.8),
-        road: c.road.unwrap_or(Road::Dry),
-        ..SimSettings::default()
-    };
-    if let Some(dt) = c.nmpc.dt_control {
-        s.control_dt_s = dt;
-    }
-    if let Some(f) = &c.fault {
-        s.faults = crate::fault::from_file(f)?;
-    }
-    // Recorded in summary.json's provenance, as given.
-    s.inputs = RunInputs {
-        vehicle_file: c.vehicle.as_ref().map(|p| p.display().to_string()),
-        fault_file: c.fault.as_ref().map(|p| p.display().to_string()),
-        command_line: std::env::args().collect(),
-    };
-    s.validate()?;
-    Ok(s)
+    options(c).settings()
 }
 
 /// The strategy spec with the NMPC flags applied.
 fn spec(kind: StrategyKind, a: &NmpcArgs, control_dt_s: f64) -> Result<StrategySpec> {
-    let mut nmpc = NmpcSettings::default();
-    if let Some(n) = a.horizon {
-        nmpc.horizon = n;
-    }
-    nmpc.dt_s = control_dt_s;
-    if let Some(w) = &a.weights {
-        if w.len() != 3 {
-            return Err(Error::Usage(format!(
-                "--weights needs three values wu,ws,wp, got {}",
-                w.len()
-            )));
-        }
-        nmpc.weights.w_u = w[0];
-        nmpc.weights.w_s = w[1];
-        nmpc.weights.w_p = w[2];
-    }
-    nmpc.error_feedback = !a.no_error_feedback;
-    nmpc.time_budget_us = a.real_time_budget_us;
-    match a.prediction.as_deref() {
-        Some("sdirk2") => nmpc.prediction_scheme = PredictionScheme::Sdirk2,
-        Some(_) => nmpc.prediction_scheme = PredictionScheme::LinearlyImplicitEuler,
-        None => {}
-    }
-    nmpc.validate_in("command line", "nmpc.")?;
-    Ok(StrategySpec { kind, nmpc })
-}
-
-/// What `run`/`stop`/`compare` execute.
-enum Job {
-    Cycle(Cycle),
-    Stop(StopSpec),
-    Scenario(Scenario),
-}
-
-impl Job {
-    fn kind(&self) -> RunKind {
-        match self {
-            Job::Stop(_) => RunKind::Stop,
-            Job::Scenario(s) if s.is_stop() => RunKind::Stop,
-            _ => RunKind::Cycle,
-        }
-    }
-
-    fn label(&self) -> String {
-        match self {
-            Job::Cycle(c) => c.name().to_string(),
-            Job::Stop(_) => "stop".to_string(),
-            Job::Scenario(s) => s.name.to_string(),
-        }
-    }
-
-    fn describe(&self, s: &SimSettings) -> String {
-        match self {
-            Job::Cycle(c) => format!("cycle {}, road {}, SOC start {:.2}", c.name(), s.road, s.soc0),
-            Job::Stop(st) => format!(
-                "hard stop from {} km/h at z = {} (ramp {} s, {}), road {}, SOC start {:.2}",
-                st.from_kmh,
-                st.intensity,
-                st.ramp_s,
-                if st.hold_deceleration {
-                    "deceleration-holding test driver"
-                } else {
-                    "open-loop demand"
-                },
-                s.road,
-                s.soc0
-            ),
-            Job::Scenario(sc) => format!("scenario {}: {}", sc.name, sc.description),
-        }
-    }
-
-    /// Runs the job; a recorded run streams its time series into `dir/timeseries.csv` (or
-    /// `.parquet`).
-    fn run(&self, car: &VehicleConfig, settings: &SimSettings, spec: &StrategySpec, dir: &Path) -> Result<RunOutput> {
-        let sink = || -> Result<Option<Box<dyn SampleSink>>> {
-            Ok(if settings.record {
-                Some(Box::new(crate::timeseries::TimeseriesFile::create_as(
-                    dir,
-                    settings.timeseries_format,
-                )?))
-            } else {
-                None
-            })
-        };
-        let with_sink = |cl: ClosedLoop, sink: Option<Box<dyn SampleSink>>| match sink {
-            Some(s) => cl.with_sink(s),
-            None => cl,
-        };
-        match self {
-            Job::Cycle(c) => {
-                let cl = with_sink(ClosedLoop::new(car, settings)?, sink()?);
-                let mut s = spec.build(cl.ecu_model())?;
-                cl.run_cycle(c, s.as_mut())
-            }
-            Job::Stop(st) => {
-                let cl = with_sink(ClosedLoop::new(car, settings)?, sink()?);
-                let mut s = spec.build(cl.ecu_model())?;
-                cl.run_stop(st, s.as_mut())
-            }
-            Job::Scenario(sc) => sc.run_with_sink(car, settings, &|p| spec.build(p), sink()?),
-        }
-    }
-
-    /// The car and settings the job really runs with (a scenario sets its own).
-    fn effective(&self, car: &VehicleConfig, settings: &SimSettings) -> (VehicleConfig, SimSettings) {
-        match self {
-            Job::Scenario(sc) => (sc.vehicle(car), sc.settings(settings)),
-            _ => (car.clone(), settings.clone()),
-        }
-    }
-}
-
-/// One run's files after the run (its time series was streamed during it): the figures, and
-/// `summary.json` last (its presence means the run's folder is complete).
-fn write_one(dir: &Path, out: &RunOutput, kind: RunKind, figures: bool) -> Result<()> {
-    if figures && !out.series.is_empty() {
-        figures::run_figures(dir, &out.series, &out.summary, kind)?;
-    }
-    report::write_summary(dir, out)
+    nmpc_options(a).spec(kind, control_dt_s)
 }
 
 /// The car, settings and strategy spec a single run of `job` uses, validated.
@@ -471,10 +350,7 @@ fn prepare_single(kind: StrategyKind, common: &CommonArgs) -> Result<(VehicleCon
 fn single(job: Job, kind: StrategyKind, common: &CommonArgs, out: Option<PathBuf>) -> Result<()> {
     let (car, s, spec) = prepare_single(kind, common)?;
     let dir = out.unwrap_or_else(|| PathBuf::from(format!("runs/{}-{}", kind, job.label())));
-    let od = OutputDir::create(&dir, "summary.json", common.force)?;
-    let out = job.run(&car, &s, &spec, od.path())?;
-    write_one(od.path(), &out, job.kind(), !common.no_figures)?;
-    od.commit()?;
+    let out = job::run_single(&job, &car, &s, &spec, &dir, common.force, !common.no_figures)?;
     warn_about(&out.summary);
     say!("{}", report::human_summary(&out.summary));
     say!("  wrote {}", dir.display());
@@ -490,7 +366,7 @@ fn warn_about(s: &Summary) {
 
 fn job_from(scenario: &Option<String>, fallback: impl FnOnce() -> Result<Job>) -> Result<Job> {
     match scenario {
-        Some(name) => Ok(Job::Scenario(scenario::find(name)?)),
+        Some(name) => Job::scenario(name),
         None => fallback(),
     }
 }
@@ -554,7 +430,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     for (kind, sp) in a.strategies.iter().zip(&specs) {
         eprintln!("running {kind} on {} ...", job.label());
         let dir = work.join(kind.name());
-        let out = job.run(&car, &s, sp, &dir)?;
+        let out = job.run_into(&car, &s, sp, &dir)?;
         write_one(&dir, &out, job.kind(), !a.common.no_figures)?;
         if let Err(e) = out.check_energy_balance(ENERGY_BALANCE_TOLERANCE) {
             broken.push(e.to_string());
@@ -562,27 +438,8 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
         warn_about(&out.summary);
         outs.push(out);
     }
+    job::write_comparison(&work, &job, &car, &s, &outs, !a.common.no_figures)?;
     let summaries: Vec<Summary> = outs.iter().map(|o| o.summary.clone()).collect();
-    let (eff_car, eff_s) = job.effective(&car, &s);
-    let mut figs = Vec::new();
-    if !a.common.no_figures {
-        let runs: Vec<(&str, &[crate::sim::Sample])> = outs
-            .iter()
-            .map(|o| (o.summary.strategy.as_str(), o.series.as_slice()))
-            .collect();
-        let slip_limit = eff_car.roads.get(eff_s.road).slip_limit;
-        figs = figures::compare_figures(&work, &runs, slip_limit, job.kind())?;
-    }
-    html::write_report(
-        &work.join("report.html"),
-        "brakeblend comparison",
-        &job.describe(&eff_s),
-        &eff_car,
-        &summaries,
-        &figs,
-    )?;
-    // comparison.json, the comparison's completeness marker, last.
-    report::write_comparison(&work, &summaries)?;
     od.commit()?;
     say!("{}", report::comparison_markdown(&summaries));
     say!(
@@ -660,7 +517,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
                 let mut outs = Vec::new();
                 for &k in &a.strategies {
                     let r = spec(k, &nmpc, base.control_dt_s)
-                        .and_then(|sp| job.run(&car, &base, &sp, &dir.join(k.name())))
+                        .and_then(|sp| job.run_into(&car, &base, &sp, &dir.join(k.name())))
                         .and_then(|o| {
                             write_one(&dir.join(k.name()), &o, job.kind(), !a.no_figures)?;
                             o.check_energy_balance(ENERGY_BALANCE_TOLERANCE)?;
@@ -1005,14 +862,7 @@ where
 /// A stop job's start speed against the car's top speed (what `ClosedLoop::run_stop` checks
 /// first).
 fn check_stop(job: &Job, car: &VehicleConfig, s: &SimSettings) -> Result<()> {
-    if let Job::Stop(st) = job {
-        st.validate()?;
-        ClosedLoop::new(car, s)?.check_within_top_speed(
-            crate::units::kmh_to_mps(st.from_kmh),
-            "the stop's start speed (--from-kmh)",
-        )?;
-    }
-    Ok(())
+    job.check(car, s)
 }
 
 /// Most worker threads `suite --threads` accepts (a suite has at most a few hundred runs).

@@ -110,6 +110,7 @@ pub mod fault_sweep;
 pub mod figures;
 pub mod html;
 pub mod input;
+pub mod job;
 pub mod metrics;
 pub mod optimizer;
 pub mod output;
