@@ -10,6 +10,10 @@
 //!
 //! After criterion it prints p50/p99/max of 20 000 repeated solves of each instance (criterion
 //! reports means and medians only).
+//!
+//! With `NMPC_PROFILE_INSTANCE=battery|slip` it runs neither: it solves that instance
+//! warm-started 5000 times (default settings) inside `profile_solves`, for an instruction-count
+//! profile under callgrind (`scripts/profile_nmpc.sh`).
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
@@ -183,7 +187,35 @@ fn tails() {
 
 criterion_group!(benches, bench_solves, bench_parts, bench_wltc);
 
+/// The profiled loop: `scripts/profile_nmpc.sh` collects inside this function only.
+#[inline(never)]
+fn profile_solves(ocp: &Ocp, p: &OcpParams, warm: &[f64], opts: &SolverOptions, n: usize) -> usize {
+    let mut solver = Solver::new(ocp.horizon);
+    let mut u = warm.to_vec();
+    let mut iterations = 0;
+    for _ in 0..n {
+        u.copy_from_slice(warm);
+        iterations += solver.solve(ocp, p, &mut u, opts).iterations;
+    }
+    iterations
+}
+
 fn main() {
+    if let Ok(name) = std::env::var("NMPC_PROFILE_INSTANCE") {
+        let t = match name.as_str() {
+            "battery" => 1.0,
+            "slip" => 2.5,
+            other => panic!("NMPC_PROFILE_INSTANCE={other}: battery or slip"),
+        };
+        let (ocp, p, warm) = instance(t);
+        let n = 5000;
+        let it = profile_solves(&ocp, &p, &warm, &options(SolverKind::ProjectedNewton), n);
+        println!(
+            "{name}: {n} warm-started solves, {:.2} iterations each",
+            it as f64 / n as f64
+        );
+        return;
+    }
     benches();
     Criterion::default().configure_from_args().final_summary();
     if std::env::args().all(|a| a != "--list") {
