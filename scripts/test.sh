@@ -8,7 +8,9 @@
 #    pinned test requirements (python/requirements-test.txt: maturin, pytest, numpy, pandas,
 #    pyarrow, polars, dask/distributed, matplotlib, tqdm) from the package index;
 # 3. the abi3 wheel built by maturin (python/dist/) and installed into the venv;
-# 4. pytest python/tests (which also runs the release CLI built by step 1 to compare with it).
+# 4. pytest python/tests (which also runs the release CLI built by step 1 to compare with it);
+# 5. scripts/test_fmu.sh: both FMUs built and validated with FMPy and fmutool in fmu/.venv,
+#    the co-simulated closed loop against the native one (docs/fmu.md).
 #
 # PYTHON picks the interpreter for a new venv (default: python3, >= 3.9). Exits non-zero on
 # the first failure.
@@ -39,3 +41,5 @@ fi
 # source folder (python/brakeblend has no compiled module).
 BRAKEBLEND_CLI="$PWD/target/release/brakeblend" "$VENV/bin/python" -m pytest -q -p no:cacheprovider \
     --rootdir python python/tests
+
+scripts/test_fmu.sh
