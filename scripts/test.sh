@@ -42,4 +42,5 @@ fi
 BRAKEBLEND_CLI="$PWD/target/release/brakeblend" "$VENV/bin/python" -m pytest -q -p no:cacheprovider \
     --rootdir python python/tests
 
-scripts/test_fmu.sh
+# cargo test --release above built target/release/brakeblend, which the FMU tests compare with.
+BRAKEBLEND_CLI_BUILT=1 scripts/test_fmu.sh

@@ -20,7 +20,12 @@ if [ ! -x "$venv/bin/python" ] || ! cmp -s "$lock" "$venv/requirements.lock"; th
   cp "$lock" "$venv/requirements.lock"
 fi
 scripts/build_fmus.sh
-cargo build --release -p brakeblend --bin brakeblend
+# scripts/test.sh sets BRAKEBLEND_CLI_BUILT=1: its `cargo test --release` built the CLI, and a
+# second build of it alone would resolve the dependencies' features differently and compile
+# the library again (about 50 s on 2 cores).
+if [ "${BRAKEBLEND_CLI_BUILT:-0}" != 1 ]; then
+  cargo build --release -p brakeblend --bin brakeblend
+fi
 cargo test --release -p brakeblend-fmu
 "$venv/bin/python" -m pytest fmu/tests -q -rA -p no:cacheprovider "$@"
 echo "test_fmu.sh: all FMU checks passed in $(( $(date +%s) - start )) s"
