@@ -77,8 +77,10 @@ print(f"Ice stop from {len(ref)} starting speeds {v0s[0]}..{v0s[-1]} km/h, relat
 for dt in (steps[0], "0.001", "adaptive"):
     xs = ice(dt)
     m, sd = stats(xs)
-    se = (sd ** 2 / len(xs) + sref ** 2 / len(ref)) ** 0.5
-    print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f} (standard error of the difference "
-          f"{100 * se / mref:.3f}), one run's standard deviation {100 * sd / mref:.3f}, runs from "
-          f"{100 * (min(xs) - mref) / mref:+.3f} to {100 * (max(xs) - mref) / mref:+.3f}")
+    # The reference row has no difference to give a standard error of.
+    se = "" if dt == steps[0] else (
+        f" (standard error of the difference {100 * (sd ** 2 / len(xs) + sref ** 2 / len(ref)) ** 0.5 / mref:.3f})")
+    print(f"  {name(dt):>9}: mean {100 * (m - mref) / mref:+.3f}{se}, one run's standard deviation "
+          f"{100 * sd / mref:.3f}, runs from {100 * (min(xs) - mref) / mref:+.3f} to "
+          f"{100 * (max(xs) - mref) / mref:+.3f}")
 PY

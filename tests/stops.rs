@@ -24,6 +24,12 @@ fn ideal_distance(road: Road, v0: f64) -> f64 {
     let car = VehicleConfig::default();
     let p = Plant::new(&car, road).unwrap();
     let (_, mu) = p.tire.peak();
+    distance_at_mu(&car, &p, mu, v0)
+}
+
+/// Distance from `v0` to rest with every axle at the adhesion `mu`, drag and rolling
+/// resistance: m·v·dv/dx = −(μ + f_r)·m·g − c·v² gives x = m/(2c)·ln(1 + c·v0²/((μ + f_r)·m·g)).
+fn distance_at_mu(car: &VehicleConfig, p: &Plant, mu: f64, v0: f64) -> f64 {
     let m = car.body.mass_kg;
     let c = p.body.aero_coeff;
     m / (2.0 * c) * (1.0 + c * v0 * v0 / (m * (mu + car.body.rolling_resistance) * G)).ln()
@@ -177,9 +183,7 @@ fn ice_stop_abs_keeps_wheels_turning_and_stops_near_the_mu_limit() {
     let mu_slide = p.tire.mu_and_slope(-1.0).0.abs();
     let (_, mu_peak) = p.tire.peak();
     assert!(mu_slide < mu_peak && mu_slide > 0.9 * mu_peak, "sliding μ {mu_slide}");
-    let m = car.body.mass_kg;
-    let c = p.body.aero_coeff;
-    let sliding = m / (2.0 * c) * (1.0 + c * v0 * v0 / (m * (mu_slide + car.body.rolling_resistance) * G)).ln();
+    let sliding = distance_at_mu(&car, &p, mu_slide, v0);
     let l = locked.summary.stop.unwrap().stopping_distance_m;
     assert!(
         l > sliding && l < 1.02 * sliding,
