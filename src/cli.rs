@@ -179,8 +179,13 @@ struct NmpcArgs {
     /// Switch off the NMPC's prediction-error feedback (SPEC §5.1 part b).
     #[arg(long)]
     no_error_feedback: bool,
+    /// Apply an NMPC solve that did not converge but improved on its start as a suboptimal
+    /// plan instead of falling back (docs/nmpc.md §3 step 4, §6.5).
+    #[arg(long)]
+    accept_suboptimal: bool,
     /// Real-time option: a wall-clock budget per NMPC solve, µs (e.g. 10000, one control
-    /// period); a solve that runs out falls back. Off by default: the iteration budget alone
+    /// period); a solve that runs out applies its iterate as a suboptimal plan if it took a
+    /// step, else falls back. Off by default: the iteration budget alone
     /// bounds a solve and results do not depend on the machine's load.
     #[arg(long, value_name = "US")]
     real_time_budget_us: Option<f64>,
@@ -270,6 +275,10 @@ struct SuiteArgs {
     /// Overwrite results already in the output folder.
     #[arg(long)]
     force: bool,
+    /// The NMPC strategies apply a solve that did not converge but improved on its start as a
+    /// suboptimal plan instead of falling back (docs/nmpc.md §3 step 4, §6.5).
+    #[arg(long)]
+    accept_suboptimal: bool,
 }
 
 #[derive(Args)]
@@ -322,6 +331,7 @@ fn nmpc_options(a: &NmpcArgs) -> NmpcOptions {
         dt_control_s: a.dt_control,
         weights: a.weights.clone(),
         error_feedback: !a.no_error_feedback,
+        accept_suboptimal: a.accept_suboptimal,
         real_time_budget_us: a.real_time_budget_us,
         prediction: a.prediction.as_deref().map(|p| match p {
             "sdirk2" => PredictionScheme::Sdirk2,
@@ -495,6 +505,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         dt_control: None,
         weights: None,
         no_error_feedback: false,
+        accept_suboptimal: a.accept_suboptimal,
         real_time_budget_us: None,
         prediction: None,
     };

@@ -62,7 +62,8 @@ pub fn check_vehicle(car: &VehicleConfig) -> Result<()> {
 }
 
 /// The NMPC's options on the command line (`--horizon`, `--dt-control`, `--weights`,
-/// `--no-error-feedback`, `--real-time-budget-us`, `--prediction`); `None` keeps the default.
+/// `--no-error-feedback`, `--accept-suboptimal`, `--real-time-budget-us`, `--prediction`);
+/// `None` keeps the default.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NmpcOptions {
     /// Horizon N, steps.
@@ -73,6 +74,8 @@ pub struct NmpcOptions {
     pub weights: Option<Vec<f64>>,
     /// The prediction-error feedback (SPEC §5.1 part b), on by default.
     pub error_feedback: bool,
+    /// Apply unconverged descents as suboptimal plans (docs/nmpc.md §3 step 4), off by default.
+    pub accept_suboptimal: bool,
     /// A wall-clock budget per solve, µs (off by default).
     pub real_time_budget_us: Option<f64>,
     /// The prediction model's integration of a period.
@@ -86,6 +89,7 @@ impl Default for NmpcOptions {
             dt_control_s: None,
             weights: None,
             error_feedback: true,
+            accept_suboptimal: false,
             real_time_budget_us: None,
             prediction: None,
         }
@@ -113,6 +117,7 @@ impl NmpcOptions {
             nmpc.weights.w_p = w[2];
         }
         nmpc.error_feedback = self.error_feedback;
+        nmpc.accept_suboptimal = self.accept_suboptimal;
         nmpc.time_budget_us = self.real_time_budget_us;
         if let Some(p) = self.prediction {
             nmpc.prediction_scheme = p;

@@ -2,7 +2,7 @@
 //! fallback, feedback correction, statistics (SPEC §5.1).
 
 use brakeblend::config::{Road, VehicleConfig};
-use brakeblend::optimizer::{NmpcSettings, SolveStatus};
+use brakeblend::optimizer::{NmpcSettings, SolveStatus, Solver, SolverOptions};
 use brakeblend::plant::{ActuatorCommand, Plant, PlantState, StepOutputs};
 use brakeblend::strategy::nmpc::Nmpc;
 use brakeblend::strategy::{BrakeCommand, SensorFrame, Strategy};
@@ -135,6 +135,63 @@ fn with_a_binding_charge_limit_the_battery_current_stays_under_it() {
     let stats = c.stats().unwrap();
     assert_eq!(stats.fallbacks, 0, "{stats:?}");
     assert!(stats.max_current_violation_a < 0.1, "{stats:?}");
+}
+
+/// `accept_suboptimal` (docs/nmpc.md §3 step 4): a solve cut to one iteration from the cold
+/// start (full regen, not optimal here: the current limit binds) ends at its budget with a
+/// lower cost. With the setting on its iterate is applied and counted as a suboptimal plan;
+/// off (the default), the same solve is a fallback to friction only.
+#[test]
+fn an_unconverged_descent_is_applied_as_a_suboptimal_plan_when_switched_on() {
+    let p = plant(Road::Dry);
+    let demand = 2500.0;
+    for accept in [true, false] {
+        let mut s = p.rolling_state(20.0, 0.8);
+        let settings = NmpcSettings {
+            accept_suboptimal: accept,
+            ..settings()
+        };
+        let mut c = Nmpc::new(&VehicleModel::of(&p), settings).unwrap();
+        c.set_budget(1, 1e12);
+        let mut regen = Vec::new();
+        for period in 0..5 {
+            let cmd = c.command(&input(&p, &s, demand));
+            assert_demand_met(&p, demand, &cmd);
+            let rep = *c.last_report().unwrap();
+            if period == 0 {
+                assert_eq!((rep.status, rep.iterations), (SolveStatus::MaxIterations, 1), "{rep:?}");
+                assert!(rep.cost < rep.initial_cost, "{rep:?}");
+            }
+            if rep.status == SolveStatus::MaxIterations && accept {
+                // The applied move is the iterate's first: the same one-iteration solve of the
+                // same instance from the same start, run apart.
+                let (params, start) = c.last_instance().unwrap();
+                let mut u = start.to_vec();
+                let opts = SolverOptions {
+                    max_iterations: 1,
+                    ..c.settings().solver_options()
+                };
+                Solver::new(u.len()).solve(c.ocp(), params, &mut u, &opts);
+                assert_eq!(cmd.motor_torque_nm, u[0], "{rep:?}");
+                if period == 0 {
+                    assert!(c.plan().is_none(), "a suboptimal iterate is not kept as the plan");
+                }
+            }
+            regen.push(cmd.motor_torque_nm);
+            hold(&p, &mut s, &cmd);
+        }
+        let st = c.stats().unwrap();
+        let unconverged = st.status_counts.max_iterations;
+        assert!(unconverged >= 1, "{st:?}");
+        if accept {
+            assert_eq!((st.fallbacks, st.suboptimal_plans), (0, unconverged), "{st:?}");
+            assert!(regen.iter().all(|t| *t < -100.0), "{regen:?}");
+        } else {
+            assert_eq!((st.fallbacks, st.suboptimal_plans), (unconverged, 0), "{st:?}");
+            // The first period has no plan: friction only.
+            assert_eq!(regen[0], 0.0, "{regen:?}");
+        }
+    }
 }
 
 #[test]

@@ -32,6 +32,7 @@ pub enum V {
     NmpcWp,
     NmpcErrorFeedback,
     NmpcMaxIterations,
+    NmpcAcceptSuboptimal,
     DemandNm,
     DriveForceN,
     VMps,
@@ -86,7 +87,8 @@ pub static VARIABLES: &[Var] = &[
     Var::real_parameter(vr(V::NmpcWs), "nmpc_w_s", "", 100.0, "NMPC weight w_s of the front slip"),
     Var::real_parameter(vr(V::NmpcWp), "nmpc_w_p", "1/W", 1e-4, "NMPC weight w_P of the regenerated power"),
     Var::boolean_parameter(vr(V::NmpcErrorFeedback), "nmpc_error_feedback", true, "NMPC one-step prediction-error feedback (SPEC 5.1 b)"),
-    Var::integer_parameter(vr(V::NmpcMaxIterations), "nmpc_max_iterations", 30, "NMPC iteration budget per solve (reaching it is a fallback)"),
+    Var::integer_parameter(vr(V::NmpcMaxIterations), "nmpc_max_iterations", 30, "NMPC iteration budget per solve (reaching it is a fallback unless nmpc_accept_suboptimal)"),
+    Var::boolean_parameter(vr(V::NmpcAcceptSuboptimal), "nmpc_accept_suboptimal", false, "NMPC applies a solve that did not converge but improved on its start as a suboptimal plan instead of falling back (docs/nmpc.md section 3)"),
     Var::real_input(vr(V::DemandNm), "demand_nm", "N.m", Discrete, 0.0, "Braking demand T_total >= 0 at the wheels (0 when not braking)"),
     Var::real_input(vr(V::DriveForceN), "drive_force_n", "N", Discrete, 0.0, "Driver's wheel force demand F (> 0 traction; used only without a braking demand)"),
     Var::real_input(vr(V::VMps), "v_mps", "m/s", Discrete, 0.0, "Vehicle speed estimate"),
@@ -184,6 +186,7 @@ impl Controller {
             dt_s: period_s,
             error_feedback: values.boolean[V::NmpcErrorFeedback as usize],
             max_iterations: count(V::NmpcMaxIterations, "nmpc_max_iterations")?,
+            accept_suboptimal: values.boolean[V::NmpcAcceptSuboptimal as usize],
             ..NmpcSettings::default()
         };
         nmpc.weights.w_u = r(V::NmpcWu);
@@ -290,6 +293,7 @@ mod tests {
         assert_eq!(v.real[V::NmpcWp as usize], d.weights.w_p);
         assert_eq!(v.boolean[V::NmpcErrorFeedback as usize], d.error_feedback);
         assert_eq!(v.integer[V::NmpcMaxIterations as usize] as usize, d.max_iterations);
+        assert_eq!(v.boolean[V::NmpcAcceptSuboptimal as usize], d.accept_suboptimal);
         assert_eq!(VARIABLES.len(), V::Solves as usize + 1);
     }
 

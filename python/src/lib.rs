@@ -1062,6 +1062,7 @@ const OPTION_NAMES: &[&str] = &[
     "dt_control",
     "weights",
     "error_feedback",
+    "accept_suboptimal",
     "real_time_budget_us",
     "prediction",
     "check",
@@ -1155,6 +1156,7 @@ impl Options {
                 "dt_control" => o.run.nmpc.dt_control_s = v.extract()?,
                 "weights" if !none => o.run.nmpc.weights = Some(floats(&v, "weights")?),
                 "error_feedback" => o.run.nmpc.error_feedback = v.extract()?,
+                "accept_suboptimal" => o.run.nmpc.accept_suboptimal = v.extract()?,
                 "real_time_budget_us" => o.run.nmpc.real_time_budget_us = v.extract()?,
                 "prediction" if !none => {
                     o.run.nmpc.prediction = Some(match v.extract::<String>()?.as_str() {

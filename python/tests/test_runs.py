@@ -244,3 +244,19 @@ def test_runs_release_the_gil():
     assert t1 - t0 > 0.2
     # Held, the thread would get the GIL only at the run's few Python-level points.
     assert len(during) >= 10, (len(during), t1 - t0)
+
+
+def test_accept_suboptimal_is_the_cli_flag(cli, tmp_path):
+    # The wet stop with the paper's NMPC: one solve reaches its budget (docs/nmpc.md §6.5).
+    out = tmp_path / "acc"
+    run_cli(cli, "run", "--scenario", "stop-wet", "--strategy", "nmpc", "--accept-suboptimal",
+            "--out", out, "--no-figures")
+    on = bb.scenario("stop-wet", strategy="nmpc", accept_suboptimal=True, record=False)
+    off = bb.scenario("stop-wet", strategy="nmpc", record=False)
+    cli_s = comparable(json.loads((out / "summary.json").read_text()))
+    assert comparable(on.summary)["controller"] == cli_s["controller"]
+    assert on.summary["recovery_rate"] == cli_s["recovery_rate"]
+    c_on, c_off = on.summary["controller"], off.summary["controller"]
+    assert c_on["accept_suboptimal"] and not c_off["accept_suboptimal"]
+    assert (c_on["fallbacks"], c_on["suboptimal_plans"]) == (0, 1)
+    assert (c_off["fallbacks"], c_off["suboptimal_plans"]) == (1, 0)

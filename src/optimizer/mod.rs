@@ -26,4 +26,4 @@ pub mod solver;
 pub use model::{Integration, PredictionModel, PredictionScheme};
 pub use ocp::{CostConfig, CostTerms, Ocp, OcpParams, Weights, Workspace, TORQUE_SCALE_NM};
 pub use settings::{HessianKind, NmpcSettings, SolverKind};
-pub use solver::{SolveReport, SolveStatus, Solver, SolverOptions};
+pub use solver::{SolveOutcome, SolveReport, SolveStatus, Solver, SolverOptions};

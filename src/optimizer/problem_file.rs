@@ -266,6 +266,7 @@ impl ProblemFile {
             penalty_smoothing: o.penalty_smoothing,
             slip_backoff: o.slip_backoff,
             fallback_periods: 0,
+            accept_suboptimal: true,
             error_feedback: true,
             solver: o.solver,
             hessian: o.hessian,
@@ -404,6 +405,7 @@ fn run_str(text: &str, file_name: &str, evaluate_only: bool) -> Result<ProblemSo
             iterations: 0,
             solve_time_us: 0.0,
             cost,
+            initial_cost: cost,
             projected_gradient: pg,
             evaluations: 1,
         }

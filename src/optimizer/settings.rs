@@ -93,18 +93,30 @@ pub struct NmpcSettings {
     /// (2), in 0..=200, used as min(this, horizon − 1). Short: a persistent failure must reach the friction brakes,
     /// which lag by τ_h, quickly (a longer shift only delays the hand-over).
     pub fallback_periods: usize,
+    /// Apply the iterate of a solve that did not converge (iteration or time budget, a failed
+    /// line search) when it took a step and ended below the start's cost: the start is
+    /// the previous plan shifted, which the fallback would apply, so the iterate improves on it
+    /// in the controller's own cost (suboptimal MPC: Scokaert, Mayne & Rawlings 1999, IEEE TAC
+    /// 44(3), "feasibility implies stability"; every box point is feasible here, the limits
+    /// being soft). Counted as `suboptimal_plans`, not as fallbacks. The plan kept for the
+    /// next warm start stays the last converged one, advanced as a fallback would. False (the
+    /// default, every published figure's rule): such a solve is a fallback. docs/nmpc.md §6.5
+    /// measures both.
+    pub accept_suboptimal: bool,
     /// Add the one-step prediction error of (v, ω₁, ω₂) to the predicted outputs (true).
     pub error_feedback: bool,
     /// Algorithm (projected_newton).
     pub solver: SolverKind,
     /// Hessian of the projected Newton method (auto).
     pub hessian: HessianKind,
-    /// Iteration budget per solve (30), ≥ 1. Reaching it is a fallback.
+    /// Iteration budget per solve (30), ≥ 1. Reaching it applies the iterate as a suboptimal
+    /// plan with `accept_suboptimal`, else it is a fallback.
     pub max_iterations: usize,
     /// Wall-clock budget per solve, µs, > 0, or `None` (the default): no wall-clock limit, the
     /// iteration budget alone bounds a solve, and a run's results do not depend on the
     /// machine's load. `Some(10 000)` (one control period) is the real-time option: running
-    /// out means the command would miss its deadline and is a fallback; checked before each
+    /// out means the command would miss its deadline: the iterate is applied as a suboptimal plan
+    /// with `accept_suboptimal` (if it took a step), else a fallback; checked before each
     /// iteration, it makes results depend on the load wherever it binds.
     pub time_budget_us: Option<f64>,
     /// Convergence: ‖z − P(z − ∇_z J)‖_∞ ≤ this, with z = T_m/100 N·m (1e-6), > 0.
@@ -144,6 +156,7 @@ impl Default for NmpcSettings {
             penalty_smoothing: 0.01,
             slip_backoff: 0.05,
             fallback_periods: 2,
+            accept_suboptimal: false,
             error_feedback: true,
             solver: SolverKind::ProjectedNewton,
             hessian: HessianKind::Auto,

@@ -76,6 +76,45 @@ impl SolveStatus {
     }
 }
 
+/// What a strategy may do with a solve's returned iterate (docs/nmpc.md §3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolveOutcome {
+    /// A success ([`SolveStatus::is_success`]): apply it.
+    Optimal,
+    /// Not converged (iteration or time budget, a failed line search), but at least one step
+    /// was taken and the cost fell strictly below the start's: apply it as a suboptimal plan.
+    Suboptimal,
+    /// Nothing to apply: fall back.
+    Rejected,
+}
+
+impl SolveReport {
+    /// How the strategy may use this solve's iterate. `accept_suboptimal`
+    /// ([`super::settings::NmpcSettings::accept_suboptimal`]) admits a descent that did not
+    /// converge: its cost is below the start's, which is the previous plan shifted (what the
+    /// fallback would apply) or the cold start. A solve that took no step (a budget spent
+    /// before the first iteration) is rejected, so a persistently starved solver still reaches
+    /// the bounded fallback and friction only. A non-finite cost is always rejected.
+    pub fn outcome(&self, accept_suboptimal: bool) -> SolveOutcome {
+        if !self.cost.is_finite() {
+            SolveOutcome::Rejected
+        } else if self.status.is_success() {
+            SolveOutcome::Optimal
+        } else if accept_suboptimal
+            && matches!(
+                self.status,
+                SolveStatus::MaxIterations | SolveStatus::OutOfTime | SolveStatus::LineSearchFailed
+            )
+            && self.iterations >= 1
+            && self.cost < self.initial_cost
+        {
+            SolveOutcome::Suboptimal
+        } else {
+            SolveOutcome::Rejected
+        }
+    }
+}
+
 /// Solver limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverOptions {
@@ -103,6 +142,8 @@ pub struct SolveReport {
     pub solve_time_us: f64,
     /// J at the returned point.
     pub cost: f64,
+    /// J at the start (the initial guess projected onto the box); NaN when no solve ran.
+    pub initial_cost: f64,
     /// ‖z − P(z − ∇_z J)‖_∞ at the returned point.
     pub projected_gradient: f64,
     /// Cost and gradient evaluations (one gradient counts once).
@@ -299,6 +340,7 @@ impl<P: BoxProblem> Solver<P> {
         let width = (0..n).fold(0.0_f64, |w, i| w.max(self.hi[i] - self.lo[i]));
         let mut evals = 1;
         let mut f = self.gradient_at(ocp, p);
+        let f0 = f;
         let mut iterations = 0;
         let mut reuse_exact = false;
         let mut reused = false;
@@ -309,6 +351,7 @@ impl<P: BoxProblem> Solver<P> {
             iterations,
             solve_time_us: 0.0,
             cost: f,
+            initial_cost: f0,
             projected_gradient: pg,
             evaluations: evals,
         };
@@ -513,6 +556,8 @@ impl<P: BoxProblem> Solver<P> {
 
     fn panoc(&mut self, ocp: &P, p: &P::Params, opts: &SolverOptions, start: Instant) -> SolveReport {
         let n = self.n;
+        // The start's cost, for [`SolveReport::outcome`] (one evaluation, counted).
+        let f0 = self.cost_at(ocp, p, false);
         let cache = self.panoc.get_or_insert_with(|| PANOCCache::new(n, 1e-6, 10));
         cache.reset();
         let evals = RefCell::new(0usize);
@@ -577,8 +622,9 @@ impl<P: BoxProblem> Solver<P> {
             iterations,
             solve_time_us: 0.0,
             cost: f,
+            initial_cost: f0,
             projected_gradient: self.projected_gradient(),
-            evaluations: evals + 1,
+            evaluations: evals + 2,
         }
     }
 }
@@ -628,6 +674,38 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The outcome rule of docs/nmpc.md §3 step 4, case by case.
+    #[test]
+    fn outcome_applies_converged_solves_and_descents_only() {
+        let rep = |status, iterations, cost, initial_cost| SolveReport {
+            status,
+            iterations,
+            solve_time_us: 0.0,
+            cost,
+            initial_cost,
+            projected_gradient: 1.0,
+            evaluations: 1,
+        };
+        use SolveOutcome::*;
+        use SolveStatus::*;
+        for accept in [true, false] {
+            assert_eq!(rep(Converged, 0, 1.0, 1.0).outcome(accept), Optimal);
+            assert_eq!(rep(Stalled, 3, 1.0, 2.0).outcome(accept), Optimal);
+            assert_eq!(rep(Converged, 2, f64::NAN, 2.0).outcome(accept), Rejected);
+            assert_eq!(rep(NotFinite, 2, 1.0, 2.0).outcome(accept), Rejected);
+        }
+        for status in [MaxIterations, OutOfTime, LineSearchFailed] {
+            assert_eq!(rep(status, 1, 1.0, 2.0).outcome(true), Suboptimal, "{status:?}");
+            assert_eq!(rep(status, 1, 1.0, 2.0).outcome(false), Rejected, "{status:?}");
+            // No step taken, no descent, or a start that could not be evaluated.
+            assert_eq!(rep(status, 0, 1.0, 2.0).outcome(true), Rejected, "{status:?}");
+            assert_eq!(rep(status, 4, 2.0, 2.0).outcome(true), Rejected, "{status:?}");
+            assert_eq!(rep(status, 4, 3.0, 2.0).outcome(true), Rejected, "{status:?}");
+            assert_eq!(rep(status, 4, 1.0, f64::NAN).outcome(true), Rejected, "{status:?}");
+            assert_eq!(rep(status, 4, f64::INFINITY, 2.0).outcome(true), Rejected, "{status:?}");
+        }
+    }
 
     #[test]
     fn cholesky_solves_a_known_system() {

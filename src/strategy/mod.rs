@@ -67,6 +67,9 @@ pub struct ControllerStats {
     pub fallbacks: u64,
     /// Fallbacks with no plan left, braking with friction only.
     pub fallbacks_friction_only: u64,
+    /// Solves that did not converge but were applied: each took a step and ended below its
+    /// start's cost (`accept_suboptimal`; docs/nmpc.md §3). Not fallbacks.
+    pub suboptimal_plans: u64,
     /// Largest predicted violation of the road's slip limit by an applied plan, slip units.
     pub max_slip_violation: f64,
     /// Largest predicted charge-current violation of an applied plan, A.
@@ -91,6 +94,8 @@ pub struct ControllerStats {
     pub dt_s: f64,
     /// Whether the one-step prediction-error feedback (b) is on.
     pub error_feedback: bool,
+    /// Whether unconverged descents are applied as suboptimal plans (`accept_suboptimal`).
+    pub accept_suboptimal: bool,
     /// The prediction model's integration of a period (`linearly_implicit_euler`, `sdirk2`).
     pub prediction_scheme: String,
 }

@@ -25,7 +25,7 @@ use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, StatusCounts
 use crate::error::Result;
 use crate::optimizer::ocp::{Ocp, OcpParams};
 use crate::optimizer::settings::NmpcSettings;
-use crate::optimizer::solver::{SolveReport, SolveStatus, Solver, SolverOptions};
+use crate::optimizer::solver::{SolveOutcome, SolveReport, SolveStatus, Solver, SolverOptions};
 use crate::plant::tire::Pacejka;
 
 /// The frame's slip limit s_max, or the calibrated road's where the frame has no usable one.
@@ -126,6 +126,9 @@ pub struct NmpcStats {
     pub fallbacks: u64,
     /// Fallbacks that had no plan left and braked with friction only.
     pub fallbacks_friction_only: u64,
+    /// Solves that did not converge but were applied as suboptimal plans
+    /// ([`crate::optimizer::solver::SolveOutcome::Suboptimal`]; not fallbacks).
+    pub suboptimal_plans: u64,
     /// How the solves ended, by [`SolveStatus`] (`out_of_time` includes the starved periods).
     pub status: StatusCounts,
     /// Braking periods with no regen possible (fade, zero envelope): no solve, T_m = 0.
@@ -165,6 +168,7 @@ impl NmpcStats {
             iterations: 0,
             solve_time_us: 0.0,
             cost: f64::NAN,
+            initial_cost: f64::NAN,
             projected_gradient: f64::NAN,
             evaluations: 0,
         }
@@ -181,6 +185,7 @@ impl NmpcStats {
             },
             fallbacks: self.fallbacks,
             fallbacks_friction_only: self.fallbacks_friction_only,
+            suboptimal_plans: self.suboptimal_plans,
             max_slip_violation: self.max_slip_violation.max(0.0),
             max_current_violation_a: self.max_current_violation_a.max(0.0),
             status_counts: self.status,
@@ -192,6 +197,7 @@ impl NmpcStats {
             horizon: settings.horizon,
             dt_s: settings.dt_s,
             error_feedback: settings.error_feedback,
+            accept_suboptimal: settings.accept_suboptimal,
             prediction_scheme: settings.prediction_scheme.name().to_string(),
         }
     }
@@ -371,13 +377,27 @@ impl Nmpc {
         };
         self.record(&rep);
         self.last_report = Some(rep);
-        if !rep.status.is_success() || !rep.cost.is_finite() || self.guess.iter().any(|u| !u.is_finite()) {
+        let outcome = rep.outcome(self.settings.accept_suboptimal);
+        if outcome == SolveOutcome::Rejected || self.guess.iter().any(|u| !u.is_finite()) {
             return None;
         }
-        // Predicted violations at the solution (the solver's last evaluation is there).
+        // Predicted violations at the returned point (the solver's last evaluation is there).
         let ws = &self.solver.ws;
         self.stats
             .record_violations(&ws.slip[1..=n], &ws.preg[..n], slip_limit, params);
+        if outcome == SolveOutcome::Suboptimal {
+            // Applied, but not kept as the plan: the plan's bookkeeping is the fallback's (the
+            // last converged plan shifted, for at most `fallback_periods`), so the next solve
+            // starts where a fallback's would (docs/nmpc.md §3 step 4).
+            self.stats.suboptimal_plans += 1;
+            let limit = self.settings.fallback_periods.min(self.settings.horizon - 1);
+            if self.plan_valid && self.plan_offset < limit {
+                self.plan_offset += 1;
+            } else {
+                self.plan_valid = false;
+            }
+            return Some(self.guess[0]);
+        }
         self.plan.copy_from_slice(&self.guess);
         self.plan_valid = true;
         self.plan_offset = 0;

@@ -57,7 +57,7 @@ impl NmpcActuators {
         settings.validate()?;
         let n = settings.horizon;
         let ocp = ActuatorOcp::new(settings.ocp(model), settings.actuator_weights, ActuatorModel::of(model));
-        let planner = Planner::new(n, ActuatorWorkspace::new(n), settings.solver_options());
+        let planner = Planner::new(n, ActuatorWorkspace::new(n), &settings);
         Ok(Self {
             settings,
             ocp,
@@ -223,9 +223,7 @@ impl Strategy for NmpcActuators {
         } else {
             match self.solve(&params, input.compute_budget_us) {
                 Some(u) => Some(u),
-                None => self
-                    .planner
-                    .fallback(self.settings.fallback_periods.min(self.settings.horizon - 1)),
+                None => self.planner.fallback(),
             }
         };
         // The move in the OCP's own terms (c, e), and the friction command it makes.

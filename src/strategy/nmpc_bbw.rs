@@ -12,9 +12,10 @@
 //!    demand, the rear to the R13-H window, and the front friction the rest of the demand,
 //!    T_f1 = T_total − |T_m,wheel| − T_f2. Where that rest would be negative (the OCP keeps
 //!    T_f1 ≥ 0 only softly) the rear gives way down to its window's floor, then the motor:
-//!    the commanded braking is the demand, exactly. A failed solve falls back to the plan
-//!    shifted for at most `fallback_periods` periods, then to friction only, distributed by β
-//!    within the window.
+//!    the commanded braking is the demand, exactly. An unconverged solve that improved on its
+//!    start is applied as a suboptimal plan (`accept_suboptimal`); a failed solve falls back
+//!    to the plan shifted for at most `fallback_periods` periods, then to friction only,
+//!    distributed by β within the window.
 //!
 //! While ABS modulates either axle (`bbw_hold_under_abs`, on by default) it does not solve:
 //! its prediction has no ABS, and beyond the adhesion its solves fail or run long. It keeps the
@@ -64,7 +65,7 @@ impl NmpcBbw {
             model.brake().max_rear_torque_nm(),
         );
         ocp.minimum_rate_rule = settings.bbw_minimum_rate_rule;
-        let planner = Planner::new(n, BbwWorkspace::new(n), settings.solver_options());
+        let planner = Planner::new(n, BbwWorkspace::new(n), &settings);
         Ok(Self {
             settings,
             ocp,
@@ -231,6 +232,7 @@ impl Strategy for NmpcBbw {
             prev_rear_nm: prev_r,
         };
         let abs = input.abs_active[0] || input.abs_active[1];
+        let no_regen = lo > -1e-9 || hard <= 1e-9;
         let planned = if !x0.iter().all(|v| v.is_finite()) {
             None
         } else if abs && self.settings.bbw_hold_under_abs {
@@ -245,9 +247,7 @@ impl Strategy for NmpcBbw {
         } else {
             match self.solve(&params, input.compute_budget_us) {
                 Some(u) => Some(u),
-                None => self
-                    .planner
-                    .fallback(self.settings.fallback_periods.min(self.settings.horizon - 1)),
+                None => self.planner.fallback(),
             }
         };
         let (c, r) = match planned {
@@ -256,7 +256,7 @@ impl Strategy for NmpcBbw {
             None => (0.0, demand * (1.0 - self.model.brake().front_share)),
         };
         let (motor, front, rear) = self.apply(demand, hard, c, r);
-        if lo > -1e-9 || hard <= 1e-9 {
+        if no_regen {
             self.planner.stats.no_regen_periods += 1;
         }
         self.prev_command = Some([motor, rear]);

@@ -4,7 +4,8 @@
 //! shifted for a bounded number of periods before friction only.
 
 use super::nmpc::NmpcStats;
-use crate::optimizer::solver::{BoxProblem, SolveReport, Solver, SolverOptions};
+use crate::optimizer::settings::NmpcSettings;
+use crate::optimizer::solver::{BoxProblem, SolveOutcome, SolveReport, Solver, SolverOptions};
 
 /// A solver and the plan it keeps, for a problem of `NU` decisions per stage stored stage by
 /// stage (u_{0,0}, …, u_{0,NU−1}, u_{1,0}, …). Every buffer is allocated in [`Planner::new`].
@@ -13,6 +14,8 @@ pub struct Planner<P: BoxProblem, const NU: usize> {
     /// The solver and its workspace (read after a solve for the prediction it made).
     pub solver: Solver<P>,
     options: SolverOptions,
+    accept_suboptimal: bool,
+    fallback_limit: usize,
     plan: Vec<f64>,
     plan_valid: bool,
     plan_offset: usize,
@@ -23,13 +26,16 @@ pub struct Planner<P: BoxProblem, const NU: usize> {
 }
 
 impl<P: BoxProblem, const NU: usize> Planner<P, NU> {
-    /// A planner for `stages` stages with the solver workspace `ws` and the solver options
-    /// `options` (the settings' budget; a frame may grant less).
-    pub fn new(stages: usize, ws: P::Workspace, options: SolverOptions) -> Self {
+    /// A planner for `stages` stages with the solver workspace `ws` and, from `settings`, the
+    /// solver options (the settings' budget; a frame may grant less), `accept_suboptimal`
+    /// ([`SolveReport::outcome`]) and the fallback's limit min(`fallback_periods`, N − 1).
+    pub fn new(stages: usize, ws: P::Workspace, settings: &NmpcSettings) -> Self {
         let nd = NU * stages.max(1);
         Self {
             solver: Solver::with_workspace(nd, ws),
-            options,
+            options: settings.solver_options(),
+            accept_suboptimal: settings.accept_suboptimal,
+            fallback_limit: settings.fallback_periods.min(settings.horizon.max(1) - 1),
             plan: vec![0.0; nd],
             plan_valid: false,
             plan_offset: 0,
@@ -57,10 +63,11 @@ impl<P: BoxProblem, const NU: usize> Planner<P, NU> {
 
     /// Solves `ocp` for `params` within `compute_budget_us` (µs; NaN or ≤ 0: starved, no
     /// solve). The start is the previous plan shifted by one period (its last stage repeated),
-    /// or what `cold` writes into the guess when there is none. A solve that succeeds with a
-    /// finite cost and iterate is handed to `accepted` (the solver's workspace and the
-    /// counters, to record the prediction's violations), becomes the plan, and its first move
-    /// is returned; otherwise None.
+    /// or what `cold` writes into the guess when there is none. A solve whose iterate may be
+    /// applied ([`SolveReport::outcome`], every value finite) is handed to `accepted` (the
+    /// solver's workspace and the counters, to record the prediction's violations) and its
+    /// first move is returned; a converged one becomes the plan, a suboptimal one advances
+    /// the plan's bookkeeping as a fallback would. Otherwise None.
     pub fn solve(
         &mut self,
         ocp: &P,
@@ -92,21 +99,36 @@ impl<P: BoxProblem, const NU: usize> Planner<P, NU> {
         let rep = self.solver.solve(ocp, params, &mut self.guess, &opts);
         self.stats.record(&rep);
         self.last_report = Some(rep);
-        if !rep.status.is_success() || !rep.cost.is_finite() || self.guess.iter().any(|u| !u.is_finite()) {
+        let outcome = rep.outcome(self.accept_suboptimal);
+        if outcome == SolveOutcome::Rejected || self.guess.iter().any(|u| !u.is_finite()) {
             return None;
         }
         accepted(&self.solver.ws, &mut self.stats);
+        if outcome == SolveOutcome::Suboptimal {
+            // Applied, but not kept as the plan: the plan's bookkeeping is the fallback's, so
+            // the next solve starts where a fallback's would (docs/nmpc.md §3 step 4).
+            self.stats.suboptimal_plans += 1;
+            if self.plan_valid && self.plan_offset < self.fallback_limit {
+                self.plan_offset += 1;
+            } else {
+                self.plan_valid = false;
+            }
+            let mut u = [0.0; NU];
+            u.copy_from_slice(&self.guess[..NU]);
+            return Some(u);
+        }
         self.plan.copy_from_slice(&self.guess);
         self.plan_valid = true;
         self.plan_offset = 0;
         Some(self.first(0))
     }
 
-    /// After a failed solve (counted): the plan's next move, for at most `limit` periods after
-    /// the last accepted solve, or None (friction only, counted; the plan is dropped).
-    pub fn fallback(&mut self, limit: usize) -> Option<[f64; NU]> {
+    /// After a failed solve (counted): the plan's next move, for at most min(`fallback_periods`,
+    /// N − 1) periods after the last converged solve, or None (friction only, counted; the
+    /// plan is dropped).
+    pub fn fallback(&mut self) -> Option<[f64; NU]> {
         self.stats.fallbacks += 1;
-        if self.plan_valid && self.plan_offset < limit {
+        if self.plan_valid && self.plan_offset < self.fallback_limit {
             self.plan_offset += 1;
             Some(self.first(self.plan_offset))
         } else {
@@ -133,7 +155,7 @@ impl<P: BoxProblem, const NU: usize> Planner<P, NU> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::optimizer::settings::NmpcSettings;
+    use crate::optimizer::solver::SolveStatus;
 
     /// J(u) = Σ (u_k − t_k)², t_k = 10·k (N·m), in a wide box: the optimum is t.
     struct Bowl(usize);
@@ -171,12 +193,102 @@ mod tests {
         }
     }
 
+    /// J(u) = Σ (u_k − t_k)⁴/100, t_k = 10·k + shift (N·m): Newton closes a third of the
+    /// error per iteration, so one iteration never converges from a point off the optimum.
+    struct Quartic(usize);
+    impl BoxProblem for Quartic {
+        type Params = f64;
+        type Workspace = ();
+        fn dim(&self) -> usize {
+            self.0
+        }
+        fn bounds(&self, _: &f64, lo: &mut [f64], hi: &mut [f64]) {
+            lo.iter_mut().for_each(|l| *l = -1e4);
+            hi.iter_mut().for_each(|h| *h = 1e4);
+        }
+        fn cost(&self, shift: &f64, u: &[f64], _: &mut ()) -> f64 {
+            u.iter()
+                .enumerate()
+                .map(|(k, x)| (x - 10.0 * k as f64 - shift).powi(4) / 100.0)
+                .sum()
+        }
+        fn gradient(&self, shift: &f64, u: &[f64], ws: &mut (), g: &mut [f64]) -> f64 {
+            for (k, x) in u.iter().enumerate() {
+                g[k] = 0.04 * (x - 10.0 * k as f64 - shift).powi(3);
+            }
+            self.cost(shift, u, ws)
+        }
+        fn gauss_newton(&self, shift: &f64, u: &[f64], _: &mut (), h: &mut [f64]) {
+            let n = self.0;
+            h.iter_mut().for_each(|x| *x = 0.0);
+            for (k, x) in u.iter().enumerate() {
+                h[k * n + k] = 0.12 * (x - 10.0 * k as f64 - shift).powi(2);
+            }
+        }
+        fn exact_hessian(&self, _: &f64, _: &[f64], _: &mut (), _: &mut [f64]) -> bool {
+            false
+        }
+    }
+
+    /// With a budget of one iteration, a warm start off the optimum ends at the budget with a
+    /// lower cost. `accept_suboptimal`: its first move is applied and counted, and the plan
+    /// stays the converged one, advanced as a fallback would (the next start is that plan
+    /// shifted by two stages). Off: the same solve returns None.
+    #[test]
+    fn a_suboptimal_solve_is_applied_but_the_converged_plan_is_kept() {
+        let stages = 4;
+        for accept in [true, false] {
+            let settings = NmpcSettings {
+                max_iterations: 1,
+                accept_suboptimal: accept,
+                ..NmpcSettings::default()
+            };
+            let mut p: Planner<Quartic, 2> = Planner::new(stages, (), &settings);
+            let q = Quartic(2 * stages);
+            // A cold start at the optimum converges at once and becomes the plan.
+            let optimum = |shift: f64| (0..2 * stages).map(|k| 10.0 * k as f64 + shift).collect::<Vec<_>>();
+            let first = p.solve(&q, &0.0, 1e9, |g| g.copy_from_slice(&optimum(0.0)), |_, _| {});
+            assert_eq!(first, Some([0.0, 10.0]));
+            let plan = p.plan().unwrap().to_vec();
+            // Shifted by one stage the warm start is the optimum bar its repeated last stage.
+            let mut accepted = false;
+            let second = p.solve(
+                &q,
+                &20.0,
+                1e9,
+                |_| panic!("warm start expected"),
+                |_, _| accepted = true,
+            );
+            let rep = *p.last_report().unwrap();
+            assert_eq!((rep.status, rep.iterations), (SolveStatus::MaxIterations, 1), "{rep:?}");
+            assert!(rep.cost < rep.initial_cost, "{rep:?}");
+            if accept {
+                assert!(accepted);
+                // The iterate's first stage: already optimal, so unchanged by the step.
+                let u = second.unwrap();
+                assert!((u[0] - 20.0).abs() < 1e-9 && (u[1] - 30.0).abs() < 1e-9, "{u:?}");
+                assert_eq!((p.stats.suboptimal_plans, p.stats.fallbacks), (1, 0));
+                assert_eq!(p.plan().unwrap(), &plan[..], "the converged plan is kept");
+                // The next start: the kept plan shifted by two stages, the last one repeated.
+                assert!(p.solve(&q, &0.0, 0.0, |_| {}, |_, _| {}).is_none());
+                let mut shifted = plan[4..].to_vec();
+                shifted.extend_from_slice(&plan[6..8]);
+                shifted.extend_from_slice(&plan[6..8]);
+                assert_eq!(p.guess(), &shifted[..]);
+            } else {
+                assert!(second.is_none() && !accepted);
+                assert_eq!(p.stats.suboptimal_plans, 0);
+            }
+        }
+    }
+
     /// A solve becomes the plan and returns its first stage; a starved period does not solve;
-    /// the fallback walks the plan for `limit` periods, then gives friction only and drops it.
+    /// the fallback walks the plan for `fallback_periods` (2) periods, then gives friction only
+    /// and drops it.
     #[test]
     fn solve_plan_and_bounded_fallback() {
         let stages = 4;
-        let mut p: Planner<Bowl, 2> = Planner::new(stages, (), NmpcSettings::default().solver_options());
+        let mut p: Planner<Bowl, 2> = Planner::new(stages, (), &NmpcSettings::default());
         let bowl = Bowl(2 * stages);
         let mut cold_called = false;
         let mut accepted = false;
@@ -217,9 +329,9 @@ mod tests {
         assert!(p.plan().is_some());
         // Fallback: stages 1 and 2 of the plan, then friction only.
         let plan = p.plan().unwrap().to_vec();
-        assert_eq!(p.fallback(2), Some([plan[2], plan[3]]));
-        assert_eq!(p.fallback(2), Some([plan[4], plan[5]]));
-        assert_eq!(p.fallback(2), None);
+        assert_eq!(p.fallback(), Some([plan[2], plan[3]]));
+        assert_eq!(p.fallback(), Some([plan[4], plan[5]]));
+        assert_eq!(p.fallback(), None);
         assert_eq!((p.stats.fallbacks, p.stats.fallbacks_friction_only), (3, 1));
         assert!(p.plan().is_none());
     }
