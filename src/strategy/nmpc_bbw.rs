@@ -17,6 +17,9 @@
 //!    to the plan shifted for at most `fallback_periods` periods, then to friction only,
 //!    distributed by β within the window.
 //!
+//! Held at standstill (v ≤ [`STANDSTILL_MPS`] with no regeneration possible) it does not
+//! solve either: the friction is split by β within the window, as friction only.
+//!
 //! While ABS modulates either axle (`bbw_hold_under_abs`, on by default) it does not solve:
 //! its prediction has no ABS, and beyond the adhesion its solves fail or run long. It keeps the
 //! motor at its last command (the ECU hands regeneration out under ABS) and splits the
@@ -38,6 +41,10 @@ use crate::optimizer::ocp::OcpParams;
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::SolveReport;
 use crate::plant::tire::Pacejka;
+
+/// Below this speed, m/s, with no regeneration possible the car is held: no solve (module
+/// docs). A tenth of the slip's speed floor v_ε = 0.5 m/s.
+pub const STANDSTILL_MPS: f64 = 0.05;
 
 /// The brake-by-wire NMPC strategy. Every buffer is allocated in [`NmpcBbw::new`].
 #[derive(Debug)]
@@ -235,6 +242,13 @@ impl Strategy for NmpcBbw {
         let no_regen = lo > -1e-9 || hard <= 1e-9;
         let planned = if !x0.iter().all(|v| v.is_finite()) {
             None
+        } else if no_regen && input.v_mps <= STANDSTILL_MPS {
+            // Held at standstill: nothing to regenerate and no motion for a distribution to
+            // act on; the OCP's rear decision is then flat in the cost (its solves ran out of
+            // iterations at the tolerance's floating-point floor). No solve: the friction split
+            // by β, as friction only.
+            self.planner.forget();
+            Some([0.0, demand * (1.0 - self.model.brake().front_share)])
         } else if abs && self.settings.bbw_hold_under_abs {
             // ABS modulates the friction at the adhesion: no solve (the prediction has no ABS).
             // The motor at its last command (the ECU hands it out) and the friction split by
@@ -352,6 +366,32 @@ mod tests {
                 assert_eq!(c.counters().solves, solves + 1);
             }
         }
+    }
+
+    /// Held at standstill (no regeneration possible, v ≤ 0.05 m/s) the controller does not
+    /// solve: motor 0 and the friction split by β within the window, the plan dropped; just
+    /// above it, still without regeneration (the fade), it solves for the distribution.
+    #[test]
+    fn held_at_standstill_it_splits_by_beta_without_solving() {
+        let m = plant();
+        let demand = 0.2 * m.config().body.mass_kg * G * m.tire_radius_m();
+        let mut c = NmpcBbw::new(&m, NmpcSettings::default()).unwrap();
+        c.command(&input(&m, 1.0, demand));
+        let solves = c.counters().solves;
+        for v in [STANDSTILL_MPS, 0.0] {
+            let cmd = c.command(&input(&m, v, demand));
+            assert_eq!(c.counters().solves, solves, "no solve at v = {v}");
+            assert_eq!(cmd.motor_torque_nm, 0.0);
+            let (lo, hi) = c.ocp().rear_window_nm(demand);
+            let beta = m.brake().front_share;
+            let rear = cmd.friction_rear_nm.unwrap();
+            assert!((rear - (demand * (1.0 - beta)).clamp(lo, hi)).abs() < 1e-9, "{cmd:?}");
+            assert!((cmd.friction_front_nm + rear - demand).abs() < 1e-9, "{cmd:?}");
+            assert!(c.plan().is_none());
+        }
+        assert_eq!(c.counters().no_regen_periods, 2, "the two held periods");
+        c.command(&input(&m, 0.3, demand));
+        assert_eq!(c.counters().solves, solves + 1, "moving: a solve");
     }
 
     /// Error feedback (b): the correction is the measured state minus the one-step prediction
