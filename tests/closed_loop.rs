@@ -9,6 +9,7 @@ use brakeblend::scenario;
 use brakeblend::sim::{run_cycle, RunOutput, SimSettings};
 use brakeblend::strategy::StrategyKind;
 use brakeblend::vehicle_model::VehicleModel;
+use rayon::prelude::*;
 
 fn run(cycle: &str, kind: StrategyKind) -> Summary {
     let car = VehicleConfig::default();
@@ -25,23 +26,27 @@ fn run(cycle: &str, kind: StrategyKind) -> Summary {
 
 #[test]
 fn energy_balance_closes_on_every_cycle_for_every_strategy() {
-    for cycle in EMBEDDED {
-        for kind in StrategyKind::ALL {
-            let s = run(cycle, kind);
-            assert!(
-                s.energy_balance_rel_error < 0.005,
-                "{cycle}/{kind}: energy balance error {}",
-                s.energy_balance_rel_error
+    // 42 whole-cycle runs, the longest test of the suite: in parallel (rayon), checked in order.
+    let runs: Vec<(&str, StrategyKind)> = EMBEDDED
+        .iter()
+        .flat_map(|c| StrategyKind::ALL.iter().map(move |k| (*c, *k)))
+        .collect();
+    let summaries: Vec<Summary> = runs.par_iter().map(|&(c, k)| run(c, k)).collect();
+    assert_eq!(summaries.len(), EMBEDDED.len() * StrategyKind::ALL.len());
+    for (&(cycle, kind), s) in runs.iter().zip(&summaries) {
+        assert!(
+            s.energy_balance_rel_error < 0.005,
+            "{cycle}/{kind}: energy balance error {}",
+            s.energy_balance_rel_error
+        );
+        assert!(s.speed_rmse_kmh < 1.0, "{cycle}/{kind}: RMSE {}", s.speed_rmse_kmh);
+        assert!(s.soc_end.is_finite() && s.energy_kj.braking_total > 0.0);
+        if kind == StrategyKind::Friction {
+            assert_eq!(
+                s.energy_kj.regen_battery, 0.0,
+                "{cycle}: friction must recover exactly 0"
             );
-            assert!(s.speed_rmse_kmh < 1.0, "{cycle}/{kind}: RMSE {}", s.speed_rmse_kmh);
-            assert!(s.soc_end.is_finite() && s.energy_kj.braking_total > 0.0);
-            if kind == StrategyKind::Friction {
-                assert_eq!(
-                    s.energy_kj.regen_battery, 0.0,
-                    "{cycle}: friction must recover exactly 0"
-                );
-                assert_eq!(s.energy_kj.motor_braking, 0.0);
-            }
+            assert_eq!(s.energy_kj.motor_braking, 0.0);
         }
     }
 }
