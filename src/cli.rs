@@ -183,6 +183,9 @@ struct NmpcArgs {
     /// plan instead of falling back (docs/nmpc.md §3 step 4, §6.5).
     #[arg(long)]
     accept_suboptimal: bool,
+    /// NMPC iteration budget per solve [default: 30].
+    #[arg(long, value_name = "N")]
+    max_iterations: Option<usize>,
     /// Real-time option: a wall-clock budget per NMPC solve, µs (e.g. 10000, one control
     /// period); a solve that runs out applies its iterate as a suboptimal plan if it took a
     /// step, else falls back. Off by default: the iteration budget alone
@@ -279,6 +282,9 @@ struct SuiteArgs {
     /// suboptimal plan instead of falling back (docs/nmpc.md §3 step 4, §6.5).
     #[arg(long)]
     accept_suboptimal: bool,
+    /// The NMPC strategies' iteration budget per solve [default: 30].
+    #[arg(long, value_name = "N")]
+    max_iterations: Option<usize>,
 }
 
 #[derive(Args)]
@@ -332,6 +338,7 @@ fn nmpc_options(a: &NmpcArgs) -> NmpcOptions {
         weights: a.weights.clone(),
         error_feedback: !a.no_error_feedback,
         accept_suboptimal: a.accept_suboptimal,
+        max_iterations: a.max_iterations,
         real_time_budget_us: a.real_time_budget_us,
         prediction: a.prediction.as_deref().map(|p| match p {
             "sdirk2" => PredictionScheme::Sdirk2,
@@ -463,10 +470,31 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
 }
 
 /// What `suite` runs: the car and the scenarios (each once), with `--threads` checked.
+/// The NMPC options of a suite: the defaults, with the suite's `--accept-suboptimal` and
+/// `--max-iterations`.
+fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
+    NmpcArgs {
+        horizon: None,
+        dt_control: None,
+        weights: None,
+        no_error_feedback: false,
+        accept_suboptimal: a.accept_suboptimal,
+        max_iterations: a.max_iterations,
+        real_time_budget_us: None,
+        prediction: None,
+    }
+}
+
 fn prepare_suite(a: &SuiteArgs) -> Result<(VehicleConfig, Vec<Scenario>)> {
     if a.strategies.is_empty() {
         return Err(Error::Usage("--strategies needs at least one strategy".into()));
     }
+    // A bad NMPC option is a usage error before any run, not a failure of each run.
+    spec(
+        StrategyKind::Nmpc,
+        &suite_nmpc_args(a),
+        SimSettings::default().control_dt_s,
+    )?;
     let car = load_vehicle(&a.vehicle, false)?;
     let scenarios: Vec<Scenario> = match &a.scenarios {
         Some(names) => names.iter().map(|n| scenario::find(n)).collect::<Result<_>>()?,
@@ -500,15 +528,7 @@ fn cmd_suite(a: SuiteArgs) -> Result<()> {
         },
         ..SimSettings::default()
     };
-    let nmpc = NmpcArgs {
-        horizon: None,
-        dt_control: None,
-        weights: None,
-        no_error_feedback: false,
-        accept_suboptimal: a.accept_suboptimal,
-        real_time_budget_us: None,
-        prediction: None,
-    };
+    let nmpc = suite_nmpc_args(&a);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()

@@ -62,7 +62,8 @@ pub fn check_vehicle(car: &VehicleConfig) -> Result<()> {
 }
 
 /// The NMPC's options on the command line (`--horizon`, `--dt-control`, `--weights`,
-/// `--no-error-feedback`, `--accept-suboptimal`, `--real-time-budget-us`, `--prediction`);
+/// `--no-error-feedback`, `--accept-suboptimal`, `--max-iterations`, `--real-time-budget-us`,
+/// `--prediction`);
 /// `None` keeps the default.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NmpcOptions {
@@ -76,6 +77,8 @@ pub struct NmpcOptions {
     pub error_feedback: bool,
     /// Apply unconverged descents as suboptimal plans (docs/nmpc.md §3 step 4), off by default.
     pub accept_suboptimal: bool,
+    /// The iteration budget per solve (the settings' 30 when `None`).
+    pub max_iterations: Option<usize>,
     /// A wall-clock budget per solve, µs (off by default).
     pub real_time_budget_us: Option<f64>,
     /// The prediction model's integration of a period.
@@ -90,6 +93,7 @@ impl Default for NmpcOptions {
             weights: None,
             error_feedback: true,
             accept_suboptimal: false,
+            max_iterations: None,
             real_time_budget_us: None,
             prediction: None,
         }
@@ -118,6 +122,9 @@ impl NmpcOptions {
         }
         nmpc.error_feedback = self.error_feedback;
         nmpc.accept_suboptimal = self.accept_suboptimal;
+        if let Some(n) = self.max_iterations {
+            nmpc.max_iterations = n;
+        }
         nmpc.time_budget_us = self.real_time_budget_us;
         if let Some(p) = self.prediction {
             nmpc.prediction_scheme = p;

@@ -11,8 +11,8 @@ pub use crate::settings::RunInputs;
 use crate::settings::{SimSettings, StopSpec};
 use serde::Serialize;
 
-/// Version of the `summary.json` layout. 6: `controller.suboptimal_plans` and
-/// `controller.accept_suboptimal`. 5: `timing.plant_steps`,
+/// Version of the `summary.json` layout. 6: `controller.suboptimal_plans`,
+/// `controller.accept_suboptimal` and `controller.max_iterations`. 5: `timing.plant_steps`,
 /// `timing.plant_steps_rejected`, `provenance.settings.plant_step_tolerance_mps` (the adaptive
 /// step) and `braking_quality.distribution`. 4: `controller.prediction_scheme`. 3:
 /// `braking_quality`. 2: `provenance`, `timing`,

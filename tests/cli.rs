@@ -368,6 +368,24 @@ fn remaining_failure_classes_of_issue_5() {
         &["run", "--strategy", "nmpc", "--weights", "1,2", "--out", &out],
         &["--weights"],
     );
+    fails_with(
+        &["run", "--strategy", "nmpc", "--max-iterations", "0", "--out", &out],
+        &["nmpc.max_iterations"],
+    );
+    fails_with(
+        &[
+            "suite",
+            "--strategies",
+            "nmpc",
+            "--scenarios",
+            "stop",
+            "--max-iterations",
+            "0",
+            "--out",
+            &out,
+        ],
+        &["nmpc.max_iterations"],
+    );
     // Fault files.
     let bad = write(
         d.path(),

@@ -1063,6 +1063,7 @@ const OPTION_NAMES: &[&str] = &[
     "weights",
     "error_feedback",
     "accept_suboptimal",
+    "max_iterations",
     "real_time_budget_us",
     "prediction",
     "check",
@@ -1157,6 +1158,7 @@ impl Options {
                 "weights" if !none => o.run.nmpc.weights = Some(floats(&v, "weights")?),
                 "error_feedback" => o.run.nmpc.error_feedback = v.extract()?,
                 "accept_suboptimal" => o.run.nmpc.accept_suboptimal = v.extract()?,
+                "max_iterations" => o.run.nmpc.max_iterations = v.extract()?,
                 "real_time_budget_us" => o.run.nmpc.real_time_budget_us = v.extract()?,
                 "prediction" if !none => {
                     o.run.nmpc.prediction = Some(match v.extract::<String>()?.as_str() {

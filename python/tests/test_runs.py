@@ -260,3 +260,7 @@ def test_accept_suboptimal_is_the_cli_flag(cli, tmp_path):
     assert c_on["accept_suboptimal"] and not c_off["accept_suboptimal"]
     assert (c_on["fallbacks"], c_on["suboptimal_plans"]) == (0, 1)
     assert (c_off["fallbacks"], c_off["suboptimal_plans"]) == (1, 0)
+    capped = bb.scenario("stop-wet", strategy="nmpc", max_iterations=5, record=False)
+    assert capped.summary["controller"]["max_iterations"] == 5
+    with pytest.raises(ValueError, match="nmpc.max_iterations"):
+        bb.scenario("stop-wet", strategy="nmpc", max_iterations=0, record=False)

@@ -96,6 +96,8 @@ pub struct ControllerStats {
     pub error_feedback: bool,
     /// Whether unconverged descents are applied as suboptimal plans (`accept_suboptimal`).
     pub accept_suboptimal: bool,
+    /// Iteration budget per solve.
+    pub max_iterations: usize,
     /// The prediction model's integration of a period (`linearly_implicit_euler`, `sdirk2`).
     pub prediction_scheme: String,
 }

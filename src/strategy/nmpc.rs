@@ -13,7 +13,9 @@
 //!    or time budget), it falls back to the previous plan shifted, for at most
 //!    `fallback_periods` periods (a hiccup), then to friction only (a persistent failure is
 //!    handed to the friction brakes at once, which lag by τ_h); every fallback is counted in
-//!    [`Strategy::stats`] and [`Strategy::fallbacks`];
+//!    [`Strategy::stats`] and [`Strategy::fallbacks`]. With `accept_suboptimal` a solve that
+//!    ran out of budget or line search after descending from its start is applied instead,
+//!    counted as a suboptimal plan, and the plan kept is advanced as a fallback would;
 //! 5. clamps the move to the ECU's hard limits ([`VehicleModel::max_regen_motor_torque`]:
 //!    envelope, battery charge power, fade) and the demand, and commands the friction for the
 //!    rest, T_f1 = β·(T_total − |T_m,wheel|) with the T_m actually commanded, so the demand
@@ -198,6 +200,7 @@ impl NmpcStats {
             dt_s: settings.dt_s,
             error_feedback: settings.error_feedback,
             accept_suboptimal: settings.accept_suboptimal,
+            max_iterations: settings.max_iterations,
             prediction_scheme: settings.prediction_scheme.name().to_string(),
         }
     }

@@ -15,7 +15,8 @@
 //!    demand, and the friction command β·(T_total − |T_m,wheel|) + e₀ with the motor torque
 //!    actually commanded, so the commanded braking is never below the demand. A failed solve
 //!    falls back to the plan shifted for at most `fallback_periods` periods, then to friction
-//!    only (T_f1 = β·T_total), as `nmpc` does.
+//!    only (T_f1 = β·T_total), and an unconverged descent is applied with
+//!    `accept_suboptimal`, as `nmpc` does.
 //!
 //! It solves also in the periods with no regeneration possible (counted in
 //! `no_regen_periods`): the lead still drives the hydraulics. With no demand it commands
