@@ -21,7 +21,7 @@ mkdir -p "$stage"
 "$target_dir/release/fmu-describe" --out "$stage" >/dev/null
 for id in brakeblend_controller brakeblend_plant; do
   mkdir -p "$stage/$id/binaries/$platform"
-  # Without the release profile's debug info (debug = 1): 31 MB to a few.
+  # Without the release profile's line tables (debug info the FMU does not need).
   objcopy --strip-debug "$lib" "$stage/$id/binaries/$platform/$id.so"
   # The zip is written next to its final name and renamed: a reader never sees half a file.
   python3 - "$stage/$id" "$out/$id.fmu" <<'PY'

@@ -245,6 +245,7 @@ fn write_csv(receiver: Receiver<Batch>, mut file: SyncingFile) -> std::io::Resul
 }
 
 /// Rows per Parquet row group (each column chunk 128 KiB of doubles).
+#[cfg(feature = "parquet")]
 const ROW_GROUP: usize = 16_384;
 
 /// The Parquet schema: one required DOUBLE column per [`Sample`] field, in its order.
@@ -258,6 +259,7 @@ pub fn parquet_schema() -> String {
 
 /// The Parquet writer thread's work: the samples gathered column by column, a row group per
 /// [`ROW_GROUP`] rows, plain encoding, no dictionary, no compression, column-chunk statistics.
+#[cfg(feature = "parquet")]
 fn write_parquet(receiver: Receiver<Batch>, file: SyncingFile) -> std::io::Result<()> {
     use parquet::basic::Encoding;
     use parquet::data_type::DoubleType;
@@ -332,6 +334,12 @@ impl TimeseriesFile {
 
     /// Starts the time series in `format` in `dir` (creating `dir`).
     pub fn create_as(dir: &Path, format: TimeseriesFormat) -> Result<Self> {
+        if format == TimeseriesFormat::Parquet && !cfg!(feature = "parquet") {
+            return Err(Error::Usage(
+                "time-series format `parquet`: this build of brakeblend has no Parquet writer (the library's `parquet` feature is off)"
+                    .into(),
+            ));
+        }
         create_dir(dir)?;
         let name = format.file_name();
         let path = dir.join(name);
@@ -342,7 +350,13 @@ impl TimeseriesFile {
                 .name(name.into())
                 .spawn(move || match format {
                     TimeseriesFormat::Csv => write_csv(receiver, file),
+                    #[cfg(feature = "parquet")]
                     TimeseriesFormat::Parquet => write_parquet(receiver, file),
+                    #[cfg(not(feature = "parquet"))]
+                    TimeseriesFormat::Parquet => {
+                        drop((receiver, file));
+                        Err(std::io::Error::other("no Parquet writer in this build"))
+                    }
                 })
         });
         let worker = started.map_err(|e| {
@@ -516,6 +530,7 @@ mod tests {
     /// values included) under the field names, over several row groups; a sink dropped
     /// unfinished leaves neither the file nor its temporary.
     #[test]
+    #[cfg(feature = "parquet")]
     fn the_parquet_file_reads_back_bit_for_bit() {
         use parquet::file::reader::{FileReader, SerializedFileReader};
         use parquet::record::Field;
