@@ -3,7 +3,9 @@
 #
 #   scripts/test.sh
 #
-# 1. cargo test --release (the library, the CLI, every integration test);
+# 1. cargo test --release --lib --bins --tests, then --doc (the library, the CLI, every
+#    integration test, the doc-tests; the examples are type-checked and linted by
+#    `cargo clippy --all-targets` in .ci/run, not built again here);
 # 2. a virtual environment at python/.venv (created on first use, reused after), with the
 #    pinned test requirements (python/requirements-test.txt: maturin, pytest, numpy, pandas,
 #    pyarrow, polars, dask/distributed, matplotlib, tqdm) from the package index;
@@ -17,7 +19,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-cargo test --release
+cargo test --release --lib --bins --tests
+cargo test --release --doc
 
 VENV=python/.venv
 PY="${PYTHON:-python3}"

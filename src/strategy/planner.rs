@@ -157,50 +157,26 @@ mod tests {
     use super::*;
     use crate::optimizer::solver::SolveStatus;
 
-    /// J(u) = Σ (u_k − t_k)², t_k = 10·k (N·m), in a wide box: the optimum is t.
-    struct Bowl(usize);
-    impl BoxProblem for Bowl {
-        type Params = f64;
-        type Workspace = ();
-        fn dim(&self) -> usize {
-            self.0
-        }
-        fn bounds(&self, _: &f64, lo: &mut [f64], hi: &mut [f64]) {
-            lo.iter_mut().for_each(|l| *l = -1e4);
-            hi.iter_mut().for_each(|h| *h = 1e4);
-        }
-        fn cost(&self, shift: &f64, u: &[f64], _: &mut ()) -> f64 {
-            u.iter()
-                .enumerate()
-                .map(|(k, x)| (x - 10.0 * k as f64 - shift).powi(2))
-                .sum()
-        }
-        fn gradient(&self, shift: &f64, u: &[f64], ws: &mut (), g: &mut [f64]) -> f64 {
-            for (k, x) in u.iter().enumerate() {
-                g[k] = 2.0 * (x - 10.0 * k as f64 - shift);
-            }
-            self.cost(shift, u, ws)
-        }
-        fn gauss_newton(&self, _: &f64, _: &[f64], _: &mut (), h: &mut [f64]) {
-            let n = self.0;
-            h.iter_mut().for_each(|x| *x = 0.0);
-            for k in 0..n {
-                h[k * n + k] = 2.0;
-            }
-        }
-        fn exact_hessian(&self, _: &f64, _: &[f64], _: &mut (), _: &mut [f64]) -> bool {
-            false
-        }
+    /// J(u) = Σ c·(u_k − t_k)^p, t_k = 10·k + shift (N·m), in a wide box: the optimum is t.
+    /// [`bowl`] (p = 2, c = 1): Newton lands on it in one step. [`quartic`] (p = 4, c = 1/100):
+    /// Newton closes a third of the error per iteration, so one iteration never converges from
+    /// a point off the optimum.
+    struct Power {
+        n: usize,
+        p: i32,
+        c: f64,
     }
-
-    /// J(u) = Σ (u_k − t_k)⁴/100, t_k = 10·k + shift (N·m): Newton closes a third of the
-    /// error per iteration, so one iteration never converges from a point off the optimum.
-    struct Quartic(usize);
-    impl BoxProblem for Quartic {
+    fn bowl(n: usize) -> Power {
+        Power { n, p: 2, c: 1.0 }
+    }
+    fn quartic(n: usize) -> Power {
+        Power { n, p: 4, c: 0.01 }
+    }
+    impl BoxProblem for Power {
         type Params = f64;
         type Workspace = ();
         fn dim(&self) -> usize {
-            self.0
+            self.n
         }
         fn bounds(&self, _: &f64, lo: &mut [f64], hi: &mut [f64]) {
             lo.iter_mut().for_each(|l| *l = -1e4);
@@ -209,20 +185,21 @@ mod tests {
         fn cost(&self, shift: &f64, u: &[f64], _: &mut ()) -> f64 {
             u.iter()
                 .enumerate()
-                .map(|(k, x)| (x - 10.0 * k as f64 - shift).powi(4) / 100.0)
+                .map(|(k, x)| self.c * (x - 10.0 * k as f64 - shift).powi(self.p))
                 .sum()
         }
         fn gradient(&self, shift: &f64, u: &[f64], ws: &mut (), g: &mut [f64]) -> f64 {
+            let p = self.p as f64;
             for (k, x) in u.iter().enumerate() {
-                g[k] = 0.04 * (x - 10.0 * k as f64 - shift).powi(3);
+                g[k] = p * self.c * (x - 10.0 * k as f64 - shift).powi(self.p - 1);
             }
             self.cost(shift, u, ws)
         }
         fn gauss_newton(&self, shift: &f64, u: &[f64], _: &mut (), h: &mut [f64]) {
-            let n = self.0;
+            let (n, p) = (self.n, self.p as f64);
             h.iter_mut().for_each(|x| *x = 0.0);
             for (k, x) in u.iter().enumerate() {
-                h[k * n + k] = 0.12 * (x - 10.0 * k as f64 - shift).powi(2);
+                h[k * n + k] = p * (p - 1.0) * self.c * (x - 10.0 * k as f64 - shift).powi(self.p - 2);
             }
         }
         fn exact_hessian(&self, _: &f64, _: &[f64], _: &mut (), _: &mut [f64]) -> bool {
@@ -243,8 +220,8 @@ mod tests {
                 accept_suboptimal: accept,
                 ..NmpcSettings::default()
             };
-            let mut p: Planner<Quartic, 2> = Planner::new(stages, (), &settings);
-            let q = Quartic(2 * stages);
+            let mut p: Planner<Power, 2> = Planner::new(stages, (), &settings);
+            let q = quartic(2 * stages);
             // A cold start at the optimum converges at once and becomes the plan.
             let optimum = |shift: f64| (0..2 * stages).map(|k| 10.0 * k as f64 + shift).collect::<Vec<_>>();
             let first = p.solve(&q, &0.0, 1e9, |g| g.copy_from_slice(&optimum(0.0)), |_, _| {});
@@ -288,8 +265,8 @@ mod tests {
     #[test]
     fn solve_plan_and_bounded_fallback() {
         let stages = 4;
-        let mut p: Planner<Bowl, 2> = Planner::new(stages, (), &NmpcSettings::default());
-        let bowl = Bowl(2 * stages);
+        let mut p: Planner<Power, 2> = Planner::new(stages, (), &NmpcSettings::default());
+        let bowl = bowl(2 * stages);
         let mut cold_called = false;
         let mut accepted = false;
         let first = p.solve(
