@@ -469,7 +469,6 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     Ok(())
 }
 
-/// What `suite` runs: the car and the scenarios (each once), with `--threads` checked.
 /// The NMPC options of a suite: the defaults, with the suite's `--accept-suboptimal` and
 /// `--max-iterations`.
 fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
@@ -485,6 +484,8 @@ fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
     }
 }
 
+/// What `suite` runs: the car and the scenarios (each once), with `--threads` and the NMPC
+/// options checked.
 fn prepare_suite(a: &SuiteArgs) -> Result<(VehicleConfig, Vec<Scenario>)> {
     if a.strategies.is_empty() {
         return Err(Error::Usage("--strategies needs at least one strategy".into()));

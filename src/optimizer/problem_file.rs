@@ -266,7 +266,8 @@ impl ProblemFile {
             penalty_smoothing: o.penalty_smoothing,
             slip_backoff: o.slip_backoff,
             fallback_periods: 0,
-            accept_suboptimal: true,
+            // One solve, reported as it ended: no closed loop to apply or fall back.
+            accept_suboptimal: false,
             error_feedback: true,
             solver: o.solver,
             hessian: o.hessian,
