@@ -6,12 +6,10 @@
 # 1. cargo test --release --lib --bins --tests, then --doc (the library, the CLI, every
 #    integration test, the doc-tests; the examples are type-checked and linted by
 #    `cargo clippy --all-targets` in .ci/run, not built again here);
-# 2. while step 1 builds and runs: a virtual environment at python/.venv (created on first
-#    use, reused after) with the pinned test requirements (python/requirements-test.txt:
-#    maturin, pytest, numpy, pandas, pyarrow, polars, dask/distributed, matplotlib, tqdm)
-#    from the package index, and the abi3 wheel built by maturin (python/dist/, compiled in
-#    target/wheel/, its log target/wheel/build.log);
-# 3. the wheel installed into the venv;
+# 2. a virtual environment at python/.venv (created on first use, reused after), with the
+#    pinned test requirements (python/requirements-test.txt: maturin, pytest, numpy, pandas,
+#    pyarrow, polars, dask/distributed, matplotlib, tqdm) from the package index;
+# 3. the abi3 wheel built by maturin (python/dist/) and installed into the venv;
 # 4. pytest python/tests (which also runs the release CLI built by step 1 to compare with it);
 # 5. scripts/test_fmu.sh: both FMUs built and validated with FMPy and fmutool in fmu/.venv,
 #    the co-simulated closed loop against the native one (docs/fmu.md).
@@ -21,39 +19,20 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+cargo test --release --lib --bins --tests
+cargo test --release --doc
+
 VENV=python/.venv
 PY="${PYTHON:-python3}"
 if [ ! -x "$VENV/bin/python" ]; then
     "$PY" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 9) else "brakeblend needs Python >= 3.9")'
     "$PY" -m venv "$VENV"
 fi
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r python/requirements-test.txt
 
-# The wheel is built while the Rust tests build and run: maturin resolves the library's
-# features for the extension alone and compiles it again in any case, so it gets a target
-# folder of its own (no build lock shared with cargo test) and the two use both cores between
-# them. It runs in its own process group, stopped if the script exits early; its output goes
-# to a log, printed if it fails.
-mkdir -p target/wheel
-wheel_log=target/wheel/build.log
 rm -rf python/dist
-VENV="$VENV" setsid bash -c '
-    set -euo pipefail
-    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r python/requirements-test.txt
-    CARGO_TARGET_DIR="$PWD/target/wheel" "$VENV/bin/maturin" build --release --quiet \
-        --manifest-path python/Cargo.toml --out python/dist --interpreter "$VENV/bin/python"
-' > "$wheel_log" 2>&1 &
-wheel_pid=$!
-trap 'kill -- "-$wheel_pid" 2>/dev/null || true' EXIT
-
-cargo test --release --lib --bins --tests
-cargo test --release --doc
-
-if ! wait "$wheel_pid"; then
-    echo "scripts/test.sh: the Python requirements or the wheel failed ($wheel_log):" >&2
-    cat "$wheel_log" >&2
-    exit 1
-fi
-trap - EXIT
+"$VENV/bin/maturin" build --release --quiet --manifest-path python/Cargo.toml --out python/dist \
+    --interpreter "$VENV/bin/python"
 wheels=(python/dist/brakeblend-*-abi3-*.whl)
 if [ "${#wheels[@]}" -ne 1 ] || [ ! -f "${wheels[0]}" ]; then
     echo "scripts/test.sh: expected one abi3 wheel in python/dist, found: ${wheels[*]}" >&2
