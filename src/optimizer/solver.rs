@@ -14,7 +14,11 @@
 //! 4. Armijo search along the projection arc z(α) = P(z + α·d), α = 1, ½, ¼, …:
 //!    J(z(α)) ≤ J(z) + 10⁻⁴·gᵀ(z(α) − z); if it fails the same search is run on the
 //!    projected steepest descent d = −g; if that fails too the iterate cannot be improved in
-//!    floating point and the status is `Stalled` (the best point found is returned).
+//!    floating point and the status is `Stalled` (the best point found is returned);
+//! 5. also `Stalled` if ‖z − P(z − g)‖_∞ ≤ 1000·tol and the last accepted step lowered J by
+//!    no more than 1e-14·max(|J|, 1): J's floating-point floor, where the gradient's own
+//!    rounding keeps the projected gradient above tol and the Armijo test, at that level
+//!    `J(z(α)) ≤ J(z)`, accepts steps that move J by an ulp either way.
 //!
 //! With the optimum on the box's lower bound (full regen, the common case) step 1 holds at
 //! the warm start and a solve costs one gradient. With the current or slip limit active it
@@ -233,6 +237,13 @@ impl<P: BoxProblem> std::fmt::Debug for Solver<P> {
 const SCALE: f64 = TORQUE_SCALE_NM;
 const ARMIJO: f64 = 1e-4;
 const MAX_BACKTRACKS: usize = 40;
+/// A projected gradient within this many tolerances is accepted where the solve cannot make
+/// progress in floating point (`Stalled`).
+const STALL_TOLERANCES: f64 = 1e3;
+/// An accepted step that lowers J by no more than this times max(|J|, 1) has reached J's
+/// floating-point floor (about 45 ulps; the gradient pass and a cost-only pass may differ by
+/// an ulp or two, so such a "decrease" can be of either sign).
+const COST_FLOOR_REL: f64 = 1e-14;
 /// ε̄ of the ε-active set, in z units (1e-4 N·m).
 const ACTIVE_EPS: f64 = 1e-6;
 
@@ -345,6 +356,7 @@ impl<P: BoxProblem> Solver<P> {
         let mut reuse_exact = false;
         let mut reused = false;
         let mut last_pg = f64::INFINITY;
+        let mut last_decrease = f64::INFINITY;
         let mut auto_exact = false;
         let report = |status, iterations, f, pg, evals| SolveReport {
             status,
@@ -362,6 +374,12 @@ impl<P: BoxProblem> Solver<P> {
             let pg = self.projected_gradient();
             if pg <= opts.tolerance || width <= 0.0 {
                 return report(SolveStatus::Converged, iterations, f, pg, evals);
+            }
+            if pg <= STALL_TOLERANCES * opts.tolerance && last_decrease <= COST_FLOOR_REL * f.abs().max(1.0) {
+                // The last step moved J by its rounding only: the projected gradient sits at
+                // the gradient's own floating-point floor (sums of penalty terms that cancel),
+                // and further steps only zig-zag at an unchanged cost to the budget.
+                return report(SolveStatus::Stalled, iterations, f, pg, evals);
             }
             if iterations >= opts.max_iterations {
                 return report(SolveStatus::MaxIterations, iterations, f, pg, evals);
@@ -448,6 +466,7 @@ impl<P: BoxProblem> Solver<P> {
             }
             match accepted {
                 Some((ft, with_gradient)) => {
+                    let f_before = f;
                     std::mem::swap(&mut self.z, &mut self.trial);
                     if with_gradient {
                         // The α = 1 trial was evaluated by a gradient pass: reuse it.
@@ -457,12 +476,13 @@ impl<P: BoxProblem> Solver<P> {
                         f = self.gradient_at(ocp, p);
                         evals += 1;
                     }
+                    last_decrease = f_before - f;
                 }
                 None => {
                     // The trials left their data in the workspace: restore the returned point's.
                     f = self.gradient_at(ocp, p);
                     evals += 1;
-                    let status = if pg <= 1e3 * opts.tolerance {
+                    let status = if pg <= STALL_TOLERANCES * opts.tolerance {
                         SolveStatus::Stalled
                     } else {
                         SolveStatus::LineSearchFailed
@@ -674,6 +694,63 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// J(u) = 1000 + 1e-4·(u − 50)² (N·m; z = u/100: 1000 + (z − ½)²) whose gradient carries
+    /// a rounding-like error of ±3e-6 in z units, alternating in sign from one evaluation to
+    /// the next: the projected gradient cannot fall below 1e-6, and the Newton steps zig-zag
+    /// about the optimum at a cost that is the same double. The floor rule (module docs,
+    /// step 5) ends it `Stalled` within a few iterations; without it the solve would spend its
+    /// budget and end `MaxIterations`.
+    struct NoisyFloor;
+    impl BoxProblem for NoisyFloor {
+        type Params = ();
+        /// Gradient evaluations so far (the noise's sign).
+        type Workspace = u64;
+        fn dim(&self) -> usize {
+            1
+        }
+        fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
+            lo[0] = -1e4;
+            hi[0] = 1e4;
+        }
+        fn cost(&self, _: &(), u: &[f64], _: &mut u64) -> f64 {
+            1000.0 + 1e-4 * (u[0] - 50.0).powi(2)
+        }
+        fn gradient(&self, p: &(), u: &[f64], calls: &mut u64, g: &mut [f64]) -> f64 {
+            *calls += 1;
+            let noise = if calls.is_multiple_of(2) { 3e-8 } else { -3e-8 };
+            g[0] = 2e-4 * (u[0] - 50.0) + noise;
+            self.cost(p, u, calls)
+        }
+        fn gauss_newton(&self, _: &(), _: &[f64], _: &mut u64, h: &mut [f64]) {
+            h[0] = 2e-4;
+        }
+        fn exact_hessian(&self, _: &(), _: &[f64], _: &mut u64, _: &mut [f64]) -> bool {
+            false
+        }
+    }
+
+    #[test]
+    fn a_solve_at_the_costs_floating_point_floor_ends_stalled_not_at_the_budget() {
+        let mut solver = Solver::with_workspace(1, 0u64);
+        let opts = SolverOptions {
+            kind: SolverKind::ProjectedNewton,
+            hessian: HessianKind::GaussNewton,
+            max_iterations: 30,
+            time_budget_us: f64::INFINITY,
+            tolerance: 1e-6,
+        };
+        let mut u = [0.0];
+        let rep = solver.solve(&NoisyFloor, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::Stalled, "{rep:?}");
+        assert!(rep.iterations <= 4, "{rep:?}");
+        assert!(
+            rep.projected_gradient > opts.tolerance,
+            "the floor is above tol: {rep:?}"
+        );
+        assert!((u[0] - 50.0).abs() < 1e-3, "u = {}", u[0]);
+        assert!(rep.outcome(false) == SolveOutcome::Optimal);
+    }
 
     /// The outcome rule of docs/nmpc.md §3 step 4, case by case.
     #[test]
