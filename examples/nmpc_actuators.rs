@@ -6,8 +6,8 @@
 //! ```
 //!
 //! Prints one markdown table: for each scenario, `series`, `nmpc` and `nmpc-actuators` with
-//! w_F = 1, 3, 10 (the default) and 30, and with the paper's slip penalty ρ_s = 1e3 instead of
-//! 1e4: η_reg, the braking-torque tracking error, the deepest dip,
+//! w_F = 1, 3, 10 (the default) and 30, with the paper's slip penalty ρ_s = 1e3 instead of
+//! 1e4, and solving also while ABS modulates (`hold_under_abs = false`): η_reg, the braking-torque tracking error, the deepest dip,
 //! Σ|ΔT_m|, time beyond the slip limit, stopping distance, RMS jerk while braking, fallbacks and
 //! mean solver iterations. Deterministic (no wall-clock budget); the solve times are in
 //! `brakeblend suite`'s summaries.
@@ -27,24 +27,52 @@ fn main() -> brakeblend::Result<()> {
     };
     println!("| scenario | strategy | η_reg % | tracking error N·m·s | deepest dip N·m | Σ|ΔT_m| N·m | slip-limit time s | stopping distance m | jerk RMS m/s³ | fallbacks | iterations |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    // (label, strategy, w_F, ρ_s of the actuator OCP); None keeps the default.
-    let variants: [(&str, StrategyKind, Option<f64>, Option<f64>); 7] = [
-        ("series", StrategyKind::Series, None, None),
-        ("nmpc", StrategyKind::Nmpc, None, None),
-        ("nmpc-actuators, w_F = 1", StrategyKind::NmpcActuators, Some(1.0), None),
-        ("nmpc-actuators, w_F = 3", StrategyKind::NmpcActuators, Some(3.0), None),
-        ("nmpc-actuators (w_F = 10)", StrategyKind::NmpcActuators, None, None),
+    // (label, strategy, w_F, ρ_s of the actuator OCP, hold under ABS); None keeps the default.
+    type Variant = (&'static str, StrategyKind, Option<f64>, Option<f64>, bool);
+    let variants: [Variant; 8] = [
+        ("series", StrategyKind::Series, None, None, true),
+        ("nmpc", StrategyKind::Nmpc, None, None, true),
+        (
+            "nmpc-actuators, w_F = 1",
+            StrategyKind::NmpcActuators,
+            Some(1.0),
+            None,
+            true,
+        ),
+        (
+            "nmpc-actuators, w_F = 3",
+            StrategyKind::NmpcActuators,
+            Some(3.0),
+            None,
+            true,
+        ),
+        (
+            "nmpc-actuators (w_F = 10)",
+            StrategyKind::NmpcActuators,
+            None,
+            None,
+            true,
+        ),
         (
             "nmpc-actuators, w_F = 30",
             StrategyKind::NmpcActuators,
             Some(30.0),
             None,
+            true,
         ),
         (
             "nmpc-actuators, ρ_s = 1e3",
             StrategyKind::NmpcActuators,
             None,
             Some(1e3),
+            true,
+        ),
+        (
+            "nmpc-actuators, solving under ABS",
+            StrategyKind::NmpcActuators,
+            None,
+            None,
+            false,
         ),
     ];
     for name in [
@@ -56,8 +84,11 @@ fn main() -> brakeblend::Result<()> {
         "fault-wheel-noise",
     ] {
         let scenario = find(name)?;
-        for (label, kind, w_f, rho) in variants {
-            let mut nmpc = NmpcSettings::default();
+        for (label, kind, w_f, rho, hold) in variants {
+            let mut nmpc = NmpcSettings {
+                hold_under_abs: hold,
+                ..NmpcSettings::default()
+            };
             if let Some(w) = w_f {
                 nmpc.actuator_weights.friction_energy = w;
             }

@@ -7,7 +7,7 @@
 //!
 //! Prints one markdown table: for each scenario, `series`, `nmpc`, `nmpc-bbw`, `nmpc-bbw`
 //! without the rear's floor of the minimum-braking-rate rule (`bbw_minimum_rate_rule =
-//! false`), `nmpc-bbw` solving also while ABS modulates (`bbw_hold_under_abs = false`) and
+//! false`), `nmpc-bbw` solving also while ABS modulates (`hold_under_abs = false`) and
 //! `nmpc-bbw` with the Gauss-Newton Hessian alone (`hessian = gauss_newton`): η_reg, the
 //! braking-torque tracking error, Σ|ΔT_m|, time beyond the slip limit, ABS time, stopping distance, and the delivered distribution against R13-H Annex 5 (time
 //! and worst excess of the rear using more adhesion than the front for 0.15 ≤ z ≤ 0.8, time
@@ -69,7 +69,7 @@ fn main() -> brakeblend::Result<()> {
         for (label, kind, rate_rule, hold, hessian) in variants {
             let nmpc = NmpcSettings {
                 bbw_minimum_rate_rule: rate_rule,
-                bbw_hold_under_abs: hold,
+                hold_under_abs: hold,
                 hessian,
                 ..NmpcSettings::default()
             };

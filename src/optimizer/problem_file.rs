@@ -280,7 +280,7 @@ impl ProblemFile {
             // A problem file is an instance of the paper's OCP, which has no actuator terms.
             actuator_weights: Default::default(),
             bbw_minimum_rate_rule: true,
-            bbw_hold_under_abs: true,
+            hold_under_abs: true,
         }
     }
 }

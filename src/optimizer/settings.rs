@@ -138,10 +138,11 @@ pub struct NmpcSettings {
     /// rule (Annex 5 §3.1.1), a floor on the rear's share (true). False drops that floor; the
     /// front-locks-first ceiling stays (docs/nmpc.md §9). Other strategies ignore it.
     pub bbw_minimum_rate_rule: bool,
-    /// `nmpc-bbw` does not solve while ABS modulates an axle: it holds the rear at its ideal
-    /// share and the motor at its last command (true; docs/nmpc.md §9.2). Other strategies
-    /// ignore it.
-    pub bbw_hold_under_abs: bool,
+    /// `nmpc-actuators` and `nmpc-bbw` do not solve while ABS modulates an axle (their
+    /// predictions have no ABS): the motor stays at its last command, `nmpc-actuators` commands
+    /// no lead and `nmpc-bbw` splits the friction by β within its window (true; docs/nmpc.md
+    /// §8.1, §9.2). The paper's `nmpc` ignores it and solves.
+    pub hold_under_abs: bool,
 }
 
 impl Default for NmpcSettings {
@@ -168,7 +169,7 @@ impl Default for NmpcSettings {
             max_substeps: Integration::default().max_substeps,
             actuator_weights: ActuatorWeights::default(),
             bbw_minimum_rate_rule: true,
-            bbw_hold_under_abs: true,
+            hold_under_abs: true,
         }
     }
 }

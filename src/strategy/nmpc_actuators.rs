@@ -19,11 +19,19 @@
 //!    `accept_suboptimal`, as `nmpc` does.
 //!
 //! It solves also in the periods with no regeneration possible (counted in
-//! `no_regen_periods`): the lead still drives the hydraulics. With no demand it commands
-//! nothing and forgets its plan; T̂_f1 keeps decaying.
+//! `no_regen_periods`): the lead still drives the hydraulics, except at or below
+//! [`LOW_SPEED_HOLD_MPS`] (0.5 m/s, the end of the regen fade and of the ABS's work): there it
+//! does not solve, commands the motor at 0 and no lead, the friction command β·T_total, and
+//! drops the plan. (Held at standstill the lead's cost is flat and the solves ran to the
+//! iteration budget: 3132 fallbacks on WLTC on snow; below 0.5 m/s a locked wheel cannot be
+//! unlocked by the lead.) While ABS modulates
+//! either axle (`hold_under_abs`, on by default) it does not solve either: its prediction has
+//! no ABS. The motor stays at its last command (the ECU hands regeneration out under ABS) and
+//! no lead is commanded, the friction command β·(T_total − |T_m,wheel|); the plan is dropped.
+//! With no demand it commands nothing and forgets its plan; T̂_f1 keeps decaying.
 
 use super::nmpc::{frame_slip_limit, NmpcStats};
-use super::planner::Planner;
+use super::planner::{Planner, LOW_SPEED_HOLD_MPS};
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
 use crate::error::Result;
 use crate::optimizer::actuator_ocp::{ActuatorModel, ActuatorOcp, ActuatorParams, ActuatorWorkspace, NU};
@@ -219,8 +227,20 @@ impl Strategy for NmpcActuators {
             friction_nm: self.friction_estimate_nm,
             prev_lead_nm: prev_e,
         };
+        let no_regen = lo > -1e-9 || hard <= 1e-9;
         let planned = if !x0_full.iter().all(|v| v.is_finite()) {
             None
+        } else if no_regen && input.v_mps <= LOW_SPEED_HOLD_MPS {
+            // Nothing to regenerate, no ABS, the stop's last centimetres: no solve, motor 0,
+            // no lead (β·T_total).
+            self.planner.forget();
+            Some([0.0, 0.0])
+        } else if self.settings.hold_under_abs && (input.abs_active[0] || input.abs_active[1]) {
+            // ABS modulates the friction at the adhesion, which the prediction does not model
+            // (its solves there run to the budget). No solve: the motor at its last command
+            // (the ECU hands it out) and no lead.
+            self.planner.forget();
+            Some([prev_c, 0.0])
         } else {
             match self.solve(&params, input.compute_budget_us) {
                 Some(u) => Some(u),
@@ -236,7 +256,7 @@ impl Strategy for NmpcActuators {
             .ocp
             .friction_command(demand, motor, lead)
             .clamp(0.0, self.ocp.actuators.brake_max_nm);
-        if lo > -1e-9 || hard <= 1e-9 {
+        if no_regen {
             self.planner.stats.no_regen_periods += 1;
         }
         self.prev_command = Some([motor, lead]);
@@ -297,6 +317,61 @@ mod tests {
         assert_eq!(cmd, BrakeCommand::default());
         assert!((c.friction_estimate_nm() - expected * decay).abs() < 1e-9 * f);
         assert!(c.plan().is_none());
+    }
+
+    /// While ABS modulates an axle the controller does not solve: the motor stays at its last
+    /// command, no lead, the friction command β·(T_total − |T_m,wheel|); with the hold off it
+    /// solves as ever.
+    #[test]
+    fn under_abs_it_holds_the_motor_and_commands_no_lead_without_solving() {
+        let m = plant();
+        let demand = 2500.0;
+        let beta = m.brake().front_share;
+        for hold in [true, false] {
+            let settings = NmpcSettings {
+                hold_under_abs: hold,
+                ..NmpcSettings::default()
+            };
+            let mut c = NmpcActuators::new(&m, settings).unwrap();
+            let mut f = input(&m, 20.0, demand);
+            let first = c.command(&f);
+            assert!(first.motor_torque_nm < 0.0, "{first:?}");
+            let solves = c.counters().solves;
+            f.abs_active = [false, true];
+            let cmd = c.command(&f);
+            if hold {
+                assert_eq!(c.counters().solves, solves, "no solve under ABS");
+                assert_eq!(cmd.motor_torque_nm, first.motor_torque_nm);
+                let rest = demand - m.wheel_for_motor(-cmd.motor_torque_nm);
+                assert!((cmd.friction_front_nm - beta * rest).abs() < 1e-9, "{cmd:?}");
+                assert!(c.plan().is_none());
+            } else {
+                assert_eq!(c.counters().solves, solves + 1);
+            }
+        }
+    }
+
+    /// At or below 0.5 m/s with no regeneration possible the controller does not solve: motor
+    /// 0, no lead, the friction command β·T_total, the plan dropped; above it it solves.
+    #[test]
+    fn held_at_low_speed_it_commands_beta_demand_without_solving() {
+        let m = plant();
+        let demand = 600.0;
+        let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+        c.command(&input(&m, 1.0, demand));
+        let solves = c.counters().solves;
+        for v in [LOW_SPEED_HOLD_MPS, 0.3, 0.0] {
+            let cmd = c.command(&input(&m, v, demand));
+            assert_eq!(c.counters().solves, solves, "no solve at v = {v}");
+            assert_eq!(cmd.motor_torque_nm, 0.0);
+            let beta = m.brake().front_share;
+            assert!((cmd.friction_front_nm - beta * demand).abs() < 1e-9, "{cmd:?}");
+            assert!(c.plan().is_none());
+        }
+        assert_eq!(c.counters().no_regen_periods, 3, "the three held periods");
+        assert_eq!(c.counters().fallbacks, 0);
+        c.command(&input(&m, 0.6, demand));
+        assert_eq!(c.counters().solves, solves + 1, "moving: a solve");
     }
 
     /// Whatever the solver chooses, the commanded braking at the wheels (the motor's

@@ -17,10 +17,11 @@
 //!    to the plan shifted for at most `fallback_periods` periods, then to friction only,
 //!    distributed by β within the window.
 //!
-//! Held at standstill (v ≤ [`STANDSTILL_MPS`] with no regeneration possible) it does not
-//! solve either: the friction is split by β within the window, as friction only.
+//! At or below [`LOW_SPEED_HOLD_MPS`] (0.5 m/s, where the regen fade ends and the ABS stops
+//! working) with no regeneration possible it does not solve either: the friction is split by β
+//! within the window, as friction only.
 //!
-//! While ABS modulates either axle (`bbw_hold_under_abs`, on by default) it does not solve:
+//! While ABS modulates either axle (`hold_under_abs`, on by default) it does not solve:
 //! its prediction has no ABS, and beyond the adhesion its solves fail or run long. It keeps the
 //! motor at its last command (the ECU hands regeneration out under ABS) and splits the
 //! friction by the fixed proportioning β within the window, so a demand beyond the adhesion
@@ -42,9 +43,7 @@ use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::SolveReport;
 use crate::plant::tire::Pacejka;
 
-/// Below this speed, m/s, with no regeneration possible the car is held: no solve (module
-/// docs). A tenth of the slip's speed floor v_ε = 0.5 m/s.
-pub const STANDSTILL_MPS: f64 = 0.05;
+pub use super::planner::LOW_SPEED_HOLD_MPS;
 
 /// The brake-by-wire NMPC strategy. Every buffer is allocated in [`NmpcBbw::new`].
 #[derive(Debug)]
@@ -242,14 +241,13 @@ impl Strategy for NmpcBbw {
         let no_regen = lo > -1e-9 || hard <= 1e-9;
         let planned = if !x0.iter().all(|v| v.is_finite()) {
             None
-        } else if no_regen && input.v_mps <= STANDSTILL_MPS {
-            // Held at standstill: nothing to regenerate and no motion for a distribution to
-            // act on; the OCP's rear decision is then flat in the cost (its solves ran out of
-            // iterations at the tolerance's floating-point floor). No solve: the friction split
-            // by β, as friction only.
+        } else if no_regen && input.v_mps <= LOW_SPEED_HOLD_MPS {
+            // Nothing to regenerate, no ABS, the stop's last centimetres (a locked front stays
+            // locked whatever the rear does; at standstill the rear decision's cost is flat).
+            // No solve: the friction split by β, as friction only.
             self.planner.forget();
             Some([0.0, demand * (1.0 - self.model.brake().front_share)])
-        } else if abs && self.settings.bbw_hold_under_abs {
+        } else if abs && self.settings.hold_under_abs {
             // ABS modulates the friction at the adhesion: no solve (the prediction has no ABS).
             // The motor at its last command (the ECU hands it out) and the friction split by
             // the fixed proportioning β within the window: a demand beyond the adhesion must
@@ -344,7 +342,7 @@ mod tests {
         let demand = 0.5 * m.config().body.mass_kg * G * m.tire_radius_m();
         for hold in [true, false] {
             let settings = NmpcSettings {
-                bbw_hold_under_abs: hold,
+                hold_under_abs: hold,
                 ..NmpcSettings::default()
             };
             let mut c = NmpcBbw::new(&m, settings).unwrap();
@@ -368,17 +366,16 @@ mod tests {
         }
     }
 
-    /// Held at standstill (no regeneration possible, v ≤ 0.05 m/s) the controller does not
-    /// solve: motor 0 and the friction split by β within the window, the plan dropped; just
-    /// above it, still without regeneration (the fade), it solves for the distribution.
+    /// At or below 0.5 m/s with no regeneration possible the controller does not solve: motor
+    /// 0 and the friction split by β within the window, the plan dropped; above it it solves.
     #[test]
-    fn held_at_standstill_it_splits_by_beta_without_solving() {
+    fn held_at_low_speed_it_splits_by_beta_without_solving() {
         let m = plant();
         let demand = 0.2 * m.config().body.mass_kg * G * m.tire_radius_m();
         let mut c = NmpcBbw::new(&m, NmpcSettings::default()).unwrap();
         c.command(&input(&m, 1.0, demand));
         let solves = c.counters().solves;
-        for v in [STANDSTILL_MPS, 0.0] {
+        for v in [LOW_SPEED_HOLD_MPS, 0.3, 0.0] {
             let cmd = c.command(&input(&m, v, demand));
             assert_eq!(c.counters().solves, solves, "no solve at v = {v}");
             assert_eq!(cmd.motor_torque_nm, 0.0);
@@ -389,8 +386,8 @@ mod tests {
             assert!((cmd.friction_front_nm + rear - demand).abs() < 1e-9, "{cmd:?}");
             assert!(c.plan().is_none());
         }
-        assert_eq!(c.counters().no_regen_periods, 2, "the two held periods");
-        c.command(&input(&m, 0.3, demand));
+        assert_eq!(c.counters().no_regen_periods, 3, "the three held periods");
+        c.command(&input(&m, 0.6, demand));
         assert_eq!(c.counters().solves, solves + 1, "moving: a solve");
     }
 

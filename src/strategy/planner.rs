@@ -6,6 +6,16 @@
 use super::nmpc::NmpcStats;
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{BoxProblem, SolveOutcome, SolveReport, Solver, SolverOptions};
+use crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
+
+/// At or below this speed, m/s, with no regeneration possible, the multi-decision strategies
+/// (`nmpc-actuators`, `nmpc-bbw`) do not solve and apply their second decision's rule value
+/// (no lead; the rear by β): the slip's speed floor v_ε = 0.5 m/s, where the regen fade ends
+/// and, by default, the ABS stops working (`brakes.abs_min_speed_mps`). Below it the wheels
+/// may lock and stay locked (s = −1, which the OCP's slip penalty prices in the 10⁴–10⁵) and the
+/// solves fail, or, held at standstill, the cost is flat and they run to the iteration budget;
+/// what is left of the stop is at most v_ε²/(2·a): 1.6 cm at 0.8 g.
+pub const LOW_SPEED_HOLD_MPS: f64 = SLIP_SPEED_FLOOR_MPS;
 
 /// A solver and the plan it keeps, for a problem of `NU` decisions per stage stored stage by
 /// stage (u_{0,0}, …, u_{0,NU−1}, u_{1,0}, …). Every buffer is allocated in [`Planner::new`].
