@@ -247,19 +247,22 @@ def test_runs_release_the_gil():
 
 
 def test_accept_suboptimal_is_the_cli_flag(cli, tmp_path):
-    # The wet stop with the paper's NMPC: one solve reaches its budget (docs/nmpc.md §6.5).
+    # The μ-jump stop with the paper's NMPC: solves under ABS reach their budget
+    # (docs/nmpc.md §6.5).
     out = tmp_path / "acc"
-    run_cli(cli, "run", "--scenario", "stop-wet", "--strategy", "nmpc", "--accept-suboptimal",
+    run_cli(cli, "run", "--scenario", "stop-mu-jump", "--strategy", "nmpc", "--accept-suboptimal",
             "--out", out, "--no-figures")
-    on = bb.scenario("stop-wet", strategy="nmpc", accept_suboptimal=True, record=False)
-    off = bb.scenario("stop-wet", strategy="nmpc", record=False)
+    on = bb.scenario("stop-mu-jump", strategy="nmpc", accept_suboptimal=True, record=False)
+    off = bb.scenario("stop-mu-jump", strategy="nmpc", record=False)
     cli_s = comparable(json.loads((out / "summary.json").read_text()))
     assert comparable(on.summary)["controller"] == cli_s["controller"]
     assert on.summary["recovery_rate"] == cli_s["recovery_rate"]
     c_on, c_off = on.summary["controller"], off.summary["controller"]
     assert c_on["accept_suboptimal"] and not c_off["accept_suboptimal"]
-    assert (c_on["fallbacks"], c_on["suboptimal_plans"]) == (0, 1)
-    assert (c_off["fallbacks"], c_off["suboptimal_plans"]) == (1, 0)
+    # With the setting every unconverged descent is a suboptimal plan, none a fallback;
+    # without it the same solves fall back.
+    assert c_on["fallbacks"] == 0 and c_on["suboptimal_plans"] > 0, c_on
+    assert c_off["fallbacks"] > 0 and c_off["suboptimal_plans"] == 0, c_off
     capped = bb.scenario("stop-wet", strategy="nmpc", max_iterations=5, record=False)
     assert capped.summary["controller"]["max_iterations"] == 5
     with pytest.raises(ValueError, match="nmpc.max_iterations"):
