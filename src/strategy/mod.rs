@@ -100,6 +100,9 @@ pub struct ControllerStats {
     pub max_iterations: usize,
     /// The prediction model's integration of a period (`linearly_implicit_euler`, `sdirk2`).
     pub prediction_scheme: String,
+    /// Whether the controller skips its solve while ABS modulates an axle (`hold_under_abs` of
+    /// `nmpc-actuators` and `nmpc-bbw`; the paper's `nmpc` always solves: false).
+    pub hold_under_abs: bool,
 }
 
 /// Wall-clock solve times of a run, µs (`summary.json` `timing.solve_time_us`): not

@@ -202,6 +202,7 @@ impl NmpcStats {
             accept_suboptimal: settings.accept_suboptimal,
             max_iterations: settings.max_iterations,
             prediction_scheme: settings.prediction_scheme.name().to_string(),
+            hold_under_abs: settings.hold_under_abs,
         }
     }
 
@@ -505,7 +506,11 @@ impl Strategy for Nmpc {
     }
 
     fn stats(&self) -> Option<ControllerStats> {
-        Some(self.stats.controller_stats(&self.settings))
+        Some(ControllerStats {
+            // The paper's controller solves under ABS whatever the setting.
+            hold_under_abs: false,
+            ..self.stats.controller_stats(&self.settings)
+        })
     }
 
     fn solve_times(&self) -> Option<SolveTimes> {
@@ -546,6 +551,8 @@ mod tests {
         let cmd = c.command(&input(&p, 15.0, 0.0));
         assert_eq!(cmd, BrakeCommand::default());
         assert!(c.plan().is_none());
+        // The paper's controller solves under ABS whatever `hold_under_abs` says.
+        assert!(settings().hold_under_abs && !c.stats().unwrap().hold_under_abs);
     }
 
     #[test]

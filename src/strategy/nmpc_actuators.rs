@@ -333,6 +333,7 @@ mod tests {
                 ..NmpcSettings::default()
             };
             let mut c = NmpcActuators::new(&m, settings).unwrap();
+            assert_eq!(c.stats().unwrap().hold_under_abs, hold, "the summary records it");
             let mut f = input(&m, 20.0, demand);
             let first = c.command(&f);
             assert!(first.motor_torque_nm < 0.0, "{first:?}");

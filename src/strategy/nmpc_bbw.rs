@@ -346,6 +346,7 @@ mod tests {
                 ..NmpcSettings::default()
             };
             let mut c = NmpcBbw::new(&m, settings).unwrap();
+            assert_eq!(c.stats().unwrap().hold_under_abs, hold, "the summary records it");
             let mut f = input(&m, 20.0, demand);
             let first = c.command(&f);
             let solves = c.counters().solves;
