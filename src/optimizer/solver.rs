@@ -695,14 +695,18 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 mod tests {
     use super::*;
 
-    /// J(u) = 1000 + 1e-4·(u − 50)² (N·m; z = u/100: 1000 + (z − ½)²) whose gradient carries
-    /// a rounding-like error of ±3e-6 in z units, alternating in sign from one evaluation to
-    /// the next: the projected gradient cannot fall below 1e-6, and the Newton steps zig-zag
-    /// about the optimum at a cost that is the same double. The floor rule (module docs,
-    /// step 5) ends it `Stalled` within a few iterations; without it the solve would spend its
-    /// budget and end `MaxIterations`.
-    struct NoisyFloor;
-    impl BoxProblem for NoisyFloor {
+    /// J(u) = 1000 + c·(u − 50)^p (N·m; z = u/100), p even. With p = 2 (c = 1e-4: 1000 +
+    /// (z − ½)²) the gradient carries a rounding-like error of ±3e-6 in z units, alternating in
+    /// sign from one evaluation to the next: the projected gradient cannot fall below 1e-6,
+    /// and the Newton steps zig-zag about the optimum at a cost that is the same double. With
+    /// p = 4 (c = 1e-8: 1000 + (z − ½)⁴) and no error, Newton closes a third of the distance
+    /// per iteration: slow, but every step lowers J by far more than its rounding.
+    struct Floor {
+        power: i32,
+        coefficient: f64,
+        noise: f64,
+    }
+    impl BoxProblem for Floor {
         type Params = ();
         /// Gradient evaluations so far (the noise's sign).
         type Workspace = u64;
@@ -714,25 +718,30 @@ mod tests {
             hi[0] = 1e4;
         }
         fn cost(&self, _: &(), u: &[f64], _: &mut u64) -> f64 {
-            1000.0 + 1e-4 * (u[0] - 50.0).powi(2)
+            1000.0 + self.coefficient * (u[0] - 50.0).powi(self.power)
         }
         fn gradient(&self, p: &(), u: &[f64], calls: &mut u64, g: &mut [f64]) -> f64 {
             *calls += 1;
-            let noise = if calls.is_multiple_of(2) { 3e-8 } else { -3e-8 };
-            g[0] = 2e-4 * (u[0] - 50.0) + noise;
+            let sign = if calls.is_multiple_of(2) { 1.0 } else { -1.0 };
+            let k = self.power as f64;
+            g[0] = k * self.coefficient * (u[0] - 50.0).powi(self.power - 1) + sign * self.noise;
             self.cost(p, u, calls)
         }
-        fn gauss_newton(&self, _: &(), _: &[f64], _: &mut u64, h: &mut [f64]) {
-            h[0] = 2e-4;
+        fn gauss_newton(&self, _: &(), u: &[f64], _: &mut u64, h: &mut [f64]) {
+            let k = self.power as f64;
+            h[0] = (k * (k - 1.0) * self.coefficient * (u[0] - 50.0).powi(self.power - 2)).max(1e-12);
         }
         fn exact_hessian(&self, _: &(), _: &[f64], _: &mut u64, _: &mut [f64]) -> bool {
             false
         }
     }
 
+    /// The floor rule (module docs, step 5) ends the noisy solve `Stalled` within a few
+    /// iterations (without it: `MaxIterations` after 30), does not cut short a slow solve
+    /// that still lowers J (a floor threshold 1e5 times too large stalls the quartic early),
+    /// and accepts nothing beyond 1000·tol.
     #[test]
     fn a_solve_at_the_costs_floating_point_floor_ends_stalled_not_at_the_budget() {
-        let mut solver = Solver::with_workspace(1, 0u64);
         let opts = SolverOptions {
             kind: SolverKind::ProjectedNewton,
             hessian: HessianKind::GaussNewton,
@@ -740,8 +749,14 @@ mod tests {
             time_budget_us: f64::INFINITY,
             tolerance: 1e-6,
         };
+        let noisy = Floor {
+            power: 2,
+            coefficient: 1e-4,
+            noise: 3e-8,
+        };
+        let mut solver = Solver::with_workspace(1, 0u64);
         let mut u = [0.0];
-        let rep = solver.solve(&NoisyFloor, &(), &mut u, &opts);
+        let rep = solver.solve(&noisy, &(), &mut u, &opts);
         assert_eq!(rep.status, SolveStatus::Stalled, "{rep:?}");
         assert!(rep.iterations <= 4, "{rep:?}");
         assert!(
@@ -750,6 +765,25 @@ mod tests {
         );
         assert!((u[0] - 50.0).abs() < 1e-3, "u = {}", u[0]);
         assert!(rep.outcome(false) == SolveOutcome::Optimal);
+
+        let slow = Floor {
+            power: 4,
+            coefficient: 1e-8,
+            noise: 0.0,
+        };
+        let mut solver = Solver::with_workspace(1, 0u64);
+        let mut u = [0.0];
+        let rep = solver.solve(&slow, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+        assert!(rep.iterations > 5, "a slow solve: {rep:?}");
+
+        // Rounding a thousand times larger (±3e-3 in z): the projected gradient stays beyond
+        // 1000·tol, so the solve is no success, whichever way it ends.
+        let coarse = Floor { noise: 3e-5, ..noisy };
+        let mut solver = Solver::with_workspace(1, 0u64);
+        let mut u = [0.0];
+        let rep = solver.solve(&coarse, &(), &mut u, &opts);
+        assert!(!rep.status.is_success(), "{rep:?}");
     }
 
     /// The outcome rule of docs/nmpc.md §3 step 4, case by case.
