@@ -7,9 +7,9 @@
 //!
 //! Prints one markdown table: for each scenario, `series`, `nmpc` and `nmpc-actuators` with
 //! w_F = 1, 3, 10 (the default) and 30, with the paper's slip penalty ρ_s = 1e3 instead of
-//! 1e4, and solving also while ABS modulates (`hold_under_abs = false`): η_reg, the braking-torque tracking error, the deepest dip,
-//! Σ|ΔT_m|, time beyond the slip limit, stopping distance, RMS jerk while braking, fallbacks and
-//! mean solver iterations. Deterministic (no wall-clock budget); the solve times are in
+//! 1e4, and solving also while ABS modulates (`hold_under_abs = false`): η_reg, the
+//! braking-torque tracking error, the deepest dip, Σ|ΔT_m|, time beyond the slip limit,
+//! stopping distance, RMS jerk while braking, fallbacks and mean solver iterations. Deterministic (no wall-clock budget); the solve times are in
 //! `brakeblend suite`'s summaries.
 
 use brakeblend::config::VehicleConfig;

@@ -47,8 +47,10 @@ use std::time::Instant;
 pub enum SolveStatus {
     /// Projected gradient within tolerance.
     Converged,
-    /// No descent possible in floating point along the Newton or gradient arc; the returned
-    /// point is the best found and its projected gradient is reported.
+    /// No progress possible in floating point within 1000·tol of stationarity: no descent
+    /// along the Newton or gradient arc, or a step that moved J by its rounding only (module
+    /// docs, steps 4 and 5); the returned point is the best found and its projected gradient
+    /// is reported.
     Stalled,
     /// The line search found no descent far from stationarity (a failed solve).
     LineSearchFailed,
