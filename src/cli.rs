@@ -186,6 +186,11 @@ struct NmpcArgs {
     /// NMPC iteration budget per solve [default: 30].
     #[arg(long, value_name = "N")]
     max_iterations: Option<usize>,
+    /// `nmpc-actuators` and `nmpc-bbw` solve also while ABS modulates, which their predictions
+    /// do not model (by default they hold; docs/nmpc.md §8.1, §9.2). The paper's `nmpc`
+    /// always solves.
+    #[arg(long)]
+    solve_under_abs: bool,
     /// Real-time option: a wall-clock budget per NMPC solve, µs (e.g. 10000, one control
     /// period); a solve that runs out applies its iterate as a suboptimal plan if it took a
     /// step, else falls back. Off by default: the iteration budget alone
@@ -285,6 +290,10 @@ struct SuiteArgs {
     /// The NMPC strategies' iteration budget per solve [default: 30].
     #[arg(long, value_name = "N")]
     max_iterations: Option<usize>,
+    /// `nmpc-actuators` and `nmpc-bbw` solve also while ABS modulates (by default they hold;
+    /// docs/nmpc.md §8.1, §9.2).
+    #[arg(long)]
+    solve_under_abs: bool,
 }
 
 #[derive(Args)]
@@ -344,6 +353,7 @@ fn nmpc_options(a: &NmpcArgs) -> NmpcOptions {
             "sdirk2" => PredictionScheme::Sdirk2,
             _ => PredictionScheme::LinearlyImplicitEuler,
         }),
+        hold_under_abs: !a.solve_under_abs,
     }
 }
 
@@ -469,8 +479,8 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
     Ok(())
 }
 
-/// The NMPC options of a suite: the defaults, with the suite's `--accept-suboptimal` and
-/// `--max-iterations`.
+/// The NMPC options of a suite: the defaults, with the suite's `--accept-suboptimal`,
+/// `--max-iterations` and `--solve-under-abs`.
 fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
     NmpcArgs {
         horizon: None,
@@ -481,6 +491,7 @@ fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
         max_iterations: a.max_iterations,
         real_time_budget_us: None,
         prediction: None,
+        solve_under_abs: a.solve_under_abs,
     }
 }
 

@@ -63,7 +63,7 @@ pub fn check_vehicle(car: &VehicleConfig) -> Result<()> {
 
 /// The NMPC's options on the command line (`--horizon`, `--dt-control`, `--weights`,
 /// `--no-error-feedback`, `--accept-suboptimal`, `--max-iterations`, `--real-time-budget-us`,
-/// `--prediction`);
+/// `--prediction`, `--solve-under-abs`);
 /// `None` keeps the default.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NmpcOptions {
@@ -83,6 +83,9 @@ pub struct NmpcOptions {
     pub real_time_budget_us: Option<f64>,
     /// The prediction model's integration of a period.
     pub prediction: Option<PredictionScheme>,
+    /// `nmpc-actuators` and `nmpc-bbw` skip their solves while ABS modulates (docs/nmpc.md
+    /// §8.1, §9.2), on by default; the paper's `nmpc` always solves.
+    pub hold_under_abs: bool,
 }
 
 impl Default for NmpcOptions {
@@ -96,6 +99,7 @@ impl Default for NmpcOptions {
             max_iterations: None,
             real_time_budget_us: None,
             prediction: None,
+            hold_under_abs: true,
         }
     }
 }
@@ -129,6 +133,7 @@ impl NmpcOptions {
         if let Some(p) = self.prediction {
             nmpc.prediction_scheme = p;
         }
+        nmpc.hold_under_abs = self.hold_under_abs;
         nmpc.validate_in("command line", "nmpc.")?;
         Ok(StrategySpec { kind, nmpc })
     }
@@ -467,6 +472,14 @@ mod tests {
         .spec(StrategyKind::Nmpc, 0.01)
         .unwrap();
         assert_eq!((sp.nmpc.horizon, sp.nmpc.error_feedback), (7, false));
+        assert!(sp.nmpc.hold_under_abs, "the variants hold under ABS by default");
+        let sp = NmpcOptions {
+            hold_under_abs: false,
+            ..NmpcOptions::default()
+        }
+        .spec(StrategyKind::NmpcActuators, 0.01)
+        .unwrap();
+        assert!(!sp.nmpc.hold_under_abs);
     }
 
     #[test]

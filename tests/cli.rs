@@ -533,3 +533,40 @@ fn the_parquet_series_and_the_adaptive_step_from_the_command_line() {
         &["tolerance", "0"],
     );
 }
+
+/// `--solve-under-abs` reaches the variants' settings and the summary records it: on the
+/// μ-jump `nmpc-actuators` holds under ABS by default (no fallback, docs/nmpc.md §8.2) and
+/// solving there falls back; the paper's `nmpc` always solves, and says so.
+#[test]
+fn solve_under_abs_switches_the_variants_hold_and_is_recorded() {
+    let d = tempfile::tempdir().unwrap();
+    let summary = |strategy: &str, extra: &[&str]| -> serde_json::Value {
+        let out = d.path().join(format!("{strategy}{}", extra.len()));
+        let mut args = vec![
+            "run",
+            "--scenario",
+            "stop-mu-jump",
+            "--strategy",
+            strategy,
+            "--no-figures",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = bb(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap()
+    };
+    let held = summary("nmpc-actuators", &[]);
+    let solving = summary("nmpc-actuators", &["--solve-under-abs"]);
+    assert_eq!(held["controller"]["hold_under_abs"], true);
+    assert_eq!(solving["controller"]["hold_under_abs"], false);
+    assert_eq!(held["controller"]["fallbacks"], 0, "{}", held["controller"]);
+    assert!(
+        solving["controller"]["fallbacks"].as_u64().unwrap() > 0,
+        "{}",
+        solving["controller"]
+    );
+    let paper = summary("nmpc", &[]);
+    assert_eq!(paper["controller"]["hold_under_abs"], false);
+}

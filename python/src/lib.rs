@@ -1066,6 +1066,7 @@ const OPTION_NAMES: &[&str] = &[
     "max_iterations",
     "real_time_budget_us",
     "prediction",
+    "hold_under_abs",
     "check",
     "out",
     "force",
@@ -1160,6 +1161,7 @@ impl Options {
                 "accept_suboptimal" => o.run.nmpc.accept_suboptimal = v.extract()?,
                 "max_iterations" => o.run.nmpc.max_iterations = v.extract()?,
                 "real_time_budget_us" => o.run.nmpc.real_time_budget_us = v.extract()?,
+                "hold_under_abs" => o.run.nmpc.hold_under_abs = v.extract()?,
                 "prediction" if !none => {
                     o.run.nmpc.prediction = Some(match v.extract::<String>()?.as_str() {
                         "linearly_implicit_euler" => PredictionScheme::LinearlyImplicitEuler,

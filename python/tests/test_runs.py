@@ -267,3 +267,20 @@ def test_accept_suboptimal_is_the_cli_flag(cli, tmp_path):
     assert capped.summary["controller"]["max_iterations"] == 5
     with pytest.raises(ValueError, match="nmpc.max_iterations"):
         bb.scenario("stop-wet", strategy="nmpc", max_iterations=0, record=False)
+
+
+def test_hold_under_abs_is_the_cli_flag(cli, tmp_path):
+    # nmpc-actuators on the mu-jump: held under ABS by default, solving there with the flag
+    # (docs/nmpc.md §8.2's "solving under ABS" row).
+    out = tmp_path / "sua"
+    run_cli(cli, "run", "--scenario", "stop-mu-jump", "--strategy", "nmpc-actuators",
+            "--solve-under-abs", "--out", out, "--no-figures")
+    solving = bb.scenario("stop-mu-jump", strategy="nmpc-actuators", hold_under_abs=False,
+                          record=False)
+    cli_s = comparable(json.loads((out / "summary.json").read_text()))
+    assert comparable(solving.summary)["controller"] == cli_s["controller"]
+    assert solving.summary["recovery_rate"] == cli_s["recovery_rate"]
+    assert solving.summary["controller"]["hold_under_abs"] is False
+    held = bb.scenario("stop-mu-jump", strategy="nmpc-actuators", record=False)
+    assert held.summary["controller"]["hold_under_abs"] is True
+    assert held.summary["recovery_rate"] != solving.summary["recovery_rate"]
