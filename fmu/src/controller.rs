@@ -33,6 +33,7 @@ pub enum V {
     NmpcErrorFeedback,
     NmpcMaxIterations,
     NmpcAcceptSuboptimal,
+    NmpcHoldUnderAbs,
     DemandNm,
     DriveForceN,
     VMps,
@@ -89,6 +90,7 @@ pub static VARIABLES: &[Var] = &[
     Var::boolean_parameter(vr(V::NmpcErrorFeedback), "nmpc_error_feedback", true, "NMPC one-step prediction-error feedback (SPEC 5.1 b)"),
     Var::integer_parameter(vr(V::NmpcMaxIterations), "nmpc_max_iterations", 30, "NMPC iteration budget per solve (reaching it is a fallback unless nmpc_accept_suboptimal)"),
     Var::boolean_parameter(vr(V::NmpcAcceptSuboptimal), "nmpc_accept_suboptimal", false, "NMPC applies a solve that did not converge but improved on its start as a suboptimal plan instead of falling back (docs/nmpc.md section 3)"),
+    Var::boolean_parameter(vr(V::NmpcHoldUnderAbs), "nmpc_hold_under_abs", true, "nmpc-actuators and nmpc-bbw do not solve while ABS modulates (docs/nmpc.md sections 8.1, 9.2); the paper's nmpc always solves"),
     Var::real_input(vr(V::DemandNm), "demand_nm", "N.m", Discrete, 0.0, "Braking demand T_total >= 0 at the wheels (0 when not braking)"),
     Var::real_input(vr(V::DriveForceN), "drive_force_n", "N", Discrete, 0.0, "Driver's wheel force demand F (> 0 traction; used only without a braking demand)"),
     Var::real_input(vr(V::VMps), "v_mps", "m/s", Discrete, 0.0, "Vehicle speed estimate"),
@@ -187,6 +189,7 @@ impl Controller {
             error_feedback: values.boolean[V::NmpcErrorFeedback as usize],
             max_iterations: count(V::NmpcMaxIterations, "nmpc_max_iterations")?,
             accept_suboptimal: values.boolean[V::NmpcAcceptSuboptimal as usize],
+            hold_under_abs: values.boolean[V::NmpcHoldUnderAbs as usize],
             ..NmpcSettings::default()
         };
         nmpc.weights.w_u = r(V::NmpcWu);
@@ -294,7 +297,21 @@ mod tests {
         assert_eq!(v.boolean[V::NmpcErrorFeedback as usize], d.error_feedback);
         assert_eq!(v.integer[V::NmpcMaxIterations as usize] as usize, d.max_iterations);
         assert_eq!(v.boolean[V::NmpcAcceptSuboptimal as usize], d.accept_suboptimal);
+        assert_eq!(v.boolean[V::NmpcHoldUnderAbs as usize], d.hold_under_abs);
         assert_eq!(VARIABLES.len(), V::Solves as usize + 1);
+    }
+
+    /// `nmpc_hold_under_abs` reaches the strategy: an `nmpc-actuators` controller built with it
+    /// off reports solving under ABS, the default holds.
+    #[test]
+    fn the_hold_under_abs_parameter_reaches_the_strategy() {
+        for hold in [true, false] {
+            let mut v = Values::start(VARIABLES);
+            v.string[V::Strategy as usize] = std::ffi::CString::new("nmpc-actuators").unwrap();
+            v.boolean[V::NmpcHoldUnderAbs as usize] = hold;
+            let c = Controller::new(&v, 0.0).unwrap();
+            assert_eq!(c.strategy.stats().unwrap().hold_under_abs, hold);
+        }
     }
 
     #[test]
