@@ -10,7 +10,7 @@
 //! stalled) predicts a slip past the enforced limit s_lim and the zero-regeneration plan
 //! (friction alone, T_m = 0, evaluated in the same OCP) predicts none, the limit was feasible
 //! and the excess is the soft penalty's residual: it prints how many such files there are, the
-//! median and largest residual in % of s_lim, and the five largest.
+//! smallest, (upper) median and largest residual in % of s_lim, and the five largest.
 
 use brakeblend::optimizer::problem_file::{evaluate_str, solve_str};
 use std::path::PathBuf;
@@ -52,9 +52,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r[r.len() / 2]
         };
         println!(
-            "{scheme}: {violating} of {} solutions past s_lim; {} of them where friction alone keeps it: median {median:.2} %, largest {:.2} % of s_lim",
+            "{scheme}: {violating} of {} solutions past s_lim; {} of them where friction alone keeps it: smallest {:.2} %, median {median:.2} %, largest {:.2} % of s_lim",
             files.len(),
             residuals.len(),
+            residuals.last().map_or(0.0, |x| x.0),
             residuals.first().map_or(0.0, |x| x.0)
         );
         for (r, f) in residuals.iter().take(5) {
