@@ -52,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r[r.len() / 2]
         };
         println!(
-            "{scheme}: {violating} of {} solutions past s_lim; {} of them where friction alone keeps it: smallest {:.2} %, median {median:.2} %, largest {:.2} % of s_lim",
+            "{scheme}: {violating} of {} solutions past s_lim; {} of them where friction alone keeps it: smallest {:.2} %, upper median {median:.2} %, largest {:.2} % of s_lim",
             files.len(),
             residuals.len(),
             residuals.last().map_or(0.0, |x| x.0),

@@ -276,6 +276,25 @@ pub(crate) mod test_support {
     pub fn input(m: &VehicleModel, v: f64, demand: f64) -> SensorFrame {
         m.rolling_frame(v, 0.5, demand)
     }
+
+    /// One braking period at 20 m/s with `demand` N·m, then the same frame with ABS acting on
+    /// the axles `abs`: the two commands and the solves the second period added. Checks that
+    /// the summary records `hold` as the strategy's `hold_under_abs`.
+    pub fn period_then_abs(
+        s: &mut dyn Strategy,
+        m: &VehicleModel,
+        demand: f64,
+        abs: [bool; 2],
+        hold: bool,
+    ) -> (BrakeCommand, BrakeCommand, u64) {
+        assert_eq!(s.stats().unwrap().hold_under_abs, hold, "the summary records it");
+        let mut f = input(m, 20.0, demand);
+        let first = s.command(&f);
+        let solves = s.stats().unwrap().solves;
+        f.abs_active = abs;
+        let cmd = s.command(&f);
+        (first, cmd, s.stats().unwrap().solves - solves)
+    }
 }
 
 #[cfg(test)]

@@ -285,7 +285,7 @@ impl Strategy for NmpcActuators {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, model as plant};
+    use crate::strategy::test_support::{input, model as plant, period_then_abs};
 
     /// The friction estimate is the brake's first-order lag run on the strategy's own
     /// commands: after one 10 ms period from zero, F·(1 − e^{−Δt/τ_h}) (the rate limit not
@@ -333,21 +333,16 @@ mod tests {
                 ..NmpcSettings::default()
             };
             let mut c = NmpcActuators::new(&m, settings).unwrap();
-            assert_eq!(c.stats().unwrap().hold_under_abs, hold, "the summary records it");
-            let mut f = input(&m, 20.0, demand);
-            let first = c.command(&f);
+            let (first, cmd, solves) = period_then_abs(&mut c, &m, demand, [false, true], hold);
             assert!(first.motor_torque_nm < 0.0, "{first:?}");
-            let solves = c.counters().solves;
-            f.abs_active = [false, true];
-            let cmd = c.command(&f);
             if hold {
-                assert_eq!(c.counters().solves, solves, "no solve under ABS");
+                assert_eq!(solves, 0, "no solve under ABS");
                 assert_eq!(cmd.motor_torque_nm, first.motor_torque_nm);
                 let rest = demand - m.wheel_for_motor(-cmd.motor_torque_nm);
                 assert!((cmd.friction_front_nm - beta * rest).abs() < 1e-9, "{cmd:?}");
                 assert!(c.plan().is_none());
             } else {
-                assert_eq!(c.counters().solves, solves + 1);
+                assert_eq!(solves, 1);
             }
         }
     }

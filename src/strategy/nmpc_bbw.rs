@@ -296,7 +296,7 @@ impl Strategy for NmpcBbw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, model as plant};
+    use crate::strategy::test_support::{input, model as plant, period_then_abs};
     use crate::units::G;
 
     /// Whatever the solver chooses, motor + front + rear is the demand at the wheels, each
@@ -346,15 +346,10 @@ mod tests {
                 ..NmpcSettings::default()
             };
             let mut c = NmpcBbw::new(&m, settings).unwrap();
-            assert_eq!(c.stats().unwrap().hold_under_abs, hold, "the summary records it");
-            let mut f = input(&m, 20.0, demand);
-            let first = c.command(&f);
-            let solves = c.counters().solves;
-            f.abs_active = [true, false];
-            let cmd = c.command(&f);
+            let (first, cmd, solves) = period_then_abs(&mut c, &m, demand, [true, false], hold);
             let rear = cmd.friction_rear_nm.unwrap();
             if hold {
-                assert_eq!(c.counters().solves, solves, "no solve under ABS");
+                assert_eq!(solves, 0, "no solve under ABS");
                 assert_eq!(cmd.motor_torque_nm, first.motor_torque_nm);
                 let rest = demand - m.wheel_for_motor(-cmd.motor_torque_nm);
                 let (lo, hi) = c.ocp().rear_window_nm(demand);
@@ -362,7 +357,7 @@ mod tests {
                 assert!((rear - (rest * (1.0 - beta)).clamp(lo, hi)).abs() < 1e-9, "{cmd:?}");
                 assert!(c.plan().is_none());
             } else {
-                assert_eq!(c.counters().solves, solves + 1);
+                assert_eq!(solves, 1);
             }
         }
     }
