@@ -839,6 +839,250 @@ mod tests {
         }
     }
 
+    /// ∂/∂u of [`ActuatorOcp::gradient`] by central differences of relative step `rel`,
+    /// row-major.
+    fn differenced_gradient(ocp: &ActuatorOcp, p: &ActuatorParams, u: &[f64], rel: f64) -> Vec<f64> {
+        let nd = u.len();
+        let n = ocp.horizon();
+        let mut fd = vec![0.0; nd * nd];
+        for k in 0..nd {
+            let step = rel * (1.0 + u[k].abs());
+            let (mut up, mut um) = (u.to_vec(), u.to_vec());
+            up[k] += step;
+            um[k] -= step;
+            let (mut gp, mut gm) = (vec![0.0; nd], vec![0.0; nd]);
+            ocp.gradient(p, &up, &mut ActuatorWorkspace::new(n), &mut gp);
+            ocp.gradient(p, &um, &mut ActuatorWorkspace::new(n), &mut gm);
+            for r in 0..nd {
+                fd[r * nd + k] = (gp[r] - gm[r]) / (2.0 * step);
+            }
+        }
+        fd
+    }
+
+    /// Every entry of `h` finite and within `tol` times the largest |entry| of `reference`
+    /// (finiteness first: a fold with f64::max would drop a NaN).
+    fn assert_entries_close(name: &str, h: &[f64], reference: &[f64], tol: f64) {
+        assert!(h.iter().all(|v| v.is_finite()), "{name}: {h:?}");
+        let scale = reference.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        assert!(scale > 0.0, "{name}");
+        let nd = (h.len() as f64).sqrt() as usize;
+        for r in 0..nd {
+            for k in 0..nd {
+                let (a, b) = (h[r * nd + k], reference[r * nd + k]);
+                assert!(
+                    (a - b).abs() <= tol * scale,
+                    "{name}: H[{r}][{k}]: {a} vs {b} (scale {scale})"
+                );
+            }
+        }
+    }
+
+    /// The generalised Gauss-Newton Hessian from its definition, built without the
+    /// sensitivities: φ''(q)·∇q∇qᵀ for each inner quantity q (the front slip of stages 1..N,
+    /// P_reg and T_ach of stages 0..N−1), with ∇q by central differences of
+    /// [`ActuatorOcp::rollout`] and φ'' by central differences of the slope the gradient uses;
+    /// the convex part of dℓ_P/dP·∂²P_reg/∂c_i² at the stage's own state (∂P_reg/∂c_i by a
+    /// dual number through [`ActuatorOcp::stage`], then differenced); the variation terms by
+    /// second differences of their sum.
+    fn gauss_newton_reference(ocp: &ActuatorOcp, p: &ActuatorParams, u: &[f64]) -> Vec<f64> {
+        let n = ocp.horizon();
+        let nd = NU * n;
+        let (m, b) = (ocp.model(), &ocp.base);
+        let sweep = |u: &[f64]| {
+            let mut ws = ActuatorWorkspace::new(n);
+            ocp.rollout(p, u, &mut ws);
+            ws
+        };
+        let at = sweep(u);
+        // dq[k][q][i] = ∂q_i/∂u_k, q = s₁, P_reg, T_ach.
+        let mut dq: Vec<[Vec<f64>; 3]> = Vec::with_capacity(nd);
+        for k in 0..nd {
+            let h = 1e-3 * (1.0 + u[k].abs());
+            let (mut up, mut um) = (u.to_vec(), u.to_vec());
+            up[k] += h;
+            um[k] -= h;
+            let (a, c) = (sweep(&up), sweep(&um));
+            let diff =
+                |x: &[f64], y: &[f64]| -> Vec<f64> { x.iter().zip(y).map(|(x, y)| (x - y) / (2.0 * h)).collect() };
+            dq.push([
+                diff(&a.slip, &c.slip),
+                diff(&a.preg, &c.preg),
+                diff(&a.achieved, &c.achieved),
+            ]);
+        }
+        let slope_derivative = |f: &dyn Fn(f64) -> f64, q: f64, h: f64| (f(q + h) - f(q - h)) / (2.0 * h);
+        let mut hess = vec![0.0; nd * nd];
+        let add = |hess: &mut [f64], q: usize, i: usize, w: f64| {
+            for a in 0..nd {
+                for c in 0..nd {
+                    hess[a * nd + c] += w * dq[a][q][i] * dq[c][q][i];
+                }
+            }
+        };
+        let ms = b.substeps(&p.base);
+        for i in 0..=n {
+            if i > 0 {
+                add(
+                    &mut hess,
+                    0,
+                    i,
+                    slope_derivative(&|s| b.slip_cost(&p.base, s).1, at.slip[i], 1e-7),
+                );
+            }
+            if i == n {
+                break;
+            }
+            let pr = at.preg[i];
+            add(
+                &mut hess,
+                1,
+                i,
+                slope_derivative(&|q| b.power_cost(&p.base, q).1, pr, 1e-6 * (1.0 + pr.abs())),
+            );
+            let ach = at.achieved[i];
+            add(
+                &mut hess,
+                2,
+                i,
+                slope_derivative(&|a| ocp.tracking_cost(p, a).1, ach, 1e-3 * (1.0 + ach.abs())),
+            );
+            let x = at.x[i];
+            let w1 = Ocp::output(&p.base, i, [x[0], x[1], x[2]])[1];
+            let e = u[2 * i + 1];
+            let dp_dc = |c: f64| {
+                let xd = x.map(D7::cst);
+                let tm_mean = ocp.stage(xd, [D7::var(c, NX), D7::cst(e)], p.base.demand_nm, ms).1;
+                m.regen_power(tm_mean, D7::cst(w1)).d[NX]
+            };
+            let c = u[2 * i];
+            let pcc = slope_derivative(&dp_dc, c, 1e-3 * (1.0 + c.abs()));
+            hess[2 * i * nd + 2 * i] += (b.power_cost(&p.base, pr).1 * pcc).max(0.0);
+        }
+        let variation = |u: &[f64]| -> f64 {
+            let (mut pc, mut pe) = (p.base.prev_torque_nm, p.prev_lead_nm);
+            let mut j = 0.0;
+            for i in 0..n {
+                j += b.cost.weights.w_u * b.smooth_abs(u[2 * i] - pc).0 + ocp.friction_variation(u[2 * i + 1] - pe).0;
+                (pc, pe) = (u[2 * i], u[2 * i + 1]);
+            }
+            j
+        };
+        let h = 1e-2;
+        for a in 0..nd {
+            for c in 0..nd {
+                let at_shift = |sa: f64, sc: f64| {
+                    let mut v = u.to_vec();
+                    v[a] += sa;
+                    v[c] += sc;
+                    variation(&v)
+                };
+                hess[a * nd + c] +=
+                    (at_shift(h, h) - at_shift(h, -h) - at_shift(-h, h) + at_shift(-h, -h)) / (4.0 * h * h);
+            }
+        }
+        hess
+    }
+
+    /// Instances on which each term of J_act in turn sets the Hessian's scale, each checked to
+    /// be what it claims: the front past its slip limit; the charge limit binding at light
+    /// braking, and at its kink (|I − I_max| ≲ τ·I_ref, where the penalty's curvature
+    /// varies); 4 m/s with 30 N·m motor steps (the |ΔT| term's curvature); the regen term's
+    /// direct curvature, with the tracking weight cut so that it is not hidden. The
+    /// tracking square is in all of them.
+    fn hessian_cases(n: usize) -> Vec<(&'static str, ActuatorOcp, ActuatorParams, Vec<f64>)> {
+        let plan = |c: &dyn Fn(f64) -> f64, e: &dyn Fn(f64) -> f64| -> Vec<f64> {
+            (0..n).flat_map(|i| [c(i as f64), e(i as f64)]).collect()
+        };
+        let mut cases = Vec::new();
+        let ocp = ocp_with(n, ActuatorWeights::default());
+        let mut p = params(&ocp, 12.0, -0.2, 3800.0, -80.0, 1800.0);
+        // The wheel recovers from −0.2 to −0.05 within the horizon: a lower limit keeps the
+        // penalty active along it.
+        p.base.slip_limit = 0.04;
+        cases.push(("slip", ocp, p, plan(&|i| -120.0 + 5.0 * i, &|i| 40.0 + 10.0 * i)));
+        let ocp = ocp_with(n, ActuatorWeights::default());
+        let mut p = params(&ocp, 25.0, -0.01, 1500.0, -60.0, 200.0);
+        p.base.charge_limit_a = 20.0;
+        cases.push(("current", ocp, p, plan(&|i| -100.0 - 3.0 * i, &|i| 25.0 + 10.0 * i)));
+        // The limit at stage 1's current: the others within a fraction of an ampere of it.
+        let ocp = ocp_with(n, ActuatorWeights::default());
+        let mut p = params(&ocp, 25.0, -0.01, 1500.0, -100.0, 200.0);
+        let u = plan(&|_| -100.0, &|_| 25.0);
+        let mut ws = ActuatorWorkspace::new(n);
+        ocp.rollout(&p, &u, &mut ws);
+        p.base.charge_limit_a = ws.preg[1] / p.base.ocv_v;
+        cases.push(("current kink", ocp, p, u));
+        let mut ocp = ocp_with(n, ActuatorWeights::default());
+        ocp.base.cost.weights.w_u *= 10.0;
+        let p = params(&ocp, 4.0, -0.05, 2500.0, -20.0, 300.0);
+        cases.push((
+            "low speed",
+            ocp,
+            p,
+            plan(&|i| -80.0 + 30.0 * (i % 2.0), &|i| 40.0 + 25.0 * i),
+        ));
+        let mut ocp = ocp_with(n, ActuatorWeights::default());
+        ocp.weights.tracking = 1e-4;
+        ocp.weights.friction_variation = 1e-6;
+        ocp.base.cost.weights.w_u = 0.0;
+        let p = params(&ocp, 25.0, -0.01, 1500.0, -100.0, 200.0);
+        cases.push((
+            "regen curvature",
+            ocp,
+            p,
+            plan(&|i| -60.0 - 3.0 * i, &|i| 25.0 + 10.0 * i),
+        ));
+        for (name, ocp, p, u) in &cases {
+            let mut ws = ActuatorWorkspace::new(n);
+            ocp.rollout(p, u, &mut ws);
+            let (sm, ilim, ocv) = (-p.base.slip_limit, p.base.charge_limit_a, p.base.ocv_v);
+            let iref = ilim.max(crate::optimizer::ocp::CURRENT_REF_FLOOR_A);
+            let tau = ocp.base.cost.penalty_smoothing;
+            let current_off = ws.preg.iter().all(|&q| q / ocv < ilim - 3.0 * tau * iref);
+            let active = match *name {
+                "slip" => ws.slip[1..].iter().all(|&s| s < sm),
+                "current" => ws.preg.iter().all(|&q| q / ocv > ilim),
+                "current kink" => ws.preg.iter().all(|&q| (q / ocv - ilim).abs() < tau * iref),
+                "low speed" => {
+                    p.base.x0[0] < 5.0 && (1..n).all(|i| (u[2 * i] - u[2 * i - 2]).abs() >= 30.0) && current_off
+                }
+                _ => current_off && ws.slip[1..].iter().all(|&s| s > 0.5 * sm),
+            };
+            assert!(active, "{name}: {:?} {:?}", ws.slip, ws.preg);
+        }
+        cases
+    }
+
+    /// [`ActuatorOcp::gauss_newton`] against [`gauss_newton_reference`] on [`hessian_cases`].
+    #[test]
+    fn gauss_newton_is_its_definition() {
+        let n = 6;
+        let nd = NU * n;
+        for (name, ocp, p, u) in hessian_cases(n) {
+            let mut ws = ActuatorWorkspace::new(n);
+            ocp.gradient(&p, &u, &mut ws, &mut vec![0.0; nd]);
+            let mut gn = vec![f64::NAN; nd * nd];
+            ocp.gauss_newton(&p, &u, &mut ws, &mut gn);
+            assert_entries_close(name, &gn, &gauss_newton_reference(&ocp, &p, &u), 1e-4);
+        }
+    }
+
+    /// The second-order adjoint Hessian against central differences of the exact gradient on
+    /// [`hessian_cases`], where no one term hides the others.
+    #[test]
+    fn adjoint_hessian_matches_the_differenced_gradient_term_by_term() {
+        let n = 6;
+        let nd = NU * n;
+        for (name, ocp, p, u) in hessian_cases(n) {
+            let mut ws = ActuatorWorkspace::new(n);
+            ocp.gradient(&p, &u, &mut ws, &mut vec![0.0; nd]);
+            let mut h = vec![f64::NAN; nd * nd];
+            ocp.exact_hessian(&p, &u, &mut ws, &mut h);
+            assert_entries_close(name, &h, &differenced_gradient(&ocp, &p, &u, 1e-5), 1e-4);
+        }
+    }
+
     /// The stage's actuator states against the plant's lag (SPEC §3) run at 1 ms: exact
     /// (the lag is solved in closed form) when the rate limit does not bind, the rate limit
     /// itself when it does; and the period mean against a fine quadrature of the response.
