@@ -379,6 +379,77 @@ mod tests {
         assert_eq!(c.counters().solves, solves + 1, "moving: a solve");
     }
 
+    /// Two braking periods with the motor and wheels measured away from the plan: the
+    /// instance of the second is built by hand from its frame and the first period's
+    /// command (last motor command and lead, T̂_f1, the box's stage-0 bound, the backed-off
+    /// slip limit, OCV and charge limit), and its correction (b) is α·e with e the frame
+    /// against [`ActuatorOcp::stage`] run from the first period's state under the command
+    /// it applied: α = 0.3 by default, e itself with gain 1, none with the feedback off.
+    #[test]
+    fn the_second_period_solves_its_frame_with_the_filtered_one_step_error() {
+        let m = plant();
+        let demand = 2500.0;
+        for (gain, feedback) in [(None, true), (Some(1.0), true), (None, false)] {
+            let settings = NmpcSettings {
+                error_feedback_gain: gain,
+                error_feedback: feedback,
+                ..NmpcSettings::default()
+            };
+            let mut c = NmpcActuators::new(&m, settings.clone()).unwrap();
+            let mut f1 = input(&m, 20.0, demand);
+            f1.motor_torque_nm = -50.0;
+            let first = c.command(&f1);
+            let x1 = [f1.v_mps, f1.omega_front, f1.omega_rear, -50.0, 0.0];
+            let ocp = c.ocp().clone();
+            let lead = first.friction_front_nm - ocp.friction_command(demand, first.motor_torque_nm, 0.0);
+            assert!(lead >= 0.0 && first.motor_torque_nm < 0.0, "{first:?}");
+            let estimate = c.friction_estimate_nm();
+            assert!(estimate > 0.0);
+
+            let mut f2 = input(&m, 19.9, demand);
+            f2.omega_front *= 0.97;
+            f2.omega_rear *= 0.995;
+            f2.motor_torque_nm = -65.0;
+            f2.charge_current_limit_a = 70.0;
+            f2.battery_ocv_v = 371.0;
+            f2.slip_limit = 0.13;
+            c.command(&f2);
+            let p = *c.last_instance().unwrap();
+            let b = p.base;
+            assert_eq!(b.x0, [f2.v_mps, f2.omega_front, f2.omega_rear]);
+            assert_eq!(b.prev_torque_nm, first.motor_torque_nm);
+            assert!((p.prev_lead_nm - lead).abs() < 1e-9, "{} vs {lead}", p.prev_lead_nm);
+            assert_eq!((p.motor_nm, p.friction_nm), (-65.0, estimate));
+            assert_eq!((b.demand_nm, b.ocv_v, b.charge_limit_a), (demand, 371.0, 70.0));
+            assert!((b.slip_limit - 0.13 * (1.0 - settings.slip_backoff)).abs() < 1e-15);
+            let lo = ocp.model().torque_lower_bound(f2.v_mps, f2.omega_front, demand);
+            assert_eq!(b.torque_min_nm, lo.min(0.0));
+            assert!(b.torque_min_nm < 0.0);
+
+            let ms = ocp.base.substeps(&p.base);
+            let pred = ocp.stage(x1, [first.motor_torque_nm, lead], demand, ms).0;
+            let e = [f2.v_mps - pred[0], f2.omega_front - pred[1], f2.omega_rear - pred[2]];
+            assert!(
+                e[1].abs() > 0.5,
+                "the wheel is measured away from the prediction: {e:?}"
+            );
+            let alpha = match (feedback, gain) {
+                (false, _) => 0.0,
+                (true, Some(g)) => g,
+                (true, None) => 0.3,
+            };
+            for k in 0..3 {
+                let expected = alpha * e[k];
+                assert!(
+                    (c.correction()[k] - expected).abs() <= 1e-9 * (1.0 + e[k].abs()),
+                    "gain {gain:?}, feedback {feedback}: correction {:?} vs {expected} in {k}",
+                    c.correction()
+                );
+            }
+            assert_eq!(b.correction, c.correction(), "the solve used it");
+        }
+    }
+
     /// Whatever the solver chooses, the commanded braking at the wheels (the motor's
     /// regenerative wheel torque plus the friction command over β) is never below the demand.
     #[test]
