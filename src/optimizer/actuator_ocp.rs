@@ -558,27 +558,18 @@ impl ActuatorOcp {
         g
     }
 
-    /// Exact Hessian of the variation terms (smoothed |Δc|, w_u; (Δe)², w_h), added to `hess`.
+    /// Exact Hessian of the variation terms (smoothed |Δc|, w_u; (Δe)², w_h, whose curvature
+    /// 2·w_h/T_ref² is the same at every Δe), added to `hess`.
     fn add_variation_hessian(&self, p: &ActuatorParams, u: &[f64], hess: &mut [f64]) {
         let n = self.horizon();
         let nd = NU * n;
         let b = &self.base;
-        let (mut prev_c, mut prev_e) = (p.base.prev_torque_nm, p.prev_lead_nm);
+        let we = self.friction_variation(0.0).2;
+        let mut prev_c = p.base.prev_torque_nm;
         for i in 0..n {
             let wc = b.cost.weights.w_u * b.smooth_abs(u[2 * i] - prev_c).2;
-            let we = self.friction_variation(u[2 * i + 1] - prev_e).2;
-            for (q, w) in [(0, wc), (1, we)] {
-                let a = 2 * i + q;
-                hess[a * nd + a] += w;
-                if i > 0 {
-                    let bq = a - 2;
-                    hess[bq * nd + bq] += w;
-                    hess[a * nd + bq] -= w;
-                    hess[bq * nd + a] -= w;
-                }
-            }
+            adjoint::add_variation_curvature::<NU>(hess, nd, i, [wc, we]);
             prev_c = u[2 * i];
-            prev_e = u[2 * i + 1];
         }
     }
 
@@ -1083,6 +1074,41 @@ mod tests {
         }
     }
 
+    /// What the solver sees through [`BoxProblem`] is this OCP: 2N decisions, its box, its
+    /// cost, and from `gradient` the same J (the line search's value at a full step) with the
+    /// gradient; both Hessians are this OCP's, and Gauss-Newton is not the exact one here.
+    #[test]
+    fn the_box_problem_is_the_ocp() {
+        let n = 5;
+        let ocp = ocp_with(n, off_default_weights());
+        let p = params(&ocp, 14.0, -0.06, 3000.0, -80.0, 600.0);
+        let u = guess(n, p.base.torque_min_nm, 300.0);
+        let nd = NU * n;
+        assert_eq!(BoxProblem::dim(&ocp), nd);
+        let (mut lo, mut hi, mut lo2, mut hi2) = (vec![0.0; nd], vec![0.0; nd], vec![1.0; nd], vec![1.0; nd]);
+        ocp.box_bounds(&p, &mut lo, &mut hi);
+        BoxProblem::bounds(&ocp, &p, &mut lo2, &mut hi2);
+        assert_eq!((lo, hi), (lo2, hi2));
+        let mut ws = ActuatorWorkspace::new(n);
+        let j = ocp.cost(&p, &u);
+        assert!(j.abs() > 1.0, "{j}");
+        assert_eq!(BoxProblem::cost(&ocp, &p, &u, &mut ws), j);
+        let (mut g, mut g2) = (vec![0.0; nd], vec![0.0; nd]);
+        let jg = BoxProblem::gradient(&ocp, &p, &u, &mut ws, &mut g);
+        assert!((jg - j).abs() <= 1e-12 * j.abs(), "{jg} vs {j}");
+        ocp.gradient(&p, &u, &mut ActuatorWorkspace::new(n), &mut g2);
+        assert_eq!(g, g2);
+        let (mut h, mut h2) = (vec![0.0; nd * nd], vec![0.0; nd * nd]);
+        BoxProblem::gauss_newton(&ocp, &p, &u, &mut ws, &mut h);
+        ocp.gauss_newton(&p, &u, &mut ws, &mut h2);
+        assert_eq!(h, h2);
+        let gn = h.clone();
+        assert!(BoxProblem::exact_hessian(&ocp, &p, &u, &mut ws, &mut h));
+        ocp.exact_hessian(&p, &u, &mut ws, &mut h2);
+        assert_eq!(h, h2);
+        assert!(gn != h, "the two Hessians differ on this instance");
+    }
+
     /// The stage's actuator states against the plant's lag (SPEC §3) run at 1 ms: exact
     /// (the lag is solved in closed form) when the rate limit does not bind, the rate limit
     /// itself when it does; and the period mean against a fine quadrature of the response.
@@ -1091,7 +1117,8 @@ mod tests {
         let ocp = ocp_with(1, ActuatorWeights::default());
         let a = ocp.actuators;
         let dt = ocp.base.dt_s;
-        let x = [20.0, 20.0 / 0.308, 20.0 / 0.308, -30.0, 500.0];
+        let r = ocp.model().tire_radius_m;
+        let x = [20.0, 20.0 / r, 20.0 / r, -30.0, 500.0];
         for (c, h) in [(-120.0, 900.0), (-10.0, 150.0), (-200.0, 8000.0)] {
             // No demand: the command is h = β·i_t·c/η_g + e, so e = h − β·i_t·c/η_g.
             let e = h - ocp.friction_command(0.0, c, 0.0);

@@ -1,6 +1,7 @@
 //! Horizon-structure kernels shared by the OCPs with several decisions per stage
 //! ([`super::actuator_ocp`], [`super::bbw_ocp`]): forward sensitivities of the states to the
-//! decisions, and the exact Hessian by the second-order adjoint identity.
+//! decisions, the exact Hessian by the second-order adjoint identity, and the curvature of
+//! the decisions' stage-to-stage variation terms.
 //!
 //! A horizon of N stages x_{i+1} = Φ(x_i, u_i), NX states and NU decisions per stage
 //! (NT = NX + NU tangents), decisions stored stage by stage (u_{i,0}, …, u_{i,NU−1}), ND = NU·N.
@@ -152,6 +153,23 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
                     hess[b * nd + a] += v;
                 }
             }
+        }
+    }
+}
+
+/// Adds stage i's variation terms φ_q(u_{i,q} − u_{i−1,q}) to `hess` (`nd` × `nd`, row-major),
+/// `curvature[q]` = φ_q'' at the stage's difference: w on the diagonal entries of u_{i,q} and,
+/// for i > 0, of u_{i−1,q}, and −w on their two cross entries (u_{−1} is a fixed parameter, so
+/// stage 0 adds only its diagonal).
+pub fn add_variation_curvature<const NU: usize>(hess: &mut [f64], nd: usize, i: usize, curvature: [f64; NU]) {
+    for (q, &w) in curvature.iter().enumerate() {
+        let a = NU * i + q;
+        hess[a * nd + a] += w;
+        if i > 0 {
+            let b = a - NU;
+            hess[b * nd + b] += w;
+            hess[a * nd + b] -= w;
+            hess[b * nd + a] -= w;
         }
     }
 }

@@ -511,16 +511,7 @@ impl BbwOcp {
         let mut prev_c = p.base.prev_torque_nm;
         for i in 0..n {
             let wc = b.cost.weights.w_u * b.smooth_abs(u[2 * i] - prev_c).2;
-            for (q, w) in [(0, wc), (1, wr)] {
-                let a = 2 * i + q;
-                hess[a * nd + a] += w;
-                if i > 0 {
-                    let bq = a - 2;
-                    hess[bq * nd + bq] += w;
-                    hess[a * nd + bq] -= w;
-                    hess[bq * nd + a] -= w;
-                }
-            }
+            adjoint::add_variation_curvature::<NU>(hess, nd, i, [wc, wr]);
             prev_c = u[2 * i];
         }
     }

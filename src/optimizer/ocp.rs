@@ -663,8 +663,10 @@ mod tests {
         s.ocp(&VehicleModel::of(&plant))
     }
 
+    /// Braking at `v` m/s, the front wheel at slip −0.05 and the rear at −0.02 on the default
+    /// car's tyre radius.
     fn params(v: f64) -> OcpParams {
-        let r = 0.308;
+        let r = ocp(1, PredictionScheme::default()).model.tire_radius_m;
         OcpParams {
             x0: [v, 0.95 * v / r, 0.98 * v / r],
             prev_torque_nm: -40.0,
