@@ -384,7 +384,9 @@ mod tests {
     /// command (last motor command and lead, T̂_f1, the box's stage-0 bound, the backed-off
     /// slip limit, OCV and charge limit), and its correction (b) is α·e with e the frame
     /// against [`ActuatorOcp::stage`] run from the first period's state under the command
-    /// it applied: α = 0.3 by default, e itself with gain 1, none with the feedback off.
+    /// it applied: α = 0.3 by default, e itself with gain 1, none with the feedback off. The
+    /// first solve starts cold, the second from the first plan shifted; `set_tire` replaces
+    /// the prediction's tyre.
     #[test]
     fn the_second_period_solves_its_frame_with_the_filtered_one_step_error() {
         let m = plant();
@@ -399,6 +401,11 @@ mod tests {
             let mut f1 = input(&m, 20.0, demand);
             f1.motor_torque_nm = -50.0;
             let first = c.command(&f1);
+            // The first solve starts cold (the series split: the motor at its bound, no lead).
+            let lo1 = c.last_instance().unwrap().base.torque_min_nm;
+            let start = c.last_start().unwrap();
+            assert!(start.chunks_exact(NU).all(|u| u == [lo1, 0.0]), "{start:?}");
+            let plan1 = c.plan().unwrap().to_vec();
             let x1 = [f1.v_mps, f1.omega_front, f1.omega_rear, -50.0, 0.0];
             let ocp = c.ocp().clone();
             let lead = first.friction_front_nm - ocp.friction_command(demand, first.motor_torque_nm, 0.0);
@@ -414,6 +421,12 @@ mod tests {
             f2.battery_ocv_v = 371.0;
             f2.slip_limit = 0.13;
             c.command(&f2);
+            assert!(c.last_report().unwrap().iterations > 0);
+            // The second starts warm: the first plan shifted by one period, its last stage
+            // repeated.
+            let nd = plan1.len();
+            let shifted: Vec<f64> = (0..nd).map(|k| plan1[(k + NU).min(nd - NU + k % NU)]).collect();
+            assert_eq!(c.last_start().unwrap(), &shifted[..]);
             let p = *c.last_instance().unwrap();
             let b = p.base;
             assert_eq!(b.x0, [f2.v_mps, f2.omega_front, f2.omega_rear]);
@@ -447,7 +460,118 @@ mod tests {
                 );
             }
             assert_eq!(b.correction, c.correction(), "the solve used it");
+            // A road estimate reaches the prediction.
+            let mut ice = m.tire();
+            ice.d = 0.1;
+            c.set_tire(ice);
+            assert_eq!(c.ocp().model().tire.d, 0.1);
         }
+    }
+
+    /// The violations a solve records are its plan's predicted ones against the road's slip
+    /// limit (not the backed-off limit the OCP is given) and the charge limit: recomputed
+    /// here by rolling the plan out on the instance solved.
+    #[test]
+    fn recorded_violations_are_the_plans_against_the_roads_limits() {
+        let m = plant();
+        let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+        let mut f = input(&m, 10.0, 4000.0);
+        f.omega_front *= 0.75;
+        f.slip_limit = 0.03;
+        f.charge_current_limit_a = 5.0;
+        c.command(&f);
+        let p = *c.last_instance().unwrap();
+        let plan = c.plan().expect("a converged solve").to_vec();
+        let n = c.ocp().horizon();
+        let mut ws = ActuatorWorkspace::new(n);
+        c.ocp().rollout(&p, &plan, &mut ws);
+        let slip = ws.slip[1..=n]
+            .iter()
+            .map(|s| -0.03 - s.max(-1.0))
+            .fold(f64::MIN, f64::max);
+        let current = ws.preg.iter().map(|q| q / p.base.ocv_v - 5.0).fold(f64::MIN, f64::max);
+        let st = c.counters();
+        assert!(slip > 0.0 && current > 0.0, "the plan violates both: {slip} {current}");
+        assert!(
+            (st.max_slip_violation - slip).abs() < 1e-12,
+            "{} vs {slip}",
+            st.max_slip_violation
+        );
+        assert!(
+            (st.max_current_violation_a - current).abs() < 1e-9,
+            "{} vs {current}",
+            st.max_current_violation_a
+        );
+    }
+
+    /// The friction estimate integrates the brake in 1 ms steps, as the plant does at its
+    /// default step: where the rate limit binds for part of the period (a 2500 N·m step: ṙ_h
+    /// binds while the lag's 1 ms step exceeds it, about the first 3 ms), one 10 ms step of
+    /// the same lag gives another torque.
+    #[test]
+    fn friction_estimate_integrates_the_rate_limit_in_the_plants_steps() {
+        let m = plant();
+        let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+        let (b, f) = (m.brake(), 2500.0);
+        let mut fine = 0.0;
+        for _ in 0..10 {
+            fine = b.step(fine, f, 1e-3);
+        }
+        let coarse = b.step(0.0, f, 1e-2);
+        assert!(
+            (fine - coarse).abs() > 1.0,
+            "the rate limit binds in part: {fine} vs {coarse} N·m"
+        );
+        c.observe_friction(f, 0.01);
+        assert!(
+            (c.friction_estimate_nm() - fine).abs() < 1e-9 * f,
+            "{} vs {fine}",
+            c.friction_estimate_nm()
+        );
+    }
+
+    /// The friction estimate advances over the frame's own period, 1 ms steps of the brake
+    /// under the command given: 20 ms for a 20 ms frame (counted as another period); the
+    /// controller's 10 ms for a frame whose period is zero, negative or NaN.
+    #[test]
+    fn the_frames_period_drives_the_friction_estimate() {
+        let m = plant();
+        let b = m.brake();
+        for (dt, steps, mismatches) in [(0.02, 20, 1), (0.0, 10, 1), (-0.01, 10, 1), (f64::NAN, 10, 0)] {
+            let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+            let mut f = input(&m, 15.0, 2500.0);
+            f.dt_s = dt;
+            let cmd = c.command(&f);
+            let mut want = 0.0;
+            for _ in 0..steps {
+                want = b.step(want, cmd.friction_front_nm, 1e-3);
+            }
+            assert!(cmd.friction_front_nm > 0.0);
+            assert!(
+                (c.friction_estimate_nm() - want).abs() < 1e-9 * cmd.friction_front_nm,
+                "dt {dt}: {} vs {want}",
+                c.friction_estimate_nm()
+            );
+            assert_eq!(c.counters().period_mismatches, mismatches, "dt {dt}");
+        }
+    }
+
+    /// A period starved of compute time is a fallback (friction only with no plan), counted
+    /// by [`Strategy::fallbacks`]; the solve times report the solves that ran.
+    #[test]
+    fn a_starved_period_falls_back_and_solve_times_report_the_solves() {
+        let m = plant();
+        let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
+        let mut f = input(&m, 20.0, 2500.0);
+        f.compute_budget_us = 0.0;
+        let cmd = c.command(&f);
+        assert_eq!((c.fallbacks(), c.counters().solves), (1, 0));
+        assert_eq!(cmd.motor_torque_nm, 0.0);
+        assert!((cmd.friction_front_nm - m.brake().front_share * 2500.0).abs() < 1e-9);
+        c.command(&input(&m, 20.0, 2500.0));
+        assert_eq!((c.fallbacks(), c.counters().solves), (1, 1));
+        let t = c.solve_times().unwrap();
+        assert!(t.max > 0.0 && t.mean > 0.0 && t.max >= t.p50, "{t:?}");
     }
 
     /// Whatever the solver chooses, the commanded braking at the wheels (the motor's
