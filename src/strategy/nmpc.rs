@@ -151,7 +151,8 @@ pub struct NmpcStats {
     pub status: StatusCounts,
     /// Braking periods with no regen possible (fade, zero envelope): no solve, T_m = 0.
     pub no_regen_periods: u64,
-    /// Calls whose `dt_s` differed from the settings' period.
+    /// Braking calls whose `dt_s` was not the settings' period (to 1e-9 of it; a NaN period
+    /// counts).
     pub period_mismatches: u64,
     /// Largest predicted violation of the road's slip limit s_max (not the backed-off one) by
     /// an applied plan, slip units; a predicted slip below −1 counts as −1 (locked wheel).
@@ -173,6 +174,15 @@ impl NmpcStats {
             SolveStatus::MaxIterations => self.status.max_iterations += 1,
             SolveStatus::OutOfTime => self.status.out_of_time += 1,
             SolveStatus::NotFinite => self.status.not_finite += 1,
+        }
+    }
+
+    /// Counts a braking call whose period `frame_dt_s` is not the controller's `dt_s` (a NaN
+    /// one included).
+    pub fn count_period(&mut self, frame_dt_s: f64, dt_s: f64) {
+        let same = (frame_dt_s - dt_s).abs() <= 1e-9 * dt_s.max(1e-9);
+        if !same {
+            self.period_mismatches += 1;
         }
     }
 
@@ -442,9 +452,7 @@ impl Strategy for Nmpc {
             self.reset();
             return BrakeCommand::default();
         }
-        if (input.dt_s - self.settings.dt_s).abs() > 1e-9 * self.settings.dt_s.max(1e-9) {
-            self.stats.period_mismatches += 1;
-        }
+        self.stats.count_period(input.dt_s, self.settings.dt_s);
         let x0 = [input.v_mps, input.omega_front, input.omega_rear];
         let model = &self.ocp.model;
 
@@ -542,6 +550,26 @@ impl Strategy for Nmpc {
 mod tests {
     use super::*;
     use crate::strategy::test_support::{input, model as plant};
+
+    /// A frame of another period is counted, a NaN period too; the controller's own, to
+    /// rounding, is not.
+    #[test]
+    fn a_frame_of_another_period_is_counted() {
+        let mut st = NmpcStats::default();
+        for (dt, counted) in [
+            (0.01, 0),
+            (0.01 * (1.0 + 1e-12), 0),
+            (0.02, 1),
+            (0.0, 1),
+            (-0.01, 1),
+            (f64::NAN, 1),
+            (f64::INFINITY, 1),
+        ] {
+            let before = st.period_mismatches;
+            st.count_period(dt, 0.01);
+            assert_eq!(st.period_mismatches - before, counted, "dt {dt}");
+        }
+    }
 
     /// Default settings (no wall-clock budget: a preempted solve on a loaded machine cannot
     /// fall back and fail tests about the algorithm).

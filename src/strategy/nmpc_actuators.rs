@@ -184,9 +184,7 @@ impl Strategy for NmpcActuators {
             self.observe_friction(0.0, dt);
             return BrakeCommand::default();
         }
-        if (input.dt_s - self.settings.dt_s).abs() > 1e-9 * self.settings.dt_s.max(1e-9) {
-            self.planner.stats.period_mismatches += 1;
-        }
+        self.planner.stats.count_period(input.dt_s, self.settings.dt_s);
         let motor_now = if input.motor_torque_nm.is_finite() {
             input.motor_torque_nm
         } else {
@@ -531,13 +529,13 @@ mod tests {
     }
 
     /// The friction estimate advances over the frame's own period, 1 ms steps of the brake
-    /// under the command given: 20 ms for a 20 ms frame (counted as another period); the
-    /// controller's 10 ms for a frame whose period is zero, negative or NaN.
+    /// under the command given: 20 ms for a 20 ms frame; the controller's 10 ms for a frame
+    /// whose period is zero, negative or NaN. Each is counted as a frame of another period.
     #[test]
     fn the_frames_period_drives_the_friction_estimate() {
         let m = plant();
         let b = m.brake();
-        for (dt, steps, mismatches) in [(0.02, 20, 1), (0.0, 10, 1), (-0.01, 10, 1), (f64::NAN, 10, 0)] {
+        for (dt, steps, mismatches) in [(0.02, 20, 1), (0.0, 10, 1), (-0.01, 10, 1), (f64::NAN, 10, 1)] {
             let mut c = NmpcActuators::new(&m, NmpcSettings::default()).unwrap();
             let mut f = input(&m, 15.0, 2500.0);
             f.dt_s = dt;

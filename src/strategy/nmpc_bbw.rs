@@ -195,9 +195,7 @@ impl Strategy for NmpcBbw {
                 ..BrakeCommand::default()
             };
         }
-        if (input.dt_s - self.settings.dt_s).abs() > 1e-9 * self.settings.dt_s.max(1e-9) {
-            self.planner.stats.period_mismatches += 1;
-        }
+        self.planner.stats.count_period(input.dt_s, self.settings.dt_s);
         let x0 = [input.v_mps, input.omega_front, input.omega_rear];
 
         // Feedback correction (b): the body's one-step prediction error, filtered by the
