@@ -566,8 +566,10 @@ mod tests {
         assert_eq!((c.fallbacks(), c.counters().solves), (1, 0));
         assert_eq!(cmd.motor_torque_nm, 0.0);
         assert!((cmd.friction_front_nm - m.brake().front_share * 2500.0).abs() < 1e-9);
+        c.command(&f);
+        assert_eq!((c.fallbacks(), c.counters().solves), (2, 0));
         c.command(&input(&m, 20.0, 2500.0));
-        assert_eq!((c.fallbacks(), c.counters().solves), (1, 1));
+        assert_eq!((c.fallbacks(), c.counters().solves), (2, 1));
         let t = c.solve_times().unwrap();
         assert!(t.max > 0.0 && t.mean > 0.0 && t.max >= t.p50, "{t:?}");
     }
