@@ -25,11 +25,13 @@
 //!
 //! With no demand it returns a zero command and forgets its plan and prediction.
 
+use super::planner::Planner;
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, StatusCounts, Strategy, VehicleModel};
 use crate::error::Result;
+use crate::optimizer::ocp::Workspace;
 use crate::optimizer::ocp::{Ocp, OcpParams};
 use crate::optimizer::settings::NmpcSettings;
-use crate::optimizer::solver::{SolveOutcome, SolveReport, SolveStatus, Solver, SolverOptions};
+use crate::optimizer::solver::{SolveReport, SolveStatus};
 use crate::plant::tire::Pacejka;
 
 /// The frame's slip limit s_max, or the calibrated road's where the frame has no usable one.
@@ -264,22 +266,15 @@ impl NmpcStats {
 pub struct Nmpc {
     settings: NmpcSettings,
     ocp: Ocp,
-    solver: Solver,
-    options: SolverOptions,
+    /// The solver, the plan, its warm start and fallback, and the counters.
+    planner: Planner<Ocp, 1>,
     model: VehicleModel,
-    plan: Vec<f64>,
-    plan_valid: bool,
-    plan_offset: usize,
-    guess: Vec<f64>,
     prev_command: Option<f64>,
     /// (measured state, commanded T_m, demand) of the previous braking period.
     last: Option<([f64; 3], f64, f64)>,
     correction: [f64; 3],
-    last_report: Option<SolveReport>,
-    /// The last instance solved and its initial guess (for replay, benchmarks, debugging).
+    /// The last instance solved (for replay, benchmarks, debugging).
     last_instance: Option<OcpParams>,
-    last_guess: Vec<f64>,
-    stats: NmpcStats,
 }
 
 impl Nmpc {
@@ -289,24 +284,16 @@ impl Nmpc {
         settings.validate()?;
         let n = settings.horizon;
         let ocp = settings.ocp(model);
-        let options = settings.solver_options();
+        let planner = Planner::new(n, Workspace::new(n), &settings);
         Ok(Self {
             settings,
             ocp,
-            solver: Solver::new(n),
-            options,
+            planner,
             model: model.clone(),
-            plan: vec![0.0; n],
-            plan_valid: false,
-            plan_offset: 0,
-            guess: vec![0.0; n],
             prev_command: None,
             last: None,
             correction: [0.0; 3],
-            last_report: None,
             last_instance: None,
-            last_guess: vec![0.0; n],
-            stats: NmpcStats::default(),
         })
     }
 
@@ -335,23 +322,22 @@ impl Nmpc {
         assert!(max_iterations >= 1 && time_budget_us > 0.0, "budgets must be positive");
         self.settings.max_iterations = max_iterations;
         self.settings.time_budget_us = Some(time_budget_us);
-        self.options.max_iterations = max_iterations;
-        self.options.time_budget_us = time_budget_us;
+        self.planner.set_budget(max_iterations, time_budget_us);
     }
 
     /// The last accepted plan T_m(k..k+N−1), N·m, if any.
     pub fn plan(&self) -> Option<&[f64]> {
-        self.plan_valid.then_some(&self.plan[..])
+        self.planner.plan()
     }
 
     /// The report of the last solve.
     pub fn last_report(&self) -> Option<&SolveReport> {
-        self.last_report.as_ref()
+        self.planner.last_report()
     }
 
     /// The last instance solved and the warm start it was solved from.
     pub fn last_instance(&self) -> Option<(&OcpParams, &[f64])> {
-        self.last_instance.as_ref().map(|p| (p, &self.last_guess[..]))
+        self.last_instance.as_ref().zip(self.planner.last_start())
     }
 
     /// The output correction d̂ used in the last solve (the one-step error e itself at α = 1).
@@ -361,79 +347,32 @@ impl Nmpc {
 
     /// The raw counters behind [`Strategy::stats`] and [`Strategy::solve_times`].
     pub fn counters(&self) -> &NmpcStats {
-        &self.stats
+        &self.planner.stats
     }
 
     /// Forgets the plan, the prediction and the last command (braking ended).
     pub fn reset(&mut self) {
-        self.plan_valid = false;
-        self.plan_offset = 0;
+        self.planner.forget();
         self.prev_command = None;
         self.last = None;
         self.correction = [0.0; 3];
     }
 
-    fn record(&mut self, rep: &SolveReport) {
-        self.stats.record(rep);
-    }
-
-    /// The next move from a solve, or None if the solve failed. `slip_limit` is the road's
-    /// s_max (the OCP gets the backed-off one), for the violation statistics.
-    /// `compute_budget_us` is the CPU time the ECU grants this period (0: none at all).
+    /// The next move from a solve ([`Planner::solve`]; a cold start is full regeneration, the
+    /// box's lower bound), or None if the solve failed. `slip_limit` is the road's s_max (the
+    /// OCP gets the backed-off one), for the violation statistics. `compute_budget_us` is the
+    /// CPU time the ECU grants this period (0: none at all, a starved period).
     fn solve(&mut self, params: &OcpParams, slip_limit: f64, compute_budget_us: f64) -> Option<f64> {
         let n = self.settings.horizon;
-        if self.plan_valid {
-            for i in 0..n {
-                self.guess[i] = self.plan[(self.plan_offset + 1 + i).min(n - 1)];
-            }
-        } else {
-            self.guess.iter_mut().for_each(|g| *g = params.torque_min_nm);
-        }
         self.last_instance = Some(*params);
-        self.last_guess.copy_from_slice(&self.guess);
-        if compute_budget_us.is_nan() || compute_budget_us <= 0.0 {
-            // The ECU granted no time (an overrun): the budget is gone before the first
-            // iteration.
-            // Not a solve: counted apart, out of the solve counts and times.
-            self.last_report = Some(self.stats.starved());
-            return None;
-        }
-        let rep = if compute_budget_us < self.options.time_budget_us {
-            let granted = SolverOptions {
-                time_budget_us: compute_budget_us,
-                ..self.options
-            };
-            self.solver.solve(&self.ocp, params, &mut self.guess, &granted)
-        } else {
-            self.solver.solve(&self.ocp, params, &mut self.guess, &self.options)
-        };
-        self.record(&rep);
-        self.last_report = Some(rep);
-        let outcome = rep.outcome(self.settings.accept_suboptimal);
-        if outcome == SolveOutcome::Rejected || self.guess.iter().any(|u| !u.is_finite()) {
-            return None;
-        }
+        let cold = |guess: &mut [f64]| guess.iter_mut().for_each(|g| *g = params.torque_min_nm);
         // Predicted violations at the returned point (the solver's last evaluation is there).
-        let ws = &self.solver.ws;
-        self.stats
-            .record_violations(&ws.slip[1..=n], &ws.preg[..n], slip_limit, params);
-        if outcome == SolveOutcome::Suboptimal {
-            // Applied, but not kept as the plan: the plan's bookkeeping is the fallback's (the
-            // last converged plan shifted, for at most `fallback_periods`), so the next solve
-            // starts where a fallback's would (docs/nmpc.md §3 step 4).
-            self.stats.suboptimal_plans += 1;
-            let limit = self.settings.fallback_periods.min(self.settings.horizon - 1);
-            if self.plan_valid && self.plan_offset < limit {
-                self.plan_offset += 1;
-            } else {
-                self.plan_valid = false;
-            }
-            return Some(self.guess[0]);
-        }
-        self.plan.copy_from_slice(&self.guess);
-        self.plan_valid = true;
-        self.plan_offset = 0;
-        Some(self.plan[0])
+        let accepted = |ws: &Workspace, stats: &mut NmpcStats| {
+            stats.record_violations(&ws.slip[1..=n], &ws.preg[..n], slip_limit, params);
+        };
+        self.planner
+            .solve(&self.ocp, params, compute_budget_us, cold, accepted)
+            .map(|u| u[0])
     }
 }
 
@@ -452,7 +391,7 @@ impl Strategy for Nmpc {
             self.reset();
             return BrakeCommand::default();
         }
-        self.stats.count_period(input.dt_s, self.settings.dt_s);
+        self.planner.stats.count_period(input.dt_s, self.settings.dt_s);
         let x0 = [input.v_mps, input.omega_front, input.omega_rear];
         let model = &self.ocp.model;
 
@@ -484,8 +423,8 @@ impl Strategy for Nmpc {
         let slip_limit = frame_slip_limit(input, &self.model);
         let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
             // Nothing to optimise: no regen possible.
-            self.stats.no_regen_periods += 1;
-            self.plan_valid = false;
+            self.planner.stats.no_regen_periods += 1;
+            self.planner.forget();
             0.0
         } else {
             let params = OcpParams {
@@ -504,18 +443,8 @@ impl Strategy for Nmpc {
             };
             match self.solve(&params, slip_limit, input.compute_budget_us) {
                 Some(t) => t,
-                None => {
-                    self.stats.fallbacks += 1;
-                    let limit = self.settings.fallback_periods.min(self.settings.horizon - 1);
-                    if self.plan_valid && self.plan_offset < limit {
-                        self.plan_offset += 1;
-                        self.plan[self.plan_offset]
-                    } else {
-                        self.stats.fallbacks_friction_only += 1;
-                        self.plan_valid = false;
-                        0.0
-                    }
-                }
+                // The plan shifted, for at most `fallback_periods`; then friction only.
+                None => self.planner.fallback().map_or(0.0, |u| u[0]),
             }
         };
         cmd = cmd.clamp(-hard.max(0.0), 0.0);
@@ -530,19 +459,19 @@ impl Strategy for Nmpc {
     }
 
     fn fallbacks(&self) -> u64 {
-        self.stats.fallbacks
+        self.planner.stats.fallbacks
     }
 
     fn stats(&self) -> Option<ControllerStats> {
         Some(ControllerStats {
             // The paper's controller solves under ABS whatever the setting.
             hold_under_abs: false,
-            ..self.stats.controller_stats(&self.settings, true)
+            ..self.planner.stats.controller_stats(&self.settings, true)
         })
     }
 
     fn solve_times(&self) -> Option<SolveTimes> {
-        Some(self.stats.solve_times())
+        Some(self.planner.stats.solve_times())
     }
 }
 

@@ -449,12 +449,11 @@ mod tests {
                 (true, Some(g)) => g,
                 (true, None) => 0.3,
             };
-            for k in 0..3 {
-                let expected = alpha * e[k];
+            for (k, (&ek, &dk)) in e.iter().zip(c.correction().iter()).enumerate() {
+                let expected = alpha * ek;
                 assert!(
-                    (c.correction()[k] - expected).abs() <= 1e-9 * (1.0 + e[k].abs()),
-                    "gain {gain:?}, feedback {feedback}: correction {:?} vs {expected} in {k}",
-                    c.correction()
+                    (dk - expected).abs() <= 1e-9 * (1.0 + ek.abs()),
+                    "gain {gain:?}, feedback {feedback}: correction {dk} vs {expected} in {k}"
                 );
             }
             assert_eq!(b.correction, c.correction(), "the solve used it");

@@ -1,4 +1,4 @@
-//! The receding-horizon bookkeeping the multi-decision NMPC strategies share (`nmpc-actuators`,
+//! The receding-horizon bookkeeping the NMPC strategies share (`nmpc`, `nmpc-actuators`,
 //! `nmpc-bbw`; docs/nmpc.md §3): the warm start from the previous plan shifted by one period,
 //! the solve under the frame's compute budget, the accepted plan, and the fallback to that plan
 //! shifted for a bounded number of periods before friction only.
@@ -73,6 +73,12 @@ impl<P: BoxProblem, const NU: usize> Planner<P, NU> {
     /// and the same options it reproduces that solve exactly (the `nmpc_fallbacks` example).
     pub fn last_start(&self) -> Option<&[f64]> {
         self.last_report.is_some().then_some(&self.start[..])
+    }
+
+    /// Changes the per-solve budgets the settings gave ([`NmpcSettings::solver_options`]).
+    pub fn set_budget(&mut self, max_iterations: usize, time_budget_us: f64) {
+        self.options.max_iterations = max_iterations;
+        self.options.time_budget_us = time_budget_us;
     }
 
     /// Forgets the plan (no demand, or a period the controller did not solve).
