@@ -648,6 +648,9 @@ mod tests {
     use crate::config::{Road, VehicleConfig};
     use crate::optimizer::settings::NmpcSettings;
     use crate::optimizer::solver::Solver;
+    use crate::optimizer::test_support::{
+        self, add_outer_dense, add_second_differences, assert_entries_close, rollout_differences, slope_derivative,
+    };
     use crate::plant::brake::lag_step;
     use crate::vehicle_model::VehicleModel;
 
@@ -833,40 +836,10 @@ mod tests {
     /// ∂/∂u of [`ActuatorOcp::gradient`] by central differences of relative step `rel`,
     /// row-major.
     fn differenced_gradient(ocp: &ActuatorOcp, p: &ActuatorParams, u: &[f64], rel: f64) -> Vec<f64> {
-        let nd = u.len();
         let n = ocp.horizon();
-        let mut fd = vec![0.0; nd * nd];
-        for k in 0..nd {
-            let step = rel * (1.0 + u[k].abs());
-            let (mut up, mut um) = (u.to_vec(), u.to_vec());
-            up[k] += step;
-            um[k] -= step;
-            let (mut gp, mut gm) = (vec![0.0; nd], vec![0.0; nd]);
-            ocp.gradient(p, &up, &mut ActuatorWorkspace::new(n), &mut gp);
-            ocp.gradient(p, &um, &mut ActuatorWorkspace::new(n), &mut gm);
-            for r in 0..nd {
-                fd[r * nd + k] = (gp[r] - gm[r]) / (2.0 * step);
-            }
-        }
-        fd
-    }
-
-    /// Every entry of `h` finite and within `tol` times the largest |entry| of `reference`
-    /// (finiteness first: a fold with f64::max would drop a NaN).
-    fn assert_entries_close(name: &str, h: &[f64], reference: &[f64], tol: f64) {
-        assert!(h.iter().all(|v| v.is_finite()), "{name}: {h:?}");
-        let scale = reference.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(scale > 0.0, "{name}");
-        let nd = (h.len() as f64).sqrt() as usize;
-        for r in 0..nd {
-            for k in 0..nd {
-                let (a, b) = (h[r * nd + k], reference[r * nd + k]);
-                assert!(
-                    (a - b).abs() <= tol * scale,
-                    "{name}: H[{r}][{k}]: {a} vs {b} (scale {scale})"
-                );
-            }
-        }
+        test_support::differenced_gradient(u, rel, |u, g| {
+            ocp.gradient(p, u, &mut ActuatorWorkspace::new(n), g);
+        })
     }
 
     /// The generalised Gauss-Newton Hessian from its definition, built without the
@@ -886,58 +859,27 @@ mod tests {
             ws
         };
         let at = sweep(u);
-        // dq[k][q][i] = ∂q_i/∂u_k, q = s₁, P_reg, T_ach.
-        let mut dq: Vec<[Vec<f64>; 3]> = Vec::with_capacity(nd);
-        for k in 0..nd {
-            let h = 1e-3 * (1.0 + u[k].abs());
-            let (mut up, mut um) = (u.to_vec(), u.to_vec());
-            up[k] += h;
-            um[k] -= h;
-            let (a, c) = (sweep(&up), sweep(&um));
-            let diff =
-                |x: &[f64], y: &[f64]| -> Vec<f64> { x.iter().zip(y).map(|(x, y)| (x - y) / (2.0 * h)).collect() };
-            dq.push([
-                diff(&a.slip, &c.slip),
-                diff(&a.preg, &c.preg),
-                diff(&a.achieved, &c.achieved),
-            ]);
-        }
-        let slope_derivative = |f: &dyn Fn(f64) -> f64, q: f64, h: f64| (f(q + h) - f(q - h)) / (2.0 * h);
+        // dq[q][i][k] = ∂q_i/∂u_k, q = s₁, P_reg, T_ach.
+        let dq = rollout_differences(u, 1e-3, |u| {
+            let ws = sweep(u);
+            vec![ws.slip, ws.preg, ws.achieved]
+        });
         let mut hess = vec![0.0; nd * nd];
-        let add = |hess: &mut [f64], q: usize, i: usize, w: f64| {
-            for a in 0..nd {
-                for c in 0..nd {
-                    hess[a * nd + c] += w * dq[a][q][i] * dq[c][q][i];
-                }
-            }
-        };
         let ms = b.substeps(&p.base);
         for i in 0..=n {
             if i > 0 {
-                add(
-                    &mut hess,
-                    0,
-                    i,
-                    slope_derivative(&|s| b.slip_cost(&p.base, s).1, at.slip[i], 1e-7),
-                );
+                let w = slope_derivative(&|s| b.slip_cost(&p.base, s).1, at.slip[i], 1e-7);
+                add_outer_dense(&mut hess, &dq[0][i], w);
             }
             if i == n {
                 break;
             }
             let pr = at.preg[i];
-            add(
-                &mut hess,
-                1,
-                i,
-                slope_derivative(&|q| b.power_cost(&p.base, q).1, pr, 1e-6 * (1.0 + pr.abs())),
-            );
+            let w = slope_derivative(&|q| b.power_cost(&p.base, q).1, pr, 1e-6 * (1.0 + pr.abs()));
+            add_outer_dense(&mut hess, &dq[1][i], w);
             let ach = at.achieved[i];
-            add(
-                &mut hess,
-                2,
-                i,
-                slope_derivative(&|a| ocp.tracking_cost(p, a).1, ach, 1e-3 * (1.0 + ach.abs())),
-            );
+            let w = slope_derivative(&|a| ocp.tracking_cost(p, a).1, ach, 1e-3 * (1.0 + ach.abs()));
+            add_outer_dense(&mut hess, &dq[2][i], w);
             let x = at.x[i];
             let w1 = Ocp::output(&p.base, i, [x[0], x[1], x[2]])[1];
             let e = u[2 * i + 1];
@@ -950,7 +892,7 @@ mod tests {
             let pcc = slope_derivative(&dp_dc, c, 1e-3 * (1.0 + c.abs()));
             hess[2 * i * nd + 2 * i] += (b.power_cost(&p.base, pr).1 * pcc).max(0.0);
         }
-        let variation = |u: &[f64]| -> f64 {
+        add_second_differences(&mut hess, u, 1e-2, |u| {
             let (mut pc, mut pe) = (p.base.prev_torque_nm, p.prev_lead_nm);
             let mut j = 0.0;
             for i in 0..n {
@@ -958,20 +900,7 @@ mod tests {
                 (pc, pe) = (u[2 * i], u[2 * i + 1]);
             }
             j
-        };
-        let h = 1e-2;
-        for a in 0..nd {
-            for c in 0..nd {
-                let at_shift = |sa: f64, sc: f64| {
-                    let mut v = u.to_vec();
-                    v[a] += sa;
-                    v[c] += sc;
-                    variation(&v)
-                };
-                hess[a * nd + c] +=
-                    (at_shift(h, h) - at_shift(h, -h) - at_shift(-h, h) + at_shift(-h, -h)) / (4.0 * h * h);
-            }
-        }
+        });
         hess
     }
 

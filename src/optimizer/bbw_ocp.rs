@@ -571,6 +571,9 @@ mod tests {
     use crate::config::{Road, VehicleConfig};
     use crate::optimizer::settings::NmpcSettings;
     use crate::optimizer::solver::{Solver, SolverOptions};
+    use crate::optimizer::test_support::{
+        self, add_outer_dense, add_second_differences, assert_entries_close, rollout_differences, slope_derivative,
+    };
     use crate::vehicle_model::VehicleModel;
 
     fn ocp(n: usize, road: Road) -> BbwOcp {
@@ -766,40 +769,10 @@ mod tests {
 
     /// ∂/∂u of [`BbwOcp::gradient`] by central differences of relative step `rel`, row-major.
     fn differenced_gradient(o: &BbwOcp, p: &BbwParams, u: &[f64], rel: f64) -> Vec<f64> {
-        let nd = u.len();
-        let n = nd / NU;
-        let mut fd = vec![0.0; nd * nd];
-        for k in 0..nd {
-            let step = rel * (1.0 + u[k].abs());
-            let (mut up, mut um) = (u.to_vec(), u.to_vec());
-            up[k] += step;
-            um[k] -= step;
-            let (mut gp, mut gm) = (vec![0.0; nd], vec![0.0; nd]);
-            o.gradient(p, &up, &mut BbwWorkspace::new(n), &mut gp);
-            o.gradient(p, &um, &mut BbwWorkspace::new(n), &mut gm);
-            for r in 0..nd {
-                fd[r * nd + k] = (gp[r] - gm[r]) / (2.0 * step);
-            }
-        }
-        fd
-    }
-
-    /// Every entry of `h` finite and within `tol` times the largest |entry| of `reference`
-    /// (finiteness first: a fold with f64::max would drop a NaN).
-    fn assert_entries_close(name: &str, h: &[f64], reference: &[f64], tol: f64) {
-        assert!(h.iter().all(|v| v.is_finite()), "{name}: {h:?}");
-        let scale = reference.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        assert!(scale > 0.0, "{name}");
-        let nd = (h.len() as f64).sqrt() as usize;
-        for r in 0..nd {
-            for k in 0..nd {
-                let (a, b) = (h[r * nd + k], reference[r * nd + k]);
-                assert!(
-                    (a - b).abs() <= tol * scale,
-                    "{name}: H[{r}][{k}]: {a} vs {b} (scale {scale})"
-                );
-            }
-        }
+        let n = o.horizon();
+        test_support::differenced_gradient(u, rel, |u, g| {
+            o.gradient(p, u, &mut BbwWorkspace::new(n), g);
+        })
     }
 
     /// The floor's slack: at T_f1 = 0 the soft floor's slope is below the regeneration price
@@ -910,70 +883,34 @@ mod tests {
             ws
         };
         let at = sweep(u);
-        // dq[k][q][i] = ∂q_i/∂u_k, q = s₁, s₂, P_reg, T_f1.
-        let mut dq: Vec<[Vec<f64>; 4]> = Vec::with_capacity(nd);
-        for k in 0..nd {
-            let h = 1e-3 * (1.0 + u[k].abs());
-            let (mut up, mut um) = (u.to_vec(), u.to_vec());
-            up[k] += h;
-            um[k] -= h;
-            let (a, c) = (sweep(&up), sweep(&um));
-            let diff =
-                |x: &[f64], y: &[f64]| -> Vec<f64> { x.iter().zip(y).map(|(x, y)| (x - y) / (2.0 * h)).collect() };
-            dq.push([
-                diff(&a.slip, &c.slip),
-                diff(&a.slip_rear, &c.slip_rear),
-                diff(&a.preg, &c.preg),
-                diff(&a.front, &c.front),
-            ]);
-        }
-        let slope_derivative = |f: &dyn Fn(f64) -> f64, q: f64, h: f64| (f(q + h) - f(q - h)) / (2.0 * h);
+        // dq[q][i][k] = ∂q_i/∂u_k, q = s₁, s₂, P_reg, T_f1.
+        let dq = rollout_differences(u, 1e-3, |u| {
+            let ws = sweep(u);
+            vec![ws.slip, ws.slip_rear, ws.preg, ws.front]
+        });
         let mut hess = vec![0.0; nd * nd];
-        let add = |hess: &mut [f64], q: usize, i: usize, w: f64| {
-            for a in 0..nd {
-                for c in 0..nd {
-                    hess[a * nd + c] += w * dq[a][q][i] * dq[c][q][i];
-                }
-            }
-        };
         for i in 0..=n {
             if i > 0 {
-                add(
-                    &mut hess,
-                    0,
-                    i,
-                    slope_derivative(&|s| b.slip_cost(&p.base, s).1, at.slip[i], 1e-7),
-                );
-                add(
-                    &mut hess,
-                    1,
-                    i,
-                    slope_derivative(&|s| o.rear_slip_cost(p, s).1, at.slip_rear[i], 1e-7),
-                );
+                let w = slope_derivative(&|s| b.slip_cost(&p.base, s).1, at.slip[i], 1e-7);
+                add_outer_dense(&mut hess, &dq[0][i], w);
+                let w = slope_derivative(&|s| o.rear_slip_cost(p, s).1, at.slip_rear[i], 1e-7);
+                add_outer_dense(&mut hess, &dq[1][i], w);
             }
             if i == n {
                 break;
             }
             let pr = at.preg[i];
-            add(
-                &mut hess,
-                2,
-                i,
-                slope_derivative(&|q| b.power_cost(&p.base, q).1, pr, 1e-6 * (1.0 + pr.abs())),
-            );
-            add(
-                &mut hess,
-                3,
-                i,
-                slope_derivative(&|f| o.floor_cost(f).1, at.front[i], 1e-4),
-            );
+            let w = slope_derivative(&|q| b.power_cost(&p.base, q).1, pr, 1e-6 * (1.0 + pr.abs()));
+            add_outer_dense(&mut hess, &dq[2][i], w);
+            let w = slope_derivative(&|f| o.floor_cost(f).1, at.front[i], 1e-4);
+            add_outer_dense(&mut hess, &dq[3][i], w);
             let w1 = Ocp::output(&p.base, i, at.x[i])[1];
             let dp_dc = |c: f64| m.regen_power(D5::var(c, NX), D5::cst(w1)).d[NX];
             let c = u[2 * i];
             let pcc = slope_derivative(&dp_dc, c, 1e-3 * (1.0 + c.abs()));
             hess[2 * i * nd + 2 * i] += (b.power_cost(&p.base, pr).1 * pcc).max(0.0);
         }
-        let variation = |u: &[f64]| -> f64 {
+        add_second_differences(&mut hess, u, 1e-2, |u| {
             let (mut pc, mut pr) = (p.base.prev_torque_nm, p.prev_rear_nm);
             let mut j = 0.0;
             for i in 0..n {
@@ -981,20 +918,7 @@ mod tests {
                 (pc, pr) = (u[2 * i], u[2 * i + 1]);
             }
             j
-        };
-        let h = 1e-2;
-        for a in 0..nd {
-            for c in 0..nd {
-                let at_shift = |sa: f64, sc: f64| {
-                    let mut v = u.to_vec();
-                    v[a] += sa;
-                    v[c] += sc;
-                    variation(&v)
-                };
-                hess[a * nd + c] +=
-                    (at_shift(h, h) - at_shift(h, -h) - at_shift(-h, h) + at_shift(-h, -h)) / (4.0 * h * h);
-            }
-        }
+        });
         hess
     }
 
