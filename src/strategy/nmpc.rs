@@ -480,6 +480,222 @@ mod tests {
     use super::*;
     use crate::strategy::test_support::{input, model as plant};
 
+    /// The histogram's count, exact mean and max, and its quantiles to the 1 % bins; a
+    /// negative or non-finite time counts as 0.
+    #[test]
+    fn the_time_histogram_counts_and_places_each_time() {
+        let mut h = TimeHistogram::default();
+        assert_eq!((h.count(), h.mean(), h.max(), h.quantile(0.5)), (0, 0.0, 0.0, 0.0));
+        for us in [10.0, 20.0, 30.0, 1000.0] {
+            h.record(us);
+        }
+        assert_eq!(h.count(), 4);
+        assert!((h.mean() - 265.0).abs() < 1e-12 && h.max() == 1000.0);
+        for (q, want) in [(0.25, 10.0), (0.5, 20.0), (0.75, 30.0), (1.0, 1000.0)] {
+            let got = h.quantile(q);
+            assert!((got / want - 1.0).abs() < 0.01, "q {q}: {got} vs {want}");
+        }
+        h.record(-5.0);
+        h.record(f64::NAN);
+        assert_eq!((h.count(), h.max()), (6, 1000.0));
+        assert!((h.mean() - 1060.0 / 6.0).abs() < 1e-12);
+        assert!(h.quantile(0.0) <= HIST_MIN_US * HIST_RATIO);
+    }
+
+    /// The counters by hand: each status to its own count, the iterations summed, a starved
+    /// period apart from the solves (counted `out_of_time`), the mean iterations per solve.
+    #[test]
+    fn the_counters_count_each_status_and_the_iterations() {
+        let mut st = NmpcStats::default();
+        let report = |status, iterations| SolveReport {
+            status,
+            iterations,
+            solve_time_us: 5.0 * iterations as f64,
+            cost: 1.0,
+            initial_cost: 2.0,
+            projected_gradient: 0.0,
+            evaluations: iterations,
+        };
+        let statuses = [
+            SolveStatus::Converged,
+            SolveStatus::Stalled,
+            SolveStatus::LineSearchFailed,
+            SolveStatus::MaxIterations,
+            SolveStatus::OutOfTime,
+            SolveStatus::NotFinite,
+        ];
+        for (k, &s) in statuses.iter().enumerate() {
+            for _ in 0..=k {
+                st.record(&report(s, 3 + k));
+            }
+        }
+        let c = st.status;
+        assert_eq!(
+            [
+                c.converged,
+                c.stalled,
+                c.line_search_failed,
+                c.max_iterations,
+                c.out_of_time,
+                c.not_finite
+            ],
+            [1, 2, 3, 4, 5, 6]
+        );
+        assert_eq!(st.solves, 21);
+        let iterations: u64 = (0..6u64).map(|k| (k + 1) * (3 + k)).sum();
+        assert_eq!(st.iterations, iterations);
+        assert_eq!(st.times.count(), 21);
+        let starved = st.starved();
+        assert_eq!(starved.status, SolveStatus::OutOfTime);
+        assert_eq!((st.starved_periods, st.status.out_of_time, st.solves), (1, 6, 21));
+        let out = st.controller_stats(&NmpcSettings::default(), true);
+        assert!((out.iterations_mean - iterations as f64 / 21.0).abs() < 1e-12);
+        assert_eq!((out.solves, out.starved_periods), (21, 1));
+        assert_eq!(
+            NmpcStats::default()
+                .controller_stats(&NmpcSettings::default(), true)
+                .iterations_mean,
+            0.0
+        );
+    }
+
+    /// Two braking periods with the wheels measured away from the prediction: the second
+    /// instance by hand from its frame (the measured state, the last command, OCV, charge
+    /// limit, the backed-off slip limit, the box's bound), its correction (b) = e, the frame
+    /// against the model's step from the first period under the command given, over the
+    /// frame's period (the controller's for a zero one), α·e with a gain α, none with the
+    /// feedback off; the warm start is the first plan shifted. Then the accessors: settings,
+    /// budgets, tyre, statistics, solve times, and a low-speed period without regeneration.
+    #[test]
+    fn the_second_period_solves_its_frame_with_the_one_step_error() {
+        let m = plant();
+        let demand = 2500.0;
+        for (gain, feedback, dt, dt_pred) in [
+            (None, true, 0.01, 0.01),
+            (Some(0.3), true, 0.01, 0.01),
+            (None, false, 0.01, 0.01),
+            (None, true, 0.02, 0.02),
+            (None, true, 0.0, 0.01),
+        ] {
+            let s = NmpcSettings {
+                error_feedback_gain: gain,
+                error_feedback: feedback,
+                ..settings()
+            };
+            let mut c = Nmpc::new(&m, s.clone()).unwrap();
+            assert_eq!(c.settings(), &s);
+            let mut f1 = input(&m, 20.0, demand);
+            f1.motor_torque_nm = -50.0;
+            let first = c.command(&f1);
+            let plan1 = c.plan().unwrap().to_vec();
+            let (p1, start1) = c.last_instance().map(|(p, u)| (*p, u.to_vec())).unwrap();
+            assert!(
+                start1.iter().all(|&u| u == p1.torque_min_nm),
+                "a cold start: {start1:?}"
+            );
+            assert_eq!(p1.prev_torque_nm, -50.0, "no command yet: the measured motor torque");
+            let mut f2 = input(&m, 19.9, demand);
+            f2.omega_front *= 0.97;
+            f2.omega_rear *= 0.995;
+            f2.charge_current_limit_a = 70.0;
+            f2.battery_ocv_v = 371.0;
+            f2.slip_limit = 0.13;
+            f2.dt_s = dt;
+            c.command(&f2);
+            let (p, start) = c.last_instance().unwrap();
+            let shifted: Vec<f64> = (0..plan1.len()).map(|k| plan1[(k + 1).min(plan1.len() - 1)]).collect();
+            assert_eq!(start, &shifted[..]);
+            assert_eq!(p.x0, [f2.v_mps, f2.omega_front, f2.omega_rear]);
+            assert_eq!(p.prev_torque_nm, first.motor_torque_nm);
+            assert_eq!((p.demand_nm, p.ocv_v, p.charge_limit_a), (demand, 371.0, 70.0));
+            assert!((p.slip_limit - 0.13 * (1.0 - s.slip_backoff)).abs() < 1e-15);
+            assert_eq!(
+                p.torque_min_nm,
+                c.ocp().model.torque_lower_bound(19.9, f2.omega_front, demand)
+            );
+            let pred = c.ocp().model.predict(p1.x0, first.motor_torque_nm, demand, dt_pred);
+            let e = [f2.v_mps - pred[0], f2.omega_front - pred[1], f2.omega_rear - pred[2]];
+            assert!(
+                e[1].abs() > 1e-2,
+                "the wheel is measured away from the prediction: {e:?}"
+            );
+            let alpha = if feedback { gain.unwrap_or(1.0) } else { 0.0 };
+            for (k, (&ek, &dk)) in e.iter().zip(c.correction().iter()).enumerate() {
+                assert!(
+                    (dk - alpha * ek).abs() <= 1e-9 * (1.0 + ek.abs()),
+                    "{gain:?} {feedback} dt {dt}: {dk} vs α·{ek} in {k}"
+                );
+            }
+            assert_eq!(p.correction, c.correction());
+            assert_eq!(c.counters().period_mismatches, u64::from(dt != 0.01));
+        }
+        let mut c = Nmpc::new(&m, settings()).unwrap();
+        c.command(&input(&m, 20.0, demand));
+        c.set_budget(1, 5e6);
+        assert_eq!(
+            (c.settings().max_iterations, c.settings().time_budget_us),
+            (1, Some(5e6))
+        );
+        let mut f = input(&m, 19.9, demand);
+        f.omega_front *= 0.9;
+        c.command(&f);
+        assert!(c.last_report().unwrap().iterations <= 1);
+        let mut ice = m.tire();
+        ice.d = 0.1;
+        c.set_tire(ice);
+        assert_eq!(c.ocp().model.tire.d, 0.1);
+        // The one-iteration solve may or may not have been accepted; two starved periods
+        // are two fallbacks more.
+        let fallbacks = c.fallbacks();
+        assert!(fallbacks <= 1);
+        let mut starved = input(&m, 19.8, demand);
+        starved.compute_budget_us = 0.0;
+        c.command(&starved);
+        c.command(&starved);
+        assert_eq!(c.fallbacks(), fallbacks + 2);
+        // At 0.3 m/s the fade leaves nothing to regenerate: no solve, no motor, counted.
+        let solves = c.counters().solves;
+        let cmd = c.command(&input(&m, 0.3, demand));
+        assert_eq!((cmd.motor_torque_nm, c.counters().solves), (0.0, solves));
+        assert_eq!(c.counters().no_regen_periods, 1);
+        assert!(c.plan().is_none());
+        let st = c.stats().unwrap();
+        assert_eq!((st.solves, st.fallbacks, st.starved_periods), (2, fallbacks + 2, 2));
+        assert!(!st.hold_under_abs && st.error_feedback_gain == 1.0);
+        let t = c.solve_times().unwrap();
+        assert!(t.max > 0.0 && t.mean > 0.0 && t.max >= t.p50, "{t:?}");
+    }
+
+    /// Correction (b) from a non-zero estimate, by hand: d̂ = (1 − α)·d̂_prev + α·e in each of
+    /// the three outputs, and e itself, bit for bit, at α = 1.
+    #[test]
+    fn the_feedback_estimate_moves_a_fraction_alpha_toward_the_error() {
+        let (prev, e) = ([1.0, 2.0, -3.0], [5.0, -6.0, 1.0]);
+        assert_eq!(feedback_estimate(prev, e, 0.25), [2.0, 0.0, -2.0]);
+        assert_eq!(feedback_estimate(prev, e, 0.0), prev);
+        let e = [0.1, 0.2, 0.3];
+        assert_eq!(feedback_estimate(prev, e, 1.0), e);
+    }
+
+    /// The frame's slip limit where it is usable (positive and finite), the calibrated road's
+    /// otherwise.
+    #[test]
+    fn the_slip_limit_is_the_frames_where_usable() {
+        let m = plant();
+        let mut f = input(&m, 20.0, 1000.0);
+        for (frame, want) in [
+            (0.12, 0.12),
+            (0.0, m.slip_limit()),
+            (-0.1, m.slip_limit()),
+            (f64::INFINITY, m.slip_limit()),
+            (f64::NAN, m.slip_limit()),
+        ] {
+            f.slip_limit = frame;
+            assert_eq!(frame_slip_limit(&f, &m), want, "frame {frame}");
+        }
+        assert!(m.slip_limit() != 0.12 && m.slip_limit() > 0.0);
+    }
+
     /// A frame of another period is counted, a NaN period too; the controller's own, to
     /// rounding, is not.
     #[test]

@@ -286,6 +286,51 @@ mod tests {
         }
     }
 
+    /// The budgets: [`Planner::set_budget`] replaces the settings' iteration budget; a frame
+    /// that grants less time than the settings' budget (here none: unlimited) is held to it,
+    /// and one that grants more is not.
+    #[test]
+    fn the_budgets_the_settings_and_the_frame_give() {
+        let stages = 4;
+        let q = quartic(2 * stages);
+        let cold = |g: &mut [f64]| g.iter_mut().for_each(|x| *x = 0.0);
+        let mut p: Planner<Power, 2> = Planner::new(stages, (), &NmpcSettings::default());
+        p.set_budget(1, f64::INFINITY);
+        assert!(p.solve(&q, &0.0, 1e12, cold, |_, _| {}).is_none());
+        let rep = *p.last_report().unwrap();
+        assert_eq!((rep.status, rep.iterations), (SolveStatus::MaxIterations, 1));
+        let mut p: Planner<Power, 2> = Planner::new(stages, (), &NmpcSettings::default());
+        assert!(p.solve(&q, &0.0, 1e-3, cold, |_, _| {}).is_none());
+        let rep = *p.last_report().unwrap();
+        assert_eq!((rep.status, rep.iterations), (SolveStatus::OutOfTime, 0), "{rep:?}");
+        assert!(p.solve(&q, &0.0, 1e12, cold, |_, _| {}).is_some());
+        assert!(p.last_report().unwrap().status.is_success());
+    }
+
+    /// Suboptimal solves in a row advance the kept plan as fallbacks would, for
+    /// `fallback_periods` (2) periods, then drop it.
+    #[test]
+    fn suboptimal_solves_in_a_row_drop_the_plan_after_the_fallback_limit() {
+        let stages = 4;
+        let settings = NmpcSettings {
+            max_iterations: 1,
+            accept_suboptimal: true,
+            fallback_periods: 2,
+            ..NmpcSettings::default()
+        };
+        let mut p: Planner<Power, 2> = Planner::new(stages, (), &settings);
+        let q = quartic(2 * stages);
+        let optimum: Vec<f64> = (0..2 * stages).map(|k| 10.0 * k as f64).collect();
+        assert!(p
+            .solve(&q, &0.0, 1e9, |g| g.copy_from_slice(&optimum), |_, _| {})
+            .is_some());
+        for (k, shift) in [50.0, 90.0, 130.0].into_iter().enumerate() {
+            assert!(p.solve(&q, &shift, 1e9, |g| g.fill(0.0), |_, _| {}).is_some());
+            assert_eq!(p.stats.suboptimal_plans, k as u64 + 1);
+            assert_eq!(p.plan().is_some(), k < 2, "after {} suboptimal solves", k + 1);
+        }
+    }
+
     /// `last_start` is the start the solver was given (the shifted plan), not its result, and
     /// a fresh solver from it reproduces the solve to the bit (what the `nmpc_fallbacks`
     /// example relies on to re-solve a fallback's instance).
