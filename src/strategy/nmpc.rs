@@ -481,7 +481,7 @@ mod tests {
     use crate::strategy::test_support::{input, model as plant};
 
     /// The histogram's count, exact mean and max, and its quantiles to the 1 % bins; a
-    /// negative or non-finite time counts as 0.
+    /// negative or non-finite time counts as 0, one beyond 10 s in the last bin.
     #[test]
     fn the_time_histogram_counts_and_places_each_time() {
         let mut h = TimeHistogram::default();
@@ -500,6 +500,10 @@ mod tests {
         assert_eq!((h.count(), h.max()), (6, 1000.0));
         assert!((h.mean() - 1060.0 / 6.0).abs() < 1e-12);
         assert!(h.quantile(0.0) <= HIST_MIN_US * HIST_RATIO);
+        // Beyond the last bin's 10 s: counted in it.
+        h.record(1e8);
+        assert_eq!((h.count(), h.max()), (7, 1e8));
+        assert!(h.quantile(1.0) > 9e6 && h.quantile(1.0) <= 1e8);
     }
 
     /// The counters by hand: each status to its own count, the iterations summed, a starved
@@ -659,6 +663,12 @@ mod tests {
         assert_eq!((cmd.motor_torque_nm, c.counters().solves), (0.0, solves));
         assert_eq!(c.counters().no_regen_periods, 1);
         assert!(c.plan().is_none());
+        // A non-finite measurement (the rear wheel) is not solved either.
+        let mut bad = input(&m, 15.0, demand);
+        bad.omega_rear = f64::NAN;
+        let cmd = c.command(&bad);
+        assert_eq!((cmd.motor_torque_nm, c.counters().solves), (0.0, solves));
+        assert_eq!(c.counters().no_regen_periods, 2);
         let st = c.stats().unwrap();
         assert_eq!((st.solves, st.fallbacks, st.starved_periods), (2, fallbacks + 2, 2));
         assert!(!st.hold_under_abs && st.error_feedback_gain == 1.0);
