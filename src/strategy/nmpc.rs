@@ -28,8 +28,7 @@
 use super::planner::Planner;
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, StatusCounts, Strategy, VehicleModel};
 use crate::error::Result;
-use crate::optimizer::ocp::Workspace;
-use crate::optimizer::ocp::{Ocp, OcpParams};
+use crate::optimizer::ocp::{Ocp, OcpParams, Workspace};
 use crate::optimizer::settings::NmpcSettings;
 use crate::optimizer::solver::{SolveReport, SolveStatus};
 use crate::plant::tire::Pacejka;
