@@ -346,7 +346,9 @@ mod tests {
     #[test]
     fn under_abs_it_holds_the_fixed_split_without_solving() {
         let m = plant();
-        let demand = 0.5 * m.config().body.mass_kg * G * m.tire_radius_m();
+        // At z = 0.7 the fixed split's rear share lies inside the window, so the check below
+        // is not the window's clamp alone (at 0.5 it is below the window's floor).
+        let demand = 0.7 * m.config().body.mass_kg * G * m.tire_radius_m();
         for hold in [true, false] {
             let settings = NmpcSettings {
                 hold_under_abs: hold,
@@ -361,7 +363,9 @@ mod tests {
                 let rest = demand - m.wheel_for_motor(-cmd.motor_torque_nm);
                 let (lo, hi) = c.ocp().rear_window_nm(demand);
                 let beta = m.brake().front_share;
-                assert!((rear - (rest * (1.0 - beta)).clamp(lo, hi)).abs() < 1e-9, "{cmd:?}");
+                let share = rest * (1.0 - beta);
+                assert!(lo < share && share < hi, "{share} in [{lo}, {hi}]");
+                assert!((rear - share).abs() < 1e-9, "{cmd:?}");
                 assert!(c.plan().is_none());
             } else {
                 assert_eq!(solves, 1);
@@ -464,6 +468,95 @@ mod tests {
         c.set_tire(ice);
         assert_eq!(c.ocp().model().tire.d, 0.1);
         assert!(c.last_report().is_some());
+    }
+
+    /// The instance of a second period by hand from its frame and the first command (last
+    /// motor command and rear, OCV, charge limit, the backed-off slip limit, the box's bound);
+    /// the first solve starts cold at the series split with the rear at β's share within the
+    /// window, the second from the plan shifted; the recorded violations are the plan's,
+    /// rolled out again, against the road's limits; two starved periods are two fallbacks,
+    /// and the solve times report the solves.
+    #[test]
+    fn the_instance_the_start_and_the_counters_by_hand() {
+        let m = plant();
+        let demand = 0.5 * m.config().body.mass_kg * G * m.tire_radius_m();
+        let mut c = NmpcBbw::new(&m, NmpcSettings::default()).unwrap();
+        let mut f1 = input(&m, 20.0, demand);
+        f1.motor_torque_nm = -40.0;
+        let first = c.command(&f1);
+        let p1 = *c.last_instance().unwrap();
+        assert_eq!(
+            (p1.base.prev_torque_nm, p1.prev_rear_nm),
+            (-40.0, 0.0),
+            "no command yet"
+        );
+        let (lo, hi) = c.ocp().rear_window_nm(demand);
+        let rest = (demand + c.ocp().model().wheel_torque(p1.base.torque_min_nm)).max(0.0);
+        let r_cold = (rest * (1.0 - m.brake().front_share)).clamp(lo, hi);
+        let start = c.last_start().unwrap();
+        assert!(
+            start.chunks_exact(NU).all(|u| u == [p1.base.torque_min_nm, r_cold]),
+            "{start:?}"
+        );
+        let plan1 = c.plan().unwrap().to_vec();
+        let mut f2 = input(&m, 19.9, demand);
+        f2.omega_front *= 0.8;
+        f2.charge_current_limit_a = 5.0;
+        f2.battery_ocv_v = 371.0;
+        f2.slip_limit = 0.03;
+        c.command(&f2);
+        let p = *c.last_instance().unwrap();
+        assert_eq!(p.base.x0, [f2.v_mps, f2.omega_front, f2.omega_rear]);
+        assert_eq!(
+            (p.base.prev_torque_nm, p.prev_rear_nm),
+            (first.motor_torque_nm, first.friction_rear_nm.unwrap())
+        );
+        assert_eq!(
+            (p.base.demand_nm, p.base.ocv_v, p.base.charge_limit_a),
+            (demand, 371.0, 5.0)
+        );
+        assert!((p.base.slip_limit - 0.03 * 0.95).abs() < 1e-15);
+        let bound = c.ocp().model().torque_lower_bound(19.9, f2.omega_front, demand);
+        assert_eq!(p.base.torque_min_nm, bound.min(0.0));
+        let nd = plan1.len();
+        let shifted: Vec<f64> = (0..nd).map(|k| plan1[(k + NU).min(nd - NU + k % NU)]).collect();
+        assert_eq!(c.last_start().unwrap(), &shifted[..]);
+        let plan = c.plan().expect("a converged solve").to_vec();
+        let n = c.ocp().horizon();
+        let mut ws = BbwWorkspace::new(n);
+        c.ocp().rollout(&p, &plan, &mut ws);
+        let slip = ws.slip[1..=n]
+            .iter()
+            .map(|s| -0.03 - s.max(-1.0))
+            .fold(f64::MIN, f64::max);
+        let current = ws.preg.iter().map(|q| q / 371.0 - 5.0).fold(f64::MIN, f64::max);
+        let st = c.counters();
+        assert!(slip > 0.0 && current > 0.0, "the plan violates both: {slip} {current}");
+        assert!(
+            (st.max_slip_violation - slip).abs() < 1e-12,
+            "{} vs {slip}",
+            st.max_slip_violation
+        );
+        assert!((st.max_current_violation_a - current).abs() < 1e-9);
+        let mut starved = input(&m, 19.8, demand);
+        starved.compute_budget_us = 0.0;
+        c.command(&starved);
+        c.command(&starved);
+        assert_eq!((c.fallbacks(), c.counters().solves), (2, 2));
+        let t = c.solve_times().unwrap();
+        assert!(t.max > 0.0 && t.mean > 0.0 && t.max >= t.p50, "{t:?}");
+        // Starved with no plan: friction only, split by β (inside the window at z = 0.3).
+        let demand = 0.3 * m.config().body.mass_kg * G * m.tire_radius_m();
+        let mut c = NmpcBbw::new(&m, NmpcSettings::default()).unwrap();
+        let mut f = input(&m, 20.0, demand);
+        f.compute_budget_us = 0.0;
+        let cmd = c.command(&f);
+        let (lo, hi) = c.ocp().rear_window_nm(demand);
+        let share = demand * (1.0 - m.brake().front_share);
+        assert!(lo < share && share < hi, "{share} in [{lo}, {hi}]");
+        assert_eq!((cmd.motor_torque_nm, c.fallbacks()), (0.0, 1));
+        assert!((cmd.friction_rear_nm.unwrap() - share).abs() < 1e-9, "{cmd:?}");
+        assert!((cmd.friction_front_nm - (demand - share)).abs() < 1e-9, "{cmd:?}");
     }
 
     /// The projection of a move whose front friction would be negative: the rear gives way to
