@@ -479,7 +479,9 @@ mod tests {
     #[test]
     fn the_instance_the_start_and_the_counters_by_hand() {
         let m = plant();
-        let demand = 0.5 * m.config().body.mass_kg * G * m.tire_radius_m();
+        // z = 0.9: the cold start's rear share lies inside the window (checked below; at 0.5
+        // and 0.7 it is below the window's floor at 20 m/s).
+        let demand = 0.9 * m.config().body.mass_kg * G * m.tire_radius_m();
         let mut c = NmpcBbw::new(&m, NmpcSettings::default()).unwrap();
         let mut f1 = input(&m, 20.0, demand);
         f1.motor_torque_nm = -40.0;
@@ -492,7 +494,8 @@ mod tests {
         );
         let (lo, hi) = c.ocp().rear_window_nm(demand);
         let rest = (demand + c.ocp().model().wheel_torque(p1.base.torque_min_nm)).max(0.0);
-        let r_cold = (rest * (1.0 - m.brake().front_share)).clamp(lo, hi);
+        let r_cold = rest * (1.0 - m.brake().front_share);
+        assert!(lo < r_cold && r_cold < hi, "{r_cold} in [{lo}, {hi}]");
         let start = c.last_start().unwrap();
         assert!(
             start.chunks_exact(NU).all(|u| u == [p1.base.torque_min_nm, r_cold]),
