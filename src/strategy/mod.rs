@@ -267,6 +267,7 @@ impl std::fmt::Display for StrategyKind {
 
 #[cfg(test)]
 pub(crate) mod test_support {
+    use super::nmpc::NmpcStats;
     use super::*;
     use crate::config::{Road, VehicleConfig};
 
@@ -278,6 +279,36 @@ pub(crate) mod test_support {
     /// A braking frame at `v` (free rolling), SOC 0.5, with `demand` N·m.
     pub fn input(m: &VehicleModel, v: f64, demand: f64) -> SensorFrame {
         m.rolling_frame(v, 0.5, demand)
+    }
+
+    /// Checks that `stats` recorded the violations of a plan whose rollout predicted the
+    /// front slips `slip` (stages 1..N) and regenerated powers `preg` (W): against the road's
+    /// slip limit `slip_limit` (a slip below −1 counted as −1) and the charge limit
+    /// `charge_limit_a` at `ocv_v`, each computed here and asserted positive (violated).
+    pub fn assert_recorded_violations(
+        stats: &NmpcStats,
+        slip: &[f64],
+        preg: &[f64],
+        slip_limit: f64,
+        ocv_v: f64,
+        charge_limit_a: f64,
+    ) {
+        let worst_slip = slip.iter().map(|s| -slip_limit - s.max(-1.0)).fold(f64::MIN, f64::max);
+        let worst_current = preg.iter().map(|q| q / ocv_v - charge_limit_a).fold(f64::MIN, f64::max);
+        assert!(
+            worst_slip > 0.0 && worst_current > 0.0,
+            "the plan violates both: {worst_slip} {worst_current}"
+        );
+        assert!(
+            (stats.max_slip_violation - worst_slip).abs() < 1e-12,
+            "{} vs {worst_slip}",
+            stats.max_slip_violation
+        );
+        assert!(
+            (stats.max_current_violation_a - worst_current).abs() < 1e-9,
+            "{} vs {worst_current}",
+            stats.max_current_violation_a
+        );
     }
 
     /// One braking period at 20 m/s with `demand` N·m, then the same frame with ABS acting on

@@ -292,7 +292,7 @@ impl Strategy for NmpcActuators {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, model as plant, period_then_abs};
+    use crate::strategy::test_support::{assert_recorded_violations, input, model as plant, period_then_abs};
 
     /// The friction estimate is the brake's first-order lag run on the strategy's own
     /// commands: after one 10 ms period from zero, F·(1 − e^{−Δt/τ_h}) (the rate limit not
@@ -482,23 +482,7 @@ mod tests {
         let n = c.ocp().horizon();
         let mut ws = ActuatorWorkspace::new(n);
         c.ocp().rollout(&p, &plan, &mut ws);
-        let slip = ws.slip[1..=n]
-            .iter()
-            .map(|s| -0.03 - s.max(-1.0))
-            .fold(f64::MIN, f64::max);
-        let current = ws.preg.iter().map(|q| q / p.base.ocv_v - 5.0).fold(f64::MIN, f64::max);
-        let st = c.counters();
-        assert!(slip > 0.0 && current > 0.0, "the plan violates both: {slip} {current}");
-        assert!(
-            (st.max_slip_violation - slip).abs() < 1e-12,
-            "{} vs {slip}",
-            st.max_slip_violation
-        );
-        assert!(
-            (st.max_current_violation_a - current).abs() < 1e-9,
-            "{} vs {current}",
-            st.max_current_violation_a
-        );
+        assert_recorded_violations(c.counters(), &ws.slip[1..=n], &ws.preg, 0.03, p.base.ocv_v, 5.0);
     }
 
     /// The friction estimate integrates the brake in 1 ms steps, as the plant does at its

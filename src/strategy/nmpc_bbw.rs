@@ -303,7 +303,7 @@ impl Strategy for NmpcBbw {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::strategy::test_support::{input, model as plant, period_then_abs};
+    use crate::strategy::test_support::{assert_recorded_violations, input, model as plant, period_then_abs};
     use crate::units::G;
 
     /// Whatever the solver chooses, motor + front + rear is the demand at the wheels, each
@@ -528,19 +528,7 @@ mod tests {
         let n = c.ocp().horizon();
         let mut ws = BbwWorkspace::new(n);
         c.ocp().rollout(&p, &plan, &mut ws);
-        let slip = ws.slip[1..=n]
-            .iter()
-            .map(|s| -0.03 - s.max(-1.0))
-            .fold(f64::MIN, f64::max);
-        let current = ws.preg.iter().map(|q| q / 371.0 - 5.0).fold(f64::MIN, f64::max);
-        let st = c.counters();
-        assert!(slip > 0.0 && current > 0.0, "the plan violates both: {slip} {current}");
-        assert!(
-            (st.max_slip_violation - slip).abs() < 1e-12,
-            "{} vs {slip}",
-            st.max_slip_violation
-        );
-        assert!((st.max_current_violation_a - current).abs() < 1e-9);
+        assert_recorded_violations(c.counters(), &ws.slip[1..=n], &ws.preg, 0.03, 371.0, 5.0);
         let mut starved = input(&m, 19.8, demand);
         starved.compute_budget_us = 0.0;
         c.command(&starved);
