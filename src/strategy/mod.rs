@@ -293,6 +293,8 @@ pub(crate) mod test_support {
         ocv_v: f64,
         charge_limit_a: f64,
     ) {
+        // Finite first: the folds with f64::max below would drop a NaN.
+        assert!(slip.iter().chain(preg).all(|v| v.is_finite()), "{slip:?} {preg:?}");
         let worst_slip = slip.iter().map(|s| -slip_limit - s.max(-1.0)).fold(f64::MIN, f64::max);
         let worst_current = preg.iter().map(|q| q / ocv_v - charge_limit_a).fold(f64::MIN, f64::max);
         assert!(
