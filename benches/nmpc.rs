@@ -6,6 +6,8 @@
 //!   at 2.5 s (≈ 9 m/s, slip cost against regen, optimum inside the box);
 //!   for both solvers (projected Newton, PANOC);
 //! - `nmpc/parts/*`: rollout, adjoint gradient, exact and Gauss-Newton Hessian at N = 10;
+//!   rollout, gradient and exact Hessian of the same instance with the `sdirk2` prediction
+//!   (`sdirk2_m<M>/*`, M its substeps);
 //! - `nmpc/wltc3b`: the whole WLTC 3b run with nmpc at 100 Hz (SOC 0.80, dry).
 //!
 //! After criterion it prints p50/p99/max of 20 000 repeated solves of each instance (criterion
@@ -17,7 +19,9 @@
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
-use brakeblend::optimizer::{HessianKind, NmpcSettings, Ocp, OcpParams, Solver, SolverKind, SolverOptions, Workspace};
+use brakeblend::optimizer::{
+    HessianKind, NmpcSettings, Ocp, OcpParams, PredictionScheme, Solver, SolverKind, SolverOptions, Workspace,
+};
 use brakeblend::plant::{ActuatorCommand, Plant};
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
@@ -111,6 +115,20 @@ fn bench_parts(c: &mut Criterion) {
     });
     g.bench_function("gauss_newton_hessian", |b| {
         b.iter(|| ocp.gauss_newton(&p, &warm, &mut ws, black_box(&mut hess)))
+    });
+    // The same instance and plan on the accurate prediction (docs/nmpc.md §1.2, §6.4), at
+    // the instance's speed's substeps.
+    let mut accurate = ocp.clone();
+    accurate.model.integration.scheme = PredictionScheme::Sdirk2;
+    g.bench_function(format!("sdirk2_m{}/cost_rollout", accurate.substeps(&p)), |b| {
+        b.iter(|| black_box(accurate.cost(&p, &warm, &mut ws)))
+    });
+    g.bench_function(format!("sdirk2_m{}/adjoint_gradient", accurate.substeps(&p)), |b| {
+        b.iter(|| black_box(accurate.gradient(&p, &warm, &mut ws, &mut grad)))
+    });
+    accurate.gradient(&p, &warm, &mut ws, &mut grad);
+    g.bench_function(format!("sdirk2_m{}/exact_hessian", accurate.substeps(&p)), |b| {
+        b.iter(|| accurate.exact_hessian(&p, &warm, &mut ws, black_box(&mut hess)))
     });
     g.finish();
 }

@@ -25,7 +25,7 @@
 // formulas in the docs.
 #![allow(clippy::needless_range_loop)]
 
-use super::dual::{Real, D4};
+use super::dual::{Dual, Real, D4};
 use super::model::{PredictionModel, PredictionScheme};
 use serde::{Deserialize, Serialize};
 
@@ -423,13 +423,42 @@ impl Ocp {
         g
     }
 
-    /// λ_{i+1}ᵀ·∂Φ/∂u at (x, u), the model part of ∂L_i/∂u.
+    /// λ_{i+1}ᵀ·∂Φ/∂u at (x, u), the model part of ∂L_i/∂u: one tangent (u) only, which
+    /// [`Dual`] computes by the same operations as the gradient pass's fourth tangent.
     fn stage_model_gradient(&self, p: &OcpParams, x: [f64; 3], u: f64, lam_next: [f64; 3]) -> f64 {
-        let xd = [D4::cst(x[0]), D4::cst(x[1]), D4::cst(x[2])];
+        let xd = [Dual::<1>::cst(x[0]), Dual::<1>::cst(x[1]), Dual::<1>::cst(x[2])];
         let nx = self
             .model
-            .stage(xd, D4::var(u, 3), p.demand_nm, self.dt_s, self.substeps(p));
-        lam_next[0] * nx[0].d[3] + lam_next[1] * nx[1].d[3] + lam_next[2] * nx[2].d[3]
+            .stage(xd, Dual::<1>::var(u, 0), p.demand_nm, self.dt_s, self.substeps(p));
+        lam_next[0] * nx[0].d[0] + lam_next[1] * nx[1].d[0] + lam_next[2] * nx[2].d[0]
+    }
+
+    /// [`Ocp::stage_lagrangian_gradient`] at the last [`Ocp::gradient`] call's own point
+    /// (x_i, u_i, λ_{i+1}), i = 1 … N, from the slopes and stage Jacobian that pass kept,
+    /// in the same operations and order (so to the bit): the base point of the exact
+    /// Hessian's differences without another dual-number stage.
+    fn stage_lagrangian_gradient_kept(&self, p: &OcpParams, ws: &Workspace, i: usize) -> [f64; 4] {
+        let mut g = [0.0; 4];
+        let (_, dls, _, _) = self.slip_cost(p, ws.slip[i]);
+        let ds = [ws.ds_dx[i][0], ws.ds_dx[i][1], ws.ds_dx[i][2], 0.0];
+        for (gk, dk) in g.iter_mut().zip(ds) {
+            *gk += dls * dk;
+        }
+        if i < self.horizon {
+            let lam_next = ws.lam[i + 1];
+            let (_, dlp, _, _) = self.power_cost(p, ws.preg[i]);
+            let a = &ws.jac_x[i];
+            let b = ws.jac_u[i];
+            for k in 0..4 {
+                let (dp, j) = if k < 3 {
+                    (ws.dp_dx[i][k], [a[0][k], a[1][k], a[2][k]])
+                } else {
+                    (ws.dp_du[i], b)
+                };
+                g[k] += dlp * dp + lam_next[0] * j[0] + lam_next[1] * j[1] + lam_next[2] * j[2];
+            }
+        }
+        g
     }
 
     /// Forward sensitivities S_i = ∂x_i/∂u (into `ws.sens`, zero for j ≥ i), from the stage
@@ -451,7 +480,9 @@ impl Ocp {
     /// gradient pass. The state columns of each 4 × 4 ∇²L_i are forward differences (step
     /// 1e-8·(1 + |x_k|)) of its exact dual-number gradient, symmetrised; ∂²L_i/∂u² is
     /// analytic in the power cost plus a forward difference of the exact λ_{i+1}ᵀ·∂Φ/∂u; stage 0
-    /// needs only that (x_0 is fixed). 5N + 1 stage evaluations, O(N³) assembly.
+    /// needs only that (x_0 is fixed). The differences' base points are the gradient pass's
+    /// own (kept in `ws`), so the stages cost 3(N − 1) four-tangent evaluations of Φ, and for
+    /// [`PredictionScheme::Sdirk2`] N one-tangent ones more; O(N³) assembly.
     pub fn exact_hessian(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
         let n = self.horizon;
         hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
@@ -467,7 +498,9 @@ impl Ocp {
             if i < n {
                 if self.model.integration.scheme != PredictionScheme::LinearlyImplicitEuler {
                     let hu = difference_step(ui);
-                    let d0 = self.stage_model_gradient(p, x, ui, lam_next);
+                    // At u_i itself λ_{i+1}ᵀ·B_i, B_i kept by the gradient pass.
+                    let b = ws.jac_u[i];
+                    let d0 = lam_next[0] * b[0] + lam_next[1] * b[1] + lam_next[2] * b[2];
                     let d1 = self.stage_model_gradient(p, x, ui + hu, lam_next);
                     hs[3][3] += (d1 - d0) / hu;
                 }
@@ -480,7 +513,7 @@ impl Ocp {
             }
             // x_0 is fixed (S_0 = 0): only the u block of stage 0 enters the reduced Hessian.
             if i > 0 {
-                let g0 = self.stage_lagrangian_gradient(p, i, x, ui, lam_next);
+                let g0 = self.stage_lagrangian_gradient_kept(p, ws, i);
                 for k in 0..3 {
                     let mut xp = x;
                     let h = difference_step(x[k]);
@@ -730,6 +763,53 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    /// The exact Hessian's base points come from the gradient pass's kept slopes and
+    /// Jacobians: the same bits as the dual-number stage gradient recomputed there, at every
+    /// stage and with either scheme, on an instance where the slip, current and power terms
+    /// all have slopes (a slip limit at the front slip, a charge limit under the regen power);
+    /// and the one-tangent λᵀ·∂Φ/∂u equals the four-tangent one, to the bit.
+    #[test]
+    fn the_exact_hessians_base_points_are_the_gradient_passs_to_the_bit() {
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            let n = 5;
+            let o = ocp(n, scheme);
+            let mut p = params(12.0);
+            p.slip_limit = 0.05;
+            p.charge_limit_a = 20.0;
+            let u = [-30.0, -55.0, -80.0, -20.0, -65.0];
+            let mut ws = Workspace::new(n);
+            let mut g = vec![0.0; n];
+            o.gradient(&p, &u, &mut ws, &mut g);
+            for i in 1..=n {
+                let ui = if i < n { u[i] } else { 0.0 };
+                let lam_next = if i < n { ws.lam[i + 1] } else { [0.0; 3] };
+                let fresh = o.stage_lagrangian_gradient(&p, i, ws.x[i], ui, lam_next);
+                // ℓ_N is the front slip's alone: no slope in ω₂ or u there.
+                let sloped = if i < n { 4 } else { 2 };
+                assert!(
+                    fresh[..sloped].iter().all(|d| *d != 0.0),
+                    "{scheme:?}, stage {i}: {fresh:?}"
+                );
+                assert_eq!(
+                    o.stage_lagrangian_gradient_kept(&p, &ws, i),
+                    fresh,
+                    "{scheme:?}, stage {i}"
+                );
+            }
+            for i in 0..n {
+                let b = ws.jac_u[i];
+                let lam = ws.lam[i + 1];
+                let kept = lam[0] * b[0] + lam[1] * b[1] + lam[2] * b[2];
+                assert_ne!(kept, 0.0, "{scheme:?}, stage {i}");
+                assert_eq!(
+                    o.stage_model_gradient(&p, ws.x[i], u[i], lam),
+                    kept,
+                    "{scheme:?}, stage {i}"
+                );
             }
         }
     }
