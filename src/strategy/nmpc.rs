@@ -42,6 +42,56 @@ pub fn frame_slip_limit(frame: &SensorFrame, model: &VehicleModel) -> f64 {
     }
 }
 
+/// One sensor frame's OCP instance, the same in the three NMPC strategies (docs/nmpc.md §1.1,
+/// §3): x₀ = (v, ω₁, ω₂) as measured, T_min the prediction model's box at the measured state
+/// ([`crate::optimizer::PredictionModel::torque_lower_bound`]), the battery's OCV floored at
+/// 1 V and its charge limit at 0 A, and the frame's slip limit backed off by `slip_backoff`;
+/// with the ECU's hard regen limit for the same frame.
+pub(crate) struct FrameInstance {
+    /// The paper's OCP parameters, T_min floored at 0 N·m.
+    pub params: OcpParams,
+    /// T_min as the box gives it, motor N·m (above −1e-9: nothing to regenerate).
+    pub lo_nm: f64,
+    /// The ECU's hard regen limit, motor N·m: envelope, charge power and fade
+    /// ([`VehicleModel::max_regen_motor_torque`]), and the demand.
+    pub hard_nm: f64,
+    /// The frame's slip limit s_max before the back-off ([`frame_slip_limit`]).
+    pub slip_limit: f64,
+}
+
+/// [`FrameInstance`] of `input` under `demand` (wheel N·m, ≥ 0), with the previous motor
+/// command `prev_torque_nm` (N·m) and correction (b) `correction` in force.
+pub(crate) fn frame_instance(
+    prediction: &crate::optimizer::PredictionModel,
+    vehicle: &VehicleModel,
+    input: &SensorFrame,
+    demand: f64,
+    prev_torque_nm: f64,
+    correction: [f64; 3],
+    slip_backoff: f64,
+) -> FrameInstance {
+    let lo = prediction.torque_lower_bound(input.v_mps, input.omega_front, demand);
+    let hard = vehicle
+        .max_regen_motor_torque(input)
+        .min(vehicle.motor_for_wheel(demand));
+    let slip_limit = frame_slip_limit(input, vehicle);
+    FrameInstance {
+        params: OcpParams {
+            x0: [input.v_mps, input.omega_front, input.omega_rear],
+            prev_torque_nm,
+            demand_nm: demand,
+            ocv_v: input.battery_ocv_v.max(1.0),
+            charge_limit_a: input.charge_current_limit_a.max(0.0),
+            slip_limit: slip_limit * (1.0 - slip_backoff),
+            correction,
+            torque_min_nm: lo.min(0.0),
+        },
+        lo_nm: lo,
+        hard_nm: hard,
+        slip_limit,
+    }
+}
+
 /// Correction (b) as an output-disturbance estimate (docs/nmpc.md §3): d̂ = (1 − α)·d̂_prev +
 /// α·e from the last estimate and the one-step prediction error e of the period that passed
 /// (m/s, rad/s, rad/s). α = 1 returns e itself, bit for bit (the paper's correction).
@@ -413,34 +463,28 @@ impl Strategy for Nmpc {
             }
         }
 
-        let lo = model.torque_lower_bound(input.v_mps, input.omega_front, demand);
-        // The ECU's hard limit (envelope, battery charge power, fade) and the demand.
-        let hard = self
-            .model
-            .max_regen_motor_torque(input)
-            .min(self.model.motor_for_wheel(demand));
-        let slip_limit = frame_slip_limit(input, &self.model);
-        let mut cmd = if lo > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
+        let prev_torque = self.prev_command.unwrap_or(if input.motor_torque_nm.is_finite() {
+            input.motor_torque_nm
+        } else {
+            0.0
+        });
+        let frame = frame_instance(
+            model,
+            &self.model,
+            input,
+            demand,
+            prev_torque,
+            self.correction,
+            self.settings.slip_backoff,
+        );
+        let hard = frame.hard_nm;
+        let mut cmd = if frame.lo_nm > -1e-9 || hard <= 1e-9 || !x0.iter().all(|v| v.is_finite()) {
             // Nothing to optimise: no regen possible.
             self.planner.stats.no_regen_periods += 1;
             self.planner.forget();
             0.0
         } else {
-            let params = OcpParams {
-                x0,
-                prev_torque_nm: self.prev_command.unwrap_or(if input.motor_torque_nm.is_finite() {
-                    input.motor_torque_nm
-                } else {
-                    0.0
-                }),
-                demand_nm: demand,
-                ocv_v: input.battery_ocv_v.max(1.0),
-                charge_limit_a: input.charge_current_limit_a.max(0.0),
-                slip_limit: slip_limit * (1.0 - self.settings.slip_backoff),
-                correction: self.correction,
-                torque_min_nm: lo,
-            };
-            match self.solve(&params, slip_limit, input.compute_budget_us) {
+            match self.solve(&frame.params, frame.slip_limit, input.compute_budget_us) {
                 Some(t) => t,
                 // The plan shifted, for at most `fallback_periods`; then friction only.
                 None => self.planner.fallback().map_or(0.0, |u| u[0]),

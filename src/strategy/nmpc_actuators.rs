@@ -32,7 +32,7 @@
 //! no lead is commanded, the friction command β·(T_total − |T_m,wheel|); the plan is dropped.
 //! With no demand it commands nothing and forgets its plan; T̂_f1 keeps decaying.
 
-use super::nmpc::{feedback_estimate, frame_slip_limit, NmpcStats};
+use super::nmpc::{feedback_estimate, frame_instance, NmpcStats};
 use super::planner::{Planner, LOW_SPEED_HOLD_MPS};
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
 use crate::error::Result;
@@ -208,28 +208,22 @@ impl Strategy for NmpcActuators {
             }
         }
 
-        let model = self.ocp.model();
-        let lo = model.torque_lower_bound(input.v_mps, input.omega_front, demand);
-        let hard = self
-            .model
-            .max_regen_motor_torque(input)
-            .min(self.model.motor_for_wheel(demand));
-        let slip_limit = frame_slip_limit(input, &self.model);
         let (prev_c, prev_e) = match self.prev_command {
             Some([c, e]) => (c, e),
             None => (motor_now, 0.0),
         };
+        let frame = frame_instance(
+            self.ocp.model(),
+            &self.model,
+            input,
+            demand,
+            prev_c,
+            self.correction,
+            self.settings.slip_backoff,
+        );
+        let (lo, hard) = (frame.lo_nm, frame.hard_nm);
         let params = ActuatorParams {
-            base: OcpParams {
-                x0,
-                prev_torque_nm: prev_c,
-                demand_nm: demand,
-                ocv_v: input.battery_ocv_v.max(1.0),
-                charge_limit_a: input.charge_current_limit_a.max(0.0),
-                slip_limit: slip_limit * (1.0 - self.settings.slip_backoff),
-                correction: self.correction,
-                torque_min_nm: lo.min(0.0),
-            },
+            base: frame.params,
             motor_nm: motor_now,
             friction_nm: self.friction_estimate_nm,
             prev_lead_nm: prev_e,

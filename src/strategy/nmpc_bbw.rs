@@ -34,7 +34,7 @@
 //! rear (`BrakeCommand::friction_rear_nm`), so it needs a car whose rear circuit can be driven
 //! on its own (`plant::brake`).
 
-use super::nmpc::{feedback_estimate, frame_slip_limit, NmpcStats};
+use super::nmpc::{feedback_estimate, frame_instance, NmpcStats};
 use super::planner::Planner;
 use super::{BrakeCommand, ControllerStats, SensorFrame, SolveTimes, Strategy, VehicleModel};
 use crate::braking_distribution::AxleGeometry;
@@ -213,15 +213,6 @@ impl Strategy for NmpcBbw {
             }
         }
 
-        let lo = self
-            .ocp
-            .model()
-            .torque_lower_bound(input.v_mps, input.omega_front, demand);
-        let hard = self
-            .model
-            .max_regen_motor_torque(input)
-            .min(self.model.motor_for_wheel(demand));
-        let slip_limit = frame_slip_limit(input, &self.model);
         let motor_now = if input.motor_torque_nm.is_finite() {
             input.motor_torque_nm
         } else {
@@ -231,17 +222,18 @@ impl Strategy for NmpcBbw {
             Some([c, r]) => (c, r),
             None => (motor_now, 0.0),
         };
+        let frame = frame_instance(
+            self.ocp.model(),
+            &self.model,
+            input,
+            demand,
+            prev_c,
+            self.correction,
+            self.settings.slip_backoff,
+        );
+        let (lo, hard) = (frame.lo_nm, frame.hard_nm);
         let params = BbwParams {
-            base: OcpParams {
-                x0,
-                prev_torque_nm: prev_c,
-                demand_nm: demand,
-                ocv_v: input.battery_ocv_v.max(1.0),
-                charge_limit_a: input.charge_current_limit_a.max(0.0),
-                slip_limit: slip_limit * (1.0 - self.settings.slip_backoff),
-                correction: self.correction,
-                torque_min_nm: lo.min(0.0),
-            },
+            base: frame.params,
             prev_rear_nm: prev_r,
         };
         let abs = input.abs_active[0] || input.abs_active[1];
