@@ -709,6 +709,39 @@ mod tests {
         u
     }
 
+    /// sat_R (module docs) by hand at R = 200 N·m, τ = RATE_SMOOTHING·R = 10 N·m, with
+    /// sp(g) = (g + √(g² + τ²))/2: zero at zero, R − τ/2 + (√(4R² + τ²) − 2R)/2 =
+    /// 195.0624902… at y = R, odd, and within its tails τ²/(4·||y| − R|) of y inside and of
+    /// ±R beyond.
+    #[test]
+    fn sat_is_the_documented_smooth_saturation() {
+        let r = 200.0;
+        assert_eq!(RATE_SMOOTHING * r, 10.0);
+        assert_eq!(sat(0.0, r), 0.0);
+        assert!((sat(r, r) - 195.062_490_2).abs() < 1e-7, "{}", sat(r, r));
+        assert!((sat(-r, r) + 195.062_490_2).abs() < 1e-7, "{}", sat(-r, r));
+        for y in [-2000.0, -450.0, -120.0, -30.0, 45.0, 150.0, 600.0, 2000.0] {
+            let tail = 100.0 / (4.0 * (f64::abs(y) - r).abs());
+            let hard = f64::clamp(y, -r, r);
+            let v = sat(y, r);
+            assert!((v - hard).abs() < tail && (v - hard).abs() > 0.0, "sat({y}) = {v}");
+            assert!((sat(-y, r) + v).abs() < 1e-12 * r, "odd at {y}");
+        }
+    }
+
+    /// The workspace's capacity is the horizon it was made for (at least 1), and serves it.
+    #[test]
+    fn the_workspace_holds_the_horizon_it_was_made_for() {
+        assert_eq!(ActuatorWorkspace::new(0).capacity(), 1);
+        let ocp = ocp_with(7, ActuatorWeights::default());
+        let mut ws = ActuatorWorkspace::new(7);
+        assert_eq!(ws.capacity(), 7);
+        let p = params(&ocp, 12.0, -0.05, 2000.0, -50.0, 800.0);
+        let u = guess(7, p.base.torque_min_nm, 800.0);
+        let mut g = vec![0.0; NU * 7];
+        assert!(ocp.gradient(&p, &u, &mut ws, &mut g).is_finite());
+    }
+
     /// Central differences of J_act against the adjoint gradient, on instances from light
     /// braking to a front wheel near its limit, with the current limit binding in one.
     #[test]
