@@ -719,6 +719,42 @@ mod tests {
         assert!(t.max > 0.0 && t.mean > 0.0 && t.max >= t.p50, "{t:?}");
     }
 
+    /// The frame's instance: the battery's OCV floored at 1 V and its charge limit at 0 A, the
+    /// slip limit the frame's before and after the back-off, the measured state, previous
+    /// command and correction as given, T_min the box's; the ECU's hard limit is the demand's
+    /// motor torque under a light demand and the regen limit under a heavy one.
+    #[test]
+    fn the_frame_instance_floors_the_battery_and_takes_the_tighter_regen_limit() {
+        let m = plant();
+        let c = Nmpc::new(&m, settings()).unwrap();
+        let pm = &c.ocp().model;
+        let (light, heavy) = (300.0, 20000.0);
+        let mut f = input(&m, 15.0, light);
+        f.battery_ocv_v = 0.2;
+        f.charge_current_limit_a = -4.0;
+        f.slip_limit = 0.11;
+        let fi = frame_instance(pm, &m, &f, light, -20.0, [0.1, 0.2, 0.3], 0.25);
+        let p = fi.params;
+        assert_eq!((p.ocv_v, p.charge_limit_a), (1.0, 0.0));
+        assert_eq!((fi.slip_limit, p.slip_limit), (0.11, 0.11 * 0.75));
+        assert_eq!(p.x0, [f.v_mps, f.omega_front, f.omega_rear]);
+        assert_eq!(
+            (p.prev_torque_nm, p.correction, p.demand_nm),
+            (-20.0, [0.1, 0.2, 0.3], light)
+        );
+        let lo = pm.torque_lower_bound(f.v_mps, f.omega_front, light);
+        assert!(lo < -1e-9);
+        assert_eq!((fi.lo_nm, p.torque_min_nm), (lo, lo));
+        let f = input(&m, 15.0, heavy);
+        let (soft, full) = (
+            frame_instance(pm, &m, &f, light, 0.0, [0.0; 3], 0.0).hard_nm,
+            frame_instance(pm, &m, &f, heavy, 0.0, [0.0; 3], 0.0).hard_nm,
+        );
+        assert_eq!(soft, m.motor_for_wheel(light));
+        assert_eq!(full, m.max_regen_motor_torque(&f));
+        assert!(soft < full && full < m.motor_for_wheel(heavy), "{soft} {full}");
+    }
+
     /// Correction (b) from a non-zero estimate, by hand: d̂ = (1 − α)·d̂_prev + α·e in each of
     /// the three outputs, and e itself, bit for bit, at α = 1.
     #[test]
