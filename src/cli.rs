@@ -299,6 +299,10 @@ struct SuiteArgs {
     /// docs/nmpc.md §8.1, §9.2).
     #[arg(long)]
     solve_under_abs: bool,
+    /// The NMPC strategies' prediction model: `linearly_implicit_euler` (default, one step,
+    /// real-time) or `sdirk2` (accurate at low speed, costlier; docs/nmpc.md §1.2, §6.4).
+    #[arg(long, value_name = "SCHEME", value_parser = ["linearly_implicit_euler", "sdirk2"])]
+    prediction: Option<String>,
 }
 
 #[derive(Args)]
@@ -486,7 +490,7 @@ fn cmd_compare(a: CompareArgs) -> Result<()> {
 }
 
 /// The NMPC options of a suite: the defaults, with the suite's `--accept-suboptimal`,
-/// `--max-iterations` and `--solve-under-abs`.
+/// `--max-iterations`, `--solve-under-abs` and `--prediction`.
 fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
     NmpcArgs {
         horizon: None,
@@ -497,7 +501,7 @@ fn suite_nmpc_args(a: &SuiteArgs) -> NmpcArgs {
         accept_suboptimal: a.accept_suboptimal,
         max_iterations: a.max_iterations,
         real_time_budget_us: None,
-        prediction: None,
+        prediction: a.prediction.clone(),
         solve_under_abs: a.solve_under_abs,
     }
 }

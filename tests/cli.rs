@@ -177,6 +177,36 @@ fn a_suite_naming_a_scenario_twice_is_refused() {
     assert!(!out.exists());
 }
 
+/// `suite --prediction` reaches every NMPC strategy's settings and each summary records the
+/// scheme; without it the default one-step model.
+#[test]
+fn a_suites_prediction_flag_reaches_every_nmpc() {
+    let d = tempfile::tempdir().unwrap();
+    for (flag, want) in [(None, "linearly_implicit_euler"), (Some("sdirk2"), "sdirk2")] {
+        let out = d.path().join(want);
+        let mut args = vec![
+            "suite",
+            "--strategies",
+            "series,nmpc,nmpc-bbw",
+            "--scenarios",
+            "fault-motor",
+            "--no-figures",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(f) = flag {
+            args.extend_from_slice(&["--prediction", f]);
+        }
+        let o = bb(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        for strategy in ["nmpc", "nmpc-bbw"] {
+            let path = out.join("fault-motor").join(strategy).join("summary.json");
+            let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            assert_eq!(s["controller"]["prediction_scheme"], want, "{strategy} {flag:?}");
+        }
+    }
+}
+
 #[test]
 fn unwritable_output_folder_is_a_clear_error() {
     let d = tempfile::tempdir().unwrap();
