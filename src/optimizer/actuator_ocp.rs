@@ -1258,6 +1258,18 @@ mod tests {
             let series = m.front_share * (4000.0 + m.wheel_torque(c));
             assert!((ocp.friction_command(4000.0, c, 0.0) - series).abs() < 1e-9);
         }
+        // At 30 m/s the motor is on its power-limited envelope, whose torque rises as the
+        // forecast motor speed ω₁·v/v₀ falls: the box follows the wheel, not the start's ω₁.
+        let p = params(&ocp, 30.0, -0.05, 8000.0, -80.0, 2000.0);
+        ocp.box_bounds(&p, &mut lo, &mut hi);
+        let decel = 8000.0 / (m.tire_radius_m * m.body.mass_kg);
+        for i in 1..n {
+            let v = 30.0 - decel * 0.01 * i as f64;
+            let w = p.base.x0[1] * v / 30.0;
+            assert_eq!(lo[2 * i], m.torque_lower_bound(v, w, 8000.0).min(0.0));
+            assert!(lo[2 * i] < lo[2 * i - 2], "more torque at a lower motor speed: {lo:?}");
+            assert!(lo[2 * i] < m.torque_lower_bound(v, p.base.x0[1], 8000.0) - 0.1, "{lo:?}");
+        }
     }
 
     /// At brake onset (friction at zero, full demand), with w_F = 1, the optimum leads the
