@@ -1268,7 +1268,10 @@ mod tests {
             let w = p.base.x0[1] * v / 30.0;
             assert_eq!(lo[2 * i], m.torque_lower_bound(v, w, 8000.0).min(0.0));
             assert!(lo[2 * i] < lo[2 * i - 2], "more torque at a lower motor speed: {lo:?}");
-            assert!(lo[2 * i] < m.torque_lower_bound(v, p.base.x0[1], 8000.0) - 0.1, "{lo:?}");
+            assert!(
+                lo[2 * i] < m.torque_lower_bound(v, p.base.x0[1], 8000.0) - 0.1,
+                "{lo:?}"
+            );
         }
     }
 

@@ -814,6 +814,50 @@ mod tests {
         }
     }
 
+    /// The exact Hessian overwrites its buffer (here filled with NaN first) and equals central
+    /// differences of the exact gradient inside the box, where the charge limit binds (its
+    /// current penalty's curvature counts) and each u_i differs (the differences are taken at
+    /// the stage's own u_i), with either scheme; w_u = 0 as in the test below.
+    #[test]
+    fn the_exact_hessian_inside_the_box_under_the_charge_limit_matches_the_gradients_differences() {
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            let n = 4;
+            let mut o = ocp(n, scheme);
+            o.cost.weights.w_u = 0.0;
+            let mut p = params(12.0);
+            p.charge_limit_a = 20.0;
+            let u = [-150.0, -60.0, -110.0, -20.0];
+            let mut ws = Workspace::new(n);
+            let (mut g, mut h) = (vec![0.0; n], vec![f64::NAN; n * n]);
+            o.gradient(&p, &u, &mut ws, &mut g);
+            assert!(
+                ws.preg[..n].iter().any(|&pr| pr / p.ocv_v > p.charge_limit_a),
+                "the charge limit binds somewhere: {:?}",
+                &ws.preg[..n]
+            );
+            o.exact_hessian(&p, &u, &mut ws, &mut h);
+            assert!(h.iter().all(|x| x.is_finite()), "{scheme:?}: {h:?}");
+            let scale = h.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
+            for k in 0..n {
+                let step = 1e-3;
+                let (mut up, mut um) = (u, u);
+                up[k] += step;
+                um[k] -= step;
+                let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+                o.gradient(&p, &up, &mut ws, &mut gp);
+                o.gradient(&p, &um, &mut ws, &mut gm);
+                for r in 0..n {
+                    let d = (gp[r] - gm[r]) / (2.0 * step);
+                    assert!(
+                        (h[r * n + k] - d).abs() <= 1e-4 * scale,
+                        "{scheme:?}: H[{r}][{k}] = {} vs {d} (scale {scale})",
+                        h[r * n + k]
+                    );
+                }
+            }
+        }
+    }
+
     /// The exact Hessian at u = 0, the box's upper bound and the commonest point (a cold start,
     /// a withdrawal), is finite and equals central differences of the exact gradient, with
     /// either scheme (with `sdirk2` its ∂²Φ/∂u² term is a difference in u at u = 0). Without
