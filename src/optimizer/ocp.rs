@@ -828,33 +828,13 @@ mod tests {
             p.charge_limit_a = 20.0;
             let u = [-150.0, -60.0, -110.0, -20.0];
             let mut ws = Workspace::new(n);
-            let (mut g, mut h) = (vec![0.0; n], vec![f64::NAN; n * n]);
-            o.gradient(&p, &u, &mut ws, &mut g);
+            o.gradient(&p, &u, &mut ws, &mut vec![0.0; n]);
             assert!(
                 ws.preg[..n].iter().any(|&pr| pr / p.ocv_v > p.charge_limit_a),
                 "the charge limit binds somewhere: {:?}",
                 &ws.preg[..n]
             );
-            o.exact_hessian(&p, &u, &mut ws, &mut h);
-            assert!(h.iter().all(|x| x.is_finite()), "{scheme:?}: {h:?}");
-            let scale = h.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
-            for k in 0..n {
-                let step = 1e-3;
-                let (mut up, mut um) = (u, u);
-                up[k] += step;
-                um[k] -= step;
-                let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
-                o.gradient(&p, &up, &mut ws, &mut gp);
-                o.gradient(&p, &um, &mut ws, &mut gm);
-                for r in 0..n {
-                    let d = (gp[r] - gm[r]) / (2.0 * step);
-                    assert!(
-                        (h[r * n + k] - d).abs() <= 1e-4 * scale,
-                        "{scheme:?}: H[{r}][{k}] = {} vs {d} (scale {scale})",
-                        h[r * n + k]
-                    );
-                }
-            }
+            assert_exact_hessian_is_the_gradients_differences(&o, &p, &u, &mut vec![f64::NAN; n * n]);
         }
     }
 
@@ -871,28 +851,36 @@ mod tests {
             o.cost.weights.w_u = 0.0;
             let p = params(8.0);
             let u = [0.0; 4];
-            let mut ws = Workspace::new(n);
-            let (mut g, mut h) = (vec![0.0; n], vec![0.0; n * n]);
-            o.gradient(&p, &u, &mut ws, &mut g);
-            o.exact_hessian(&p, &u, &mut ws, &mut h);
-            assert!(h.iter().all(|x| x.is_finite()), "{scheme:?}: {h:?}");
-            let scale = h.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
-            for k in 0..n {
-                let step = 1e-3;
-                let (mut up, mut um) = (u, u);
-                up[k] += step;
-                um[k] -= step;
-                let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
-                o.gradient(&p, &up, &mut ws, &mut gp);
-                o.gradient(&p, &um, &mut ws, &mut gm);
-                for r in 0..n {
-                    let d = (gp[r] - gm[r]) / (2.0 * step);
-                    assert!(
-                        (h[r * n + k] - d).abs() <= 1e-4 * scale,
-                        "{scheme:?}: H[{r}][{k}] = {} vs {d} (scale {scale})",
-                        h[r * n + k]
-                    );
-                }
+            assert_exact_hessian_is_the_gradients_differences(&o, &p, &u, &mut vec![0.0; n * n]);
+        }
+    }
+
+    /// The exact Hessian of `o` at `u` into `h` (whatever `h` held), after a gradient pass at
+    /// `u`: finite, and equal to central differences (step 1e-3 N·m) of the exact gradient
+    /// to 1e-4 of its largest entry.
+    fn assert_exact_hessian_is_the_gradients_differences(o: &Ocp, p: &OcpParams, u: &[f64], h: &mut [f64]) {
+        let n = o.horizon;
+        let scheme = o.model.integration.scheme;
+        let mut ws = Workspace::new(n);
+        o.gradient(p, u, &mut ws, &mut vec![0.0; n]);
+        o.exact_hessian(p, u, &mut ws, h);
+        assert!(h.iter().all(|x| x.is_finite()), "{scheme:?}: {h:?}");
+        let scale = h.iter().fold(1e-12f64, |m, x| m.max(x.abs()));
+        for k in 0..n {
+            let step = 1e-3;
+            let (mut up, mut um) = (u.to_vec(), u.to_vec());
+            up[k] += step;
+            um[k] -= step;
+            let (mut gp, mut gm) = (vec![0.0; n], vec![0.0; n]);
+            o.gradient(p, &up, &mut ws, &mut gp);
+            o.gradient(p, &um, &mut ws, &mut gm);
+            for r in 0..n {
+                let d = (gp[r] - gm[r]) / (2.0 * step);
+                assert!(
+                    (h[r * n + k] - d).abs() <= 1e-4 * scale,
+                    "{scheme:?}: H[{r}][{k}] = {} vs {d} (scale {scale})",
+                    h[r * n + k]
+                );
             }
         }
     }
