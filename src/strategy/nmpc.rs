@@ -48,7 +48,7 @@ pub fn frame_slip_limit(frame: &SensorFrame, model: &VehicleModel) -> f64 {
 /// 1 V and its charge limit at 0 A, and the frame's slip limit backed off by `slip_backoff`;
 /// with the ECU's hard regen limit for the same frame.
 pub(crate) struct FrameInstance {
-    /// The paper's OCP parameters, T_min floored at 0 N·m.
+    /// The paper's OCP parameters, T_min capped at 0 N·m (a motor bound is never driving).
     pub params: OcpParams,
     /// T_min as the box gives it, motor N·m (above −1e-9: nothing to regenerate).
     pub lo_nm: f64,
