@@ -7,7 +7,9 @@
 //!   for both solvers (projected Newton, PANOC);
 //! - `nmpc/parts/*`: rollout, adjoint gradient, exact and Gauss-Newton Hessian at N = 10;
 //!   rollout, gradient and exact Hessian of the same instance with the `sdirk2` prediction
-//!   (`sdirk2_m<M>/*`, M its substeps);
+//!   (`sdirk2_m<M>/*`, M its substeps); the gradient and exact Hessian of `nmpc-actuators`'
+//!   and `nmpc-bbw`'s OCPs (`actuators/*`, `bbw/*`, docs/nmpc.md §8.1, §9.2) on each
+//!   controller's own instance from the same stop at the same time, at its solution;
 //! - `nmpc/wltc3b`: the whole WLTC 3b run with nmpc at 100 Hz (SOC 0.80, dry).
 //!
 //! After criterion it prints p50/p99/max of 20 000 repeated solves of each instance (criterion
@@ -19,28 +21,34 @@
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
+use brakeblend::optimizer::actuator_ocp::{ActuatorOcp, ActuatorWorkspace};
+use brakeblend::optimizer::bbw_ocp::{BbwOcp, BbwWorkspace};
+use brakeblend::optimizer::solver::BoxProblem;
 use brakeblend::optimizer::{
     HessianKind, NmpcSettings, Ocp, OcpParams, PredictionScheme, Solver, SolverKind, SolverOptions, Workspace,
 };
 use brakeblend::plant::{ActuatorCommand, Plant};
 use brakeblend::sim::{run_cycle, SimSettings};
 use brakeblend::strategy::nmpc::Nmpc;
+use brakeblend::strategy::nmpc_actuators::NmpcActuators;
+use brakeblend::strategy::nmpc_bbw::NmpcBbw;
 use brakeblend::strategy::Strategy;
 use brakeblend::vehicle_model::VehicleModel;
 use criterion::{black_box, criterion_group, Criterion};
 use std::time::{Duration, Instant};
 
-/// Runs the closed-loop hard stop on the plant with an unlimited time budget (deterministic)
-/// and returns the controller's OCP and the instance (params, warm start) solved at `t_after_s`.
-fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
-    let cfg = VehicleConfig::default();
-    let plant = Plant::new(&cfg, Road::Dry).unwrap();
-    let settings = NmpcSettings {
+/// The settings of the benchmarked instances: an unlimited time budget (deterministic).
+fn settings() -> NmpcSettings {
+    NmpcSettings {
         time_budget_us: None,
         max_iterations: 1000,
         ..NmpcSettings::default()
-    };
-    let mut c = Nmpc::new(&VehicleModel::of(&plant), settings).unwrap();
+    }
+}
+
+/// Runs the closed-loop hard stop (100 km/h, z = 0.8, dry) with controller `c` on the plant
+/// up to its command at `t_after_s`.
+fn drive_stop(plant: &Plant, c: &mut dyn Strategy, t_after_s: f64) {
     let mut s = plant.rolling_state(100.0 / 3.6, 0.8);
     let full = 0.8 * plant.body.mass_kg * 9.81 * plant.tire_radius_m;
     let steps = (t_after_s / 0.01).round() as usize;
@@ -60,8 +68,44 @@ fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
             plant.step(&mut s, &a, 0.001);
         }
     }
+}
+
+/// The paper's controller's OCP and the instance (params, warm start) it solved at
+/// `t_after_s` of the stop.
+fn instance(t_after_s: f64) -> (Ocp, OcpParams, Vec<f64>) {
+    let plant = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+    let mut c = Nmpc::new(&VehicleModel::of(&plant), settings()).unwrap();
+    drive_stop(&plant, &mut c, t_after_s);
     let (p, guess) = c.last_instance().expect("a solve happened");
     (c.ocp().clone(), *p, guess.to_vec())
+}
+
+/// Benchmarks the gradient and exact Hessian of `ocp` for `p` at its solution from the box's
+/// upper bound (the plan a solve ends on, where the exact Hessian is asked for).
+fn bench_variant_parts<P: BoxProblem>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    name: &str,
+    ocp: &P,
+    p: &P::Params,
+    ws: P::Workspace,
+) {
+    let nd = ocp.dim();
+    let (mut lo, mut hi) = (vec![0.0; nd], vec![0.0; nd]);
+    ocp.bounds(p, &mut lo, &mut hi);
+    let mut u = hi.clone();
+    let mut solver = Solver::with_workspace(nd, ws);
+    let report = solver.solve(ocp, p, &mut u, &options(SolverKind::ProjectedNewton));
+    assert!(report.status.is_success(), "{name}: {report:?}");
+    let ws = &mut solver.ws;
+    let mut grad = vec![0.0; nd];
+    let mut hess = vec![0.0; nd * nd];
+    g.bench_function(format!("{name}/adjoint_gradient"), |b| {
+        b.iter(|| black_box(ocp.gradient(p, &u, ws, &mut grad)))
+    });
+    ocp.gradient(p, &u, ws, &mut grad);
+    g.bench_function(format!("{name}/exact_hessian"), |b| {
+        b.iter(|| ocp.exact_hessian(p, &u, ws, black_box(&mut hess)))
+    });
 }
 
 fn options(kind: SolverKind) -> SolverOptions {
@@ -130,6 +174,18 @@ fn bench_parts(c: &mut Criterion) {
     g.bench_function(format!("sdirk2_m{}/exact_hessian", accurate.substeps(&p)), |b| {
         b.iter(|| accurate.exact_hessian(&p, &warm, &mut ws, black_box(&mut hess)))
     });
+    let plant = Plant::new(&VehicleConfig::default(), Road::Dry).unwrap();
+    let model = VehicleModel::of(&plant);
+    let mut act = NmpcActuators::new(&model, settings()).unwrap();
+    drive_stop(&plant, &mut act, 2.5);
+    let ap = *act.last_instance().expect("a solve happened");
+    let aocp: &ActuatorOcp = act.ocp();
+    bench_variant_parts(&mut g, "actuators", aocp, &ap, ActuatorWorkspace::new(n));
+    let mut bbw = NmpcBbw::new(&model, settings()).unwrap();
+    drive_stop(&plant, &mut bbw, 2.5);
+    let bp = *bbw.last_instance().expect("a solve happened");
+    let bocp: &BbwOcp = bbw.ocp();
+    bench_variant_parts(&mut g, "bbw", bocp, &bp, BbwWorkspace::new(n));
     g.finish();
 }
 

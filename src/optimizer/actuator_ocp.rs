@@ -165,6 +165,9 @@ pub struct ActuatorWorkspace {
     row: Vec<f64>,
     /// Adjoints λ_i, i = 0..N, of the last gradient pass.
     lam: Vec<[f64; NX]>,
+    /// ∂L_i/∂u_i (the stage Lagrangian's decision part, without the variation terms),
+    /// i = 0..N−1, of the last gradient pass: the exact Hessian's base points.
+    kept_u: Vec<[f64; NU]>,
 }
 
 impl ActuatorWorkspace {
@@ -187,6 +190,7 @@ impl ActuatorWorkspace {
             sens: vec![[0.0; NX]; (n + 1) * NU * n],
             row: vec![0.0; NU * n],
             lam: vec![[0.0; NX]; n + 1],
+            kept_u: vec![[0.0; NU]; n],
         }
     }
     /// Largest horizon N the buffers hold, stages.
@@ -432,6 +436,7 @@ impl ActuatorOcp {
                 }
                 gl[k] = v;
             }
+            ws.kept_u[i] = [gl[NX], gl[NX + 1]];
             grad[2 * i] = gl[NX] + w_u * adc - next_c;
             grad[2 * i + 1] = gl[NX + 1] + adh - next_h;
             next_c = w_u * adc;
@@ -577,10 +582,11 @@ impl ActuatorOcp {
     /// [`ActuatorOcp::gradient`], row-major 2N × 2N, by the second-order adjoint identity
     /// d²J/du² = Σ_i Z_iᵀ·∇²L_i·Z_i + (exact variation terms), with Z_i = ∂(x_i, u_i)/∂u from
     /// the forward sensitivities and L_i the stage Lagrangian with the gradient pass's adjoints
-    /// λ_{i+1}. Each 7 × 7 ∇²L_i is forward differences (step 1e-7·(1 + |·|)) of its exact
+    /// λ_{i+1}. Each 7 × 7 ∇²L_i is forward differences (step 1e-6·(1 + |·|)) of its exact
     /// dual-number gradient, symmetrised: only its decision columns at stage 0 (x_0 is fixed)
-    /// and its state columns at N. 8N stage evaluations, against the 2N + 2 whole gradient
-    /// passes (2N² + 2N stages) of differencing ∇J itself.
+    /// and its state columns at N, from the base point the gradient pass kept (λ_i and
+    /// ∂L_i/∂u_i). 7N − 5 stage evaluations, against the 2N + 2 whole gradient passes
+    /// (2N² + 2N stages) of differencing ∇J itself.
     pub fn exact_hessian(&self, p: &ActuatorParams, u: &[f64], ws: &mut ActuatorWorkspace, hess: &mut [f64]) {
         let n = self.horizon();
         adjoint::sensitivities::<NX, NT, NU>(&ws.jac, &mut ws.sens, n);
@@ -589,6 +595,7 @@ impl ActuatorOcp {
             &ws.x,
             u,
             &ws.lam,
+            &ws.kept_u,
             &ws.sens,
             |i, x, ui, lam_next| self.stage_lagrangian_gradient(p, i, x, ui, lam_next),
             hess,
@@ -646,6 +653,7 @@ impl BoxProblem for ActuatorOcp {
 mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
+    use crate::optimizer::model::PredictionScheme;
     use crate::optimizer::settings::NmpcSettings;
     use crate::optimizer::solver::Solver;
     use crate::optimizer::test_support::{
@@ -1033,6 +1041,43 @@ mod tests {
             let mut h = vec![f64::NAN; nd * nd];
             ocp.exact_hessian(&p, &u, &mut ws, &mut h);
             assert_entries_close(name, &h, &differenced_gradient(&ocp, &p, &u, 1e-5), 1e-4);
+        }
+    }
+
+    /// The exact Hessian's base points, (λ_i, ∂L_i/∂u_i) as the gradient pass kept them,
+    /// are what the stage Lagrangian's own gradient gives at (x_i, u_i), to the bit, at every
+    /// stage of [`hessian_cases`] (where every term of L_i has a slope) with both schemes.
+    #[test]
+    fn the_exact_hessians_base_points_are_the_gradient_passs_to_the_bit() {
+        let n = 6;
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            for (name, mut ocp, p, u) in hessian_cases(n) {
+                ocp.base.model.integration.scheme = scheme;
+                let mut ws = ActuatorWorkspace::new(n);
+                ocp.gradient(&p, &u, &mut ws, &mut vec![0.0; NU * n]);
+                for i in 0..=n {
+                    let (ui, lam_next) = if i < n {
+                        ([u[NU * i], u[NU * i + 1]], ws.lam[i + 1])
+                    } else {
+                        ([0.0; NU], [0.0; NX])
+                    };
+                    let fresh = ocp.stage_lagrangian_gradient(&p, i, ws.x[i], ui, lam_next);
+                    if i < n {
+                        assert!(
+                            fresh[NX..].iter().all(|d| *d != 0.0),
+                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
+                        );
+                    }
+                    if i > 0 {
+                        assert!(
+                            fresh[..2].iter().all(|d| *d != 0.0),
+                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
+                        );
+                    }
+                    let kept = adjoint::kept_base_point::<NX, NT, NU>(n, i, &ws.lam, &ws.kept_u);
+                    assert_eq!(kept, fresh, "{scheme:?}, {name}, stage {i}");
+                }
+            }
         }
     }
 

@@ -82,14 +82,20 @@ fn zcol<const NX: usize, const NT: usize, const NU: usize>(
 /// sensitivities `sens` (as [`sensitivities`] leaves them). `lagrangian_gradient(i, x, u,
 /// λ_{i+1})` is ∇L_i in (x, u), exact (dual numbers); for i = N it is ∇ℓ_N(x) (u and λ zero).
 /// Each NT × NT ∇²L_i is forward differences of it (step 1e-6·(1 + |·|)), symmetrised: only
-/// its decision columns at stage 0 (x_0 is fixed) and its state columns at N, so (NT·N)
-/// evaluations in all. Terms of J outside the stage Lagrangians (the variation terms) are
-/// the caller's to add.
+/// its decision columns at stage 0 (x_0 is fixed) and its state columns at N, so NT·N − NX
+/// evaluations in all. The differences' base point ∇L_i(x_i, u_i) is not evaluated again:
+/// the gradient pass has it. Its state part is the adjoint λ_i (∂L_i/∂x_i is the backward
+/// sweep's λ_i, the slip terms ℓ_i included), its decision part `kept_decisions[i]`
+/// (= ∂L_i/∂u_i without the variation terms, i < N; zero at N), both to the bit what
+/// `lagrangian_gradient` returns there (each OCP's test checks it). Terms of J outside the
+/// stage Lagrangians (the variation terms) are the caller's to add.
+#[allow(clippy::too_many_arguments)]
 pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
     n: usize,
     x: &[[f64; NX]],
     u: &[f64],
     lam: &[[f64; NX]],
+    kept_decisions: &[[f64; NU]],
     sens: &[[f64; NX]],
     lagrangian_gradient: impl Fn(usize, [f64; NX], [f64; NU], [f64; NX]) -> [f64; NT],
     hess: &mut [f64],
@@ -110,7 +116,7 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
         } else {
             0..NT
         };
-        let g0 = lagrangian_gradient(i, xi, ui, lam_next);
+        let g0 = kept_base_point::<NX, NT, NU>(n, i, lam, kept_decisions);
         let mut hs = [[0.0; NT]; NT];
         for k in ks.clone() {
             let (mut xp, mut up) = (xi, ui);
@@ -155,6 +161,24 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
             }
         }
     }
+}
+
+/// ∇L_i(x_i, u_i) as the gradient pass kept it: (λ_i, `kept_decisions[i]`), (λ_N, 0) at N
+/// (see [`exact_hessian`]).
+#[inline(always)]
+pub fn kept_base_point<const NX: usize, const NT: usize, const NU: usize>(
+    n: usize,
+    i: usize,
+    lam: &[[f64; NX]],
+    kept_decisions: &[[f64; NU]],
+) -> [f64; NT] {
+    debug_assert_eq!(NX + NU, NT);
+    let mut g = [0.0; NT];
+    g[..NX].copy_from_slice(&lam[i]);
+    if i < n {
+        g[NX..].copy_from_slice(&kept_decisions[i]);
+    }
+    g
 }
 
 /// Adds stage i's variation terms φ_q(u_{i,q} − u_{i−1,q}) to `hess` (`nd` × `nd`, row-major),

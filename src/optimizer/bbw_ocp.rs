@@ -105,6 +105,11 @@ pub struct BbwWorkspace {
     row: Vec<f64>,
     /// Adjoints λ_i, i = 0..N, of the last gradient pass.
     lam: Vec<[f64; NX]>,
+    /// ∂T_f1,i/∂(x_i, u_i), i = 0..N−1.
+    dfront: Vec<[f64; NT]>,
+    /// ∂L_i/∂u_i (the stage Lagrangian's decision part, without the variation terms),
+    /// i = 0..N−1, of the last gradient pass: the exact Hessian's base points.
+    kept_u: Vec<[f64; NU]>,
 }
 
 impl BbwWorkspace {
@@ -126,6 +131,8 @@ impl BbwWorkspace {
             sens: vec![[0.0; NX]; (n + 1) * NU * n],
             row: vec![0.0; NU * n],
             lam: vec![[0.0; NX]; n + 1],
+            dfront: vec![[0.0; NT]; n],
+            kept_u: vec![[0.0; NU]; n],
         }
     }
     /// Largest horizon N the buffers hold, stages.
@@ -324,6 +331,7 @@ impl BbwOcp {
             ws.dp[i] = pr.d;
             ws.dp_cc[i] = pr_tt;
             ws.front[i] = f1.v;
+            ws.dfront[i] = f1.d;
             for r in 0..NX {
                 ws.x[i + 1][r] = nx[r].v;
                 ws.jac[i][r] = nx[r].d;
@@ -362,6 +370,16 @@ impl BbwOcp {
                     v += ws.jac[i][q][k] * lam[q];
                 }
                 gl[k] = v;
+            }
+            // The base point of the exact Hessian's differences: ∂L_i/∂u_i with the floor
+            // term, summed in the order of `stage_lagrangian_gradient` (the same bits).
+            for q in 0..NU {
+                let k = NX + q;
+                let mut v = dlp * ws.dp[i][k] + dlf * ws.dfront[i][k];
+                for r in 0..NX {
+                    v += lam[r] * ws.jac[i][r][k];
+                }
+                ws.kept_u[i][q] = v;
             }
             grad[2 * i] = gl[NX] + dlf * kc + w_u * adc - next_c;
             grad[2 * i + 1] = gl[NX + 1] - dlf + adr - next_r;
@@ -424,7 +442,8 @@ impl BbwOcp {
 
     /// Exact Hessian d²J_bbw/du² (1/(N·m)²) at the point of the last [`BbwOcp::gradient`],
     /// row-major 2N × 2N: the second-order adjoint ([`adjoint::exact_hessian`]) over the stage
-    /// Lagrangians, plus the exact variation terms.
+    /// Lagrangians, from the base points the gradient pass kept (λ_i and ∂L_i/∂u_i; 5N − 3
+    /// stage evaluations), plus the exact variation terms.
     pub fn exact_hessian(&self, p: &BbwParams, u: &[f64], ws: &mut BbwWorkspace, hess: &mut [f64]) {
         let n = self.horizon();
         adjoint::sensitivities::<NX, NT, NU>(&ws.jac, &mut ws.sens, n);
@@ -433,6 +452,7 @@ impl BbwOcp {
             &ws.x,
             u,
             &ws.lam,
+            &ws.kept_u,
             &ws.sens,
             |i, x, ui, lam_next| self.stage_lagrangian_gradient(p, i, x, ui, lam_next),
             hess,
@@ -569,6 +589,7 @@ impl BoxProblem for BbwOcp {
 mod tests {
     use super::*;
     use crate::config::{Road, VehicleConfig};
+    use crate::optimizer::model::PredictionScheme;
     use crate::optimizer::settings::NmpcSettings;
     use crate::optimizer::solver::{Solver, SolverOptions};
     use crate::optimizer::test_support::{
@@ -1015,6 +1036,43 @@ mod tests {
             // Small steps: at the current's kink the curvature varies over τ·I_ref·U_oc ≈ 640 W
             // of P_reg, 0.85 N·m of motor torque at 25 m/s.
             assert_entries_close(name, &h, &differenced_gradient(&o, &p, &u, 1e-5), 1e-4);
+        }
+    }
+
+    /// The exact Hessian's base points, (λ_i, ∂L_i/∂u_i) as the gradient pass kept them,
+    /// are what the stage Lagrangian's own gradient gives at (x_i, u_i), to the bit, at every
+    /// stage of [`hessian_cases`] (where every term of L_i has a slope) with both schemes.
+    #[test]
+    fn the_exact_hessians_base_points_are_the_gradient_passs_to_the_bit() {
+        let n = 6;
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            for (name, mut o, p, u) in hessian_cases(n) {
+                o.base.model.integration.scheme = scheme;
+                let mut ws = BbwWorkspace::new(n);
+                o.gradient(&p, &u, &mut ws, &mut vec![0.0; NU * n]);
+                for i in 0..=n {
+                    let (ui, lam_next) = if i < n {
+                        ([u[NU * i], u[NU * i + 1]], ws.lam[i + 1])
+                    } else {
+                        ([0.0; NU], [0.0; NX])
+                    };
+                    let fresh = o.stage_lagrangian_gradient(&p, i, ws.x[i], ui, lam_next);
+                    if i < n {
+                        assert!(
+                            fresh[NX..].iter().all(|d| *d != 0.0),
+                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
+                        );
+                    }
+                    if i > 0 {
+                        assert!(
+                            fresh[..2].iter().all(|d| *d != 0.0),
+                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
+                        );
+                    }
+                    let kept = adjoint::kept_base_point::<NX, NT, NU>(n, i, &ws.lam, &ws.kept_u);
+                    assert_eq!(kept, fresh, "{scheme:?}, {name}, stage {i}");
+                }
+            }
         }
     }
 
