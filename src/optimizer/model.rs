@@ -921,6 +921,66 @@ mod tests {
         }
     }
 
+    /// `sdirk2` past adhesion, where its wheel lock acts (the accuracy grid's points within
+    /// adhesion never lock a wheel): from a locked rear (ω₂ = 0) or both wheels locked, under
+    /// a demand the road cannot carry, and a free-rolling front spinning up beside a rear its
+    /// brake holds, each of five periods against the fine-step reference (2000 steps a period,
+    /// the wheels clamped at ω ≥ 0): speed within 10⁻⁴ m/s, front slip within 0.01, and the
+    /// locked rear at exactly 0. (The free front's speed errors are within 6·10⁻⁶ m/s; with
+    /// the locked wheel's Newton row taking the other wheel's residual they were 3·10⁻⁴ after
+    /// one period and 1.2·10⁻³ after four.)
+    #[test]
+    fn sdirk2_holds_a_locked_wheel_past_adhesion_with_the_reference() {
+        let car = VehicleConfig::default();
+        let r = car.wheels.tire_radius_m;
+        for (road, v0, w1, z) in [
+            (Road::Ice, 5.0, 5.0 * 0.95 / r, 0.8),
+            (Road::Ice, 12.0, 0.0, 0.8),
+            (Road::Wet, 3.0, 3.0 * 0.97 / r, 1.0),
+            (Road::Snow, 8.0, 8.0 * 0.9 / r, 0.6),
+        ] {
+            let mut m = PredictionModel::new(&VehicleModel::new(&car, road).unwrap());
+            m.integration.scheme = PredictionScheme::Sdirk2;
+            let demand = z * car.body.mass_kg * G * r;
+            let t_m = -40.0;
+            let ms = m.integration.substeps(v0);
+            let x0 = [v0, w1, 0.0];
+            let (mut x, mut f) = (x0, x0);
+            for k in 0..5 {
+                x = m.stage(x, t_m, demand, 0.01, ms);
+                f = crate::optimizer::accuracy::reference_stage(&m, f, t_m, demand, 0.01, 2000);
+                let case = format!("{road} {v0} m/s ω₁ {w1:.1} z {z}, period {}", k + 1);
+                assert_eq!(f[2], 0.0, "{case}: the reference's rear unlocks");
+                assert_eq!(x[2], 0.0, "{case}: the rear unlocks: {x:?}");
+                assert!((x[0] - f[0]).abs() < 1e-4, "{case}: v {} against {}", x[0], f[0]);
+                let e1 = (m.slip(x[1], x[0]) - m.slip(f[1], f[0])).abs();
+                assert!(e1 < 0.01, "{case}: front slip {x:?} against {f:?}");
+            }
+        }
+        // A free-rolling front spinning up from −0.3 beside a rear held locked by its brake
+        // (wheel torques given: the locked wheel's Newton row is its own, not the other's).
+        let mut m = PredictionModel::new(&VehicleModel::new(&car, Road::Snow).unwrap());
+        m.integration.scheme = PredictionScheme::Sdirk2;
+        let tau = [0.0, -1500.0];
+        let v0 = 6.0;
+        let ms = m.integration.substeps(v0);
+        let (mut x, mut f) = ([v0, v0 * 0.7 / r, 0.0], [v0, v0 * 0.7 / r, 0.0]);
+        for k in 0..5 {
+            x = m.stage_torques(x, tau, 0.01, ms);
+            for _ in 0..2000 {
+                f = m.step_torques(f, tau, 0.01 / 2000.0);
+                f[1] = f[1].max(0.0);
+                f[2] = f[2].max(0.0);
+            }
+            let case = format!("free front beside a locked rear, period {}", k + 1);
+            assert_eq!(f[2], 0.0, "{case}: the reference's rear unlocks");
+            assert_eq!(x[2], 0.0, "{case}: the rear unlocks: {x:?}");
+            assert!((x[0] - f[0]).abs() < 1e-4, "{case}: v {} against {}", x[0], f[0]);
+            let e1 = (m.slip(x[1], x[0]) - m.slip(f[1], f[0])).abs();
+            assert!(e1 < 0.01, "{case}: front slip {x:?} against {f:?}");
+        }
+    }
+
     #[test]
     fn dual_step_gives_the_jacobian() {
         let p = plant();
