@@ -981,6 +981,52 @@ mod tests {
         }
     }
 
+    /// `sdirk2` on a 10 % grade, up and down, against the fine-step reference of the same
+    /// model (whose grade force the one-step scheme carries apart): five periods, speed within
+    /// 10⁻⁴ m/s and slips within 0.01, and the grade visible (the speed after five periods
+    /// differs from the flat road's by more than 10⁻² m/s).
+    #[test]
+    fn sdirk2_carries_the_grade_force_with_the_reference() {
+        let flat = VehicleConfig::default();
+        let r = flat.wheels.tire_radius_m;
+        let demand = 0.3 * flat.body.mass_kg * G * r;
+        let run = |car: &VehicleConfig| {
+            let mut m = PredictionModel::new(&VehicleModel::new(car, Road::Wet).unwrap());
+            m.integration.scheme = PredictionScheme::Sdirk2;
+            let v0 = 10.0;
+            let ms = m.integration.substeps(v0);
+            let x0 = [v0, v0 * 0.96 / r, v0 * 0.98 / r];
+            let (mut x, mut f) = (x0, x0);
+            for k in 0..5 {
+                x = m.stage(x, -60.0, demand, 0.01, ms);
+                f = crate::optimizer::accuracy::reference_stage(&m, f, -60.0, demand, 0.01, 2000);
+                let g = car.body.grade_pct;
+                assert!(
+                    (x[0] - f[0]).abs() < 1e-4,
+                    "grade {g} %, period {}: v {} against {}",
+                    k + 1,
+                    x[0],
+                    f[0]
+                );
+                for j in 1..3 {
+                    let e = (m.slip(x[j], x[0]) - m.slip(f[j], f[0])).abs();
+                    assert!(e < 0.01, "grade {g} %, period {}: slips {x:?} against {f:?}", k + 1);
+                }
+            }
+            x[0]
+        };
+        let v_flat = run(&flat);
+        for grade in [10.0, -10.0] {
+            let mut car = flat.clone();
+            car.body.grade_pct = grade;
+            let v = run(&car);
+            assert!(
+                grade * (v_flat - v) > 1e-2 * grade.abs(),
+                "grade {grade} %: v {v} against {v_flat} flat"
+            );
+        }
+    }
+
     #[test]
     fn dual_step_gives_the_jacobian() {
         let p = plant();
