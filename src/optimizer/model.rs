@@ -923,8 +923,9 @@ mod tests {
 
     /// `sdirk2` past adhesion, where its wheel lock acts (the accuracy grid's points within
     /// adhesion never lock a wheel): from a locked rear (ω₂ = 0) or both wheels locked, under
-    /// a demand the road cannot carry, and a free-rolling front spinning up beside a rear its
-    /// brake holds, each of five periods against the fine-step reference (2000 steps a period,
+    /// a demand the road cannot carry, a free-rolling front spinning up beside a rear its brake
+    /// holds, and a locked rear whose brake is released, each of five periods against the
+    /// fine-step reference (2000 steps a period,
     /// the wheels clamped at ω ≥ 0): speed within 10⁻⁴ m/s, front slip within 0.01, and the
     /// locked rear at exactly 0. (The free front's speed errors are within 6·10⁻⁶ m/s; with
     /// the locked wheel's Newton row taking the other wheel's residual they were 3·10⁻⁴ after
@@ -979,6 +980,26 @@ mod tests {
             let e1 = (m.slip(x[1], x[0]) - m.slip(f[1], f[0])).abs();
             assert!(e1 < 0.01, "{case}: front slip {x:?} against {f:?}");
         }
+        // The brake released on a locked rear: the tyre spins it back up (the lock holds a
+        // wheel only while the update would turn it backwards).
+        let tau = [-300.0, -50.0];
+        let (mut x, mut f) = ([v0, v0 * 0.97 / r, 0.0], [v0, v0 * 0.97 / r, 0.0]);
+        for k in 0..5 {
+            x = m.stage_torques(x, tau, 0.01, ms);
+            for _ in 0..2000 {
+                f = m.step_torques(f, tau, 0.01 / 2000.0);
+                f[1] = f[1].max(0.0);
+                f[2] = f[2].max(0.0);
+            }
+            let case = format!("a released rear, period {}", k + 1);
+            assert!(f[2] > 0.0, "{case}: the reference's rear stays locked: {f:?}");
+            for j in 1..3 {
+                let e = (m.slip(x[j], x[0]) - m.slip(f[j], f[0])).abs();
+                assert!(e < 0.01, "{case}: slips {x:?} against {f:?}");
+            }
+            assert!((x[0] - f[0]).abs() < 1e-4, "{case}: v {} against {}", x[0], f[0]);
+        }
+        assert!(m.slip(f[2], f[0]) > -0.5, "the reference's rear recovers: {f:?}");
     }
 
     /// `sdirk2` on a 10 % grade, up and down, against the fine-step reference of the same
