@@ -922,14 +922,15 @@ mod tests {
     }
 
     /// `sdirk2` past adhesion, where its wheel lock acts (the accuracy grid's points within
-    /// adhesion never lock a wheel): from a locked rear (ω₂ = 0) or both wheels locked, under
-    /// a demand the road cannot carry, a free-rolling front spinning up beside a rear its brake
-    /// holds, and a locked rear whose brake is released, each of five periods against the
-    /// fine-step reference (2000 steps a period,
-    /// the wheels clamped at ω ≥ 0): speed within 10⁻⁴ m/s, front slip within 0.01, and the
-    /// locked rear at exactly 0. (The free front's speed errors are within 6·10⁻⁶ m/s; with
-    /// the locked wheel's Newton row taking the other wheel's residual they were 3·10⁻⁴ after
-    /// one period and 1.2·10⁻³ after four.)
+    /// adhesion never lock a wheel), each case against the fine-step reference (2000 steps a
+    /// period, the wheels clamped at ω ≥ 0), slips within 0.01:
+    /// - a locked rear (ω₂ = 0), or both wheels locked, under a demand the road cannot carry,
+    ///   and a free-rolling front spinning up beside a rear its brake holds: speed within
+    ///   10⁻⁴ m/s, the rear at exactly 0 (the free front's speed errors are within
+    ///   6·10⁻⁶ m/s; with the locked wheel's Newton row taking the other wheel's residual they
+    ///   were 3·10⁻⁴ after one period and 1.2·10⁻³ after four);
+    /// - a locked rear whose brake is released spins up with the reference;
+    /// - rolling wheels braked into the lock on every road: ω never below 0 at a period's end.
     #[test]
     fn sdirk2_holds_a_locked_wheel_past_adhesion_with_the_reference() {
         let car = VehicleConfig::default();
@@ -1000,6 +1001,39 @@ mod tests {
             assert!((x[0] - f[0]).abs() < 1e-4, "{case}: v {} against {}", x[0], f[0]);
         }
         assert!(m.slip(f[2], f[0]) > -0.5, "the reference's rear recovers: {f:?}");
+        // Lock onsets: rolling wheels braked into the lock on every road, the wheels never
+        // below ω = 0 at a period's end (a Newton iterate past zero is clamped: the lock is a
+        // complementarity, not a soft bound), the slips with the reference's.
+        for road in [Road::Ice, Road::Snow, Road::Wet, Road::Dry] {
+            let mut m = PredictionModel::new(&VehicleModel::new(&car, road).unwrap());
+            m.integration.scheme = PredictionScheme::Sdirk2;
+            for v0 in [1.0, 2.0, 5.0] {
+                for z in [0.5, 1.2] {
+                    let demand = z * car.body.mass_kg * G * r;
+                    let ms = m.integration.substeps(v0);
+                    let x0 = [v0, v0 * 0.95 / r, v0 * 0.97 / r];
+                    let (mut x, mut f) = (x0, x0);
+                    let mut locked = false;
+                    for k in 0..10 {
+                        x = m.stage(x, -40.0, demand, 0.01, ms);
+                        f = crate::optimizer::accuracy::reference_stage(&m, f, -40.0, demand, 0.01, 2000);
+                        if f[0] < 0.05 || x[0] < 0.05 {
+                            break;
+                        }
+                        let case = format!("{road} {v0} m/s z {z}, period {}", k + 1);
+                        assert!(x[1] >= 0.0 && x[2] >= 0.0, "{case}: a wheel turns backwards: {x:?}");
+                        locked |= f[1] == 0.0;
+                        for j in 1..3 {
+                            let e = (m.slip(x[j], x[0]) - m.slip(f[j], f[0])).abs();
+                            assert!(e < 0.01, "{case}: slips {x:?} against {f:?}");
+                        }
+                    }
+                    if z > 1.0 || road == Road::Ice || road == Road::Snow {
+                        assert!(locked, "{road} {v0} m/s z {z}: the reference's front does not lock");
+                    }
+                }
+            }
+        }
     }
 
     /// `sdirk2` on a 10 % grade, up and down, against the fine-step reference of the same
