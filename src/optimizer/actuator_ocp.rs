@@ -1055,28 +1055,14 @@ mod tests {
                 ocp.base.model.integration.scheme = scheme;
                 let mut ws = ActuatorWorkspace::new(n);
                 ocp.gradient(&p, &u, &mut ws, &mut vec![0.0; NU * n]);
-                for i in 0..=n {
-                    let (ui, lam_next) = if i < n {
-                        ([u[NU * i], u[NU * i + 1]], ws.lam[i + 1])
-                    } else {
-                        ([0.0; NU], [0.0; NX])
-                    };
-                    let fresh = ocp.stage_lagrangian_gradient(&p, i, ws.x[i], ui, lam_next);
-                    if i < n {
-                        assert!(
-                            fresh[NX..].iter().all(|d| *d != 0.0),
-                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
-                        );
-                    }
-                    if i > 0 {
-                        assert!(
-                            fresh[..2].iter().all(|d| *d != 0.0),
-                            "{scheme:?}, {name}, stage {i}: {fresh:?}"
-                        );
-                    }
-                    let kept = adjoint::kept_base_point::<NX, NT, NU>(n, i, &ws.lam, &ws.kept_u);
-                    assert_eq!(kept, fresh, "{scheme:?}, {name}, stage {i}");
-                }
+                test_support::assert_kept_base_points::<NX, NT, NU>(
+                    &format!("{scheme:?}, {name}"),
+                    &ws.x,
+                    &u,
+                    &ws.lam,
+                    &ws.kept_u,
+                    |i, x, ui, lam_next| ocp.stage_lagrangian_gradient(&p, i, x, ui, lam_next),
+                );
             }
         }
     }

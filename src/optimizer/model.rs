@@ -959,6 +959,16 @@ mod tests {
                 assert!(e1 < 0.01, "{case}: front slip {x:?} against {f:?}");
             }
         }
+        // The reference under given wheel torques: 2000 steps of the one-step scheme a period,
+        // the wheels clamped at ω ≥ 0 (as `accuracy::reference_stage` under a demand).
+        fn reference_torques(m: &PredictionModel, mut f: [f64; 3], tau: [f64; 2]) -> [f64; 3] {
+            for _ in 0..2000 {
+                f = m.step_torques(f, tau, 0.01 / 2000.0);
+                f[1] = f[1].max(0.0);
+                f[2] = f[2].max(0.0);
+            }
+            f
+        }
         // A free-rolling front spinning up from −0.3 beside a rear held locked by its brake
         // (wheel torques given: the locked wheel's Newton row is its own, not the other's).
         let mut m = PredictionModel::new(&VehicleModel::new(&car, Road::Snow).unwrap());
@@ -969,11 +979,7 @@ mod tests {
         let (mut x, mut f) = ([v0, v0 * 0.7 / r, 0.0], [v0, v0 * 0.7 / r, 0.0]);
         for k in 0..5 {
             x = m.stage_torques(x, tau, 0.01, ms);
-            for _ in 0..2000 {
-                f = m.step_torques(f, tau, 0.01 / 2000.0);
-                f[1] = f[1].max(0.0);
-                f[2] = f[2].max(0.0);
-            }
+            f = reference_torques(&m, f, tau);
             let case = format!("free front beside a locked rear, period {}", k + 1);
             assert_eq!(f[2], 0.0, "{case}: the reference's rear unlocks");
             assert_eq!(x[2], 0.0, "{case}: the rear unlocks: {x:?}");
@@ -987,11 +993,7 @@ mod tests {
         let (mut x, mut f) = ([v0, v0 * 0.97 / r, 0.0], [v0, v0 * 0.97 / r, 0.0]);
         for k in 0..5 {
             x = m.stage_torques(x, tau, 0.01, ms);
-            for _ in 0..2000 {
-                f = m.step_torques(f, tau, 0.01 / 2000.0);
-                f[1] = f[1].max(0.0);
-                f[2] = f[2].max(0.0);
-            }
+            f = reference_torques(&m, f, tau);
             let case = format!("a released rear, period {}", k + 1);
             assert!(f[2] > 0.0, "{case}: the reference's rear stays locked: {f:?}");
             for j in 1..3 {
