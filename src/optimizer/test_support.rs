@@ -95,6 +95,38 @@ pub fn add_second_differences(hess: &mut [f64], u: &[f64], h: f64, f: impl Fn(&[
     }
 }
 
+/// The exact Hessian's base points as the gradient pass of an NU-decision OCP kept them
+/// ([`super::adjoint::kept_base_point`] of `lam` and `kept_u`) equal, to the bit, `fresh(i,
+/// x_i, u_i, λ_{i+1})`, the stage Lagrangian's own gradient, at every stage i = 0..N of the
+/// pass's states `x` and plan `u`; every decision slope (i < N) and the first two state slopes
+/// (i > 0) non-zero, so that the comparison is not one of zeros.
+pub fn assert_kept_base_points<const NX: usize, const NT: usize, const NU: usize>(
+    name: &str,
+    x: &[[f64; NX]],
+    u: &[f64],
+    lam: &[[f64; NX]],
+    kept_u: &[[f64; NU]],
+    fresh: impl Fn(usize, [f64; NX], [f64; NU], [f64; NX]) -> [f64; NT],
+) {
+    let n = u.len() / NU;
+    for i in 0..=n {
+        let (mut ui, mut lam_next) = ([0.0; NU], [0.0; NX]);
+        if i < n {
+            ui.copy_from_slice(&u[NU * i..NU * i + NU]);
+            lam_next = lam[i + 1];
+        }
+        let g = fresh(i, x[i], ui, lam_next);
+        if i < n {
+            assert!(g[NX..].iter().all(|d| *d != 0.0), "{name}, stage {i}: {g:?}");
+        }
+        if i > 0 {
+            assert!(g[..2].iter().all(|d| *d != 0.0), "{name}, stage {i}: {g:?}");
+        }
+        let kept = super::adjoint::kept_base_point::<NX, NT, NU>(n, i, lam, kept_u);
+        assert_eq!(kept, g, "{name}, stage {i}");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,37 +165,5 @@ mod tests {
         assert!(nan.is_err());
         let off = std::panic::catch_unwind(|| assert_entries_close("off", &[-4.0, 3.0, 3.0, 6.1], &hand, 1e-3));
         assert!(off.is_err());
-    }
-}
-
-/// The exact Hessian's base points as the gradient pass of an NU-decision OCP kept them
-/// ([`super::adjoint::kept_base_point`] of `lam` and `kept_u`) equal, to the bit, `fresh(i,
-/// x_i, u_i, λ_{i+1})`, the stage Lagrangian's own gradient, at every stage i = 0..N of the
-/// pass's states `x` and plan `u`; every decision slope (i < N) and the first two state slopes
-/// (i > 0) non-zero, so that the comparison is not one of zeros.
-pub fn assert_kept_base_points<const NX: usize, const NT: usize, const NU: usize>(
-    name: &str,
-    x: &[[f64; NX]],
-    u: &[f64],
-    lam: &[[f64; NX]],
-    kept_u: &[[f64; NU]],
-    fresh: impl Fn(usize, [f64; NX], [f64; NU], [f64; NX]) -> [f64; NT],
-) {
-    let n = u.len() / NU;
-    for i in 0..=n {
-        let (mut ui, mut lam_next) = ([0.0; NU], [0.0; NX]);
-        if i < n {
-            ui.copy_from_slice(&u[NU * i..NU * i + NU]);
-            lam_next = lam[i + 1];
-        }
-        let g = fresh(i, x[i], ui, lam_next);
-        if i < n {
-            assert!(g[NX..].iter().all(|d| *d != 0.0), "{name}, stage {i}: {g:?}");
-        }
-        if i > 0 {
-            assert!(g[..2].iter().all(|d| *d != 0.0), "{name}, stage {i}: {g:?}");
-        }
-        let kept = super::adjoint::kept_base_point::<NX, NT, NU>(n, i, lam, kept_u);
-        assert_eq!(kept, g, "{name}, stage {i}");
     }
 }
