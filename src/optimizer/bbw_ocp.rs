@@ -105,8 +105,6 @@ pub struct BbwWorkspace {
     row: Vec<f64>,
     /// Adjoints λ_i, i = 0..N, of the last gradient pass.
     lam: Vec<[f64; NX]>,
-    /// ∂T_f1,i/∂(x_i, u_i), i = 0..N−1.
-    dfront: Vec<[f64; NT]>,
     /// ∂L_i/∂u_i (the stage Lagrangian's decision part, without the variation terms),
     /// i = 0..N−1, of the last gradient pass: the exact Hessian's base points.
     kept_u: Vec<[f64; NU]>,
@@ -131,7 +129,6 @@ impl BbwWorkspace {
             sens: vec![[0.0; NX]; (n + 1) * NU * n],
             row: vec![0.0; NU * n],
             lam: vec![[0.0; NX]; n + 1],
-            dfront: vec![[0.0; NT]; n],
             kept_u: vec![[0.0; NU]; n],
         }
     }
@@ -331,7 +328,6 @@ impl BbwOcp {
             ws.dp[i] = pr.d;
             ws.dp_cc[i] = pr_tt;
             ws.front[i] = f1.v;
-            ws.dfront[i] = f1.d;
             for r in 0..NX {
                 ws.x[i + 1][r] = nx[r].v;
                 ws.jac[i][r] = nx[r].d;
@@ -372,10 +368,12 @@ impl BbwOcp {
                 gl[k] = v;
             }
             // The base point of the exact Hessian's differences: ∂L_i/∂u_i with the floor
-            // term, summed in the order of `stage_lagrangian_gradient` (the same bits).
+            // term (∂T_f1/∂u = (k_c, −1), exactly the dual numbers' slope), summed in the order
+            // of `stage_lagrangian_gradient` (the same bits).
+            let dfront_u = [kc, -1.0];
             for q in 0..NU {
                 let k = NX + q;
-                let mut v = dlp * ws.dp[i][k] + dlf * ws.dfront[i][k];
+                let mut v = dlp * ws.dp[i][k] + dlf * dfront_u[q];
                 for r in 0..NX {
                     v += lam[r] * ws.jac[i][r][k];
                 }
