@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Mutation testing (issue 8): cargo-mutants injects one bug at a time into the plant, the
-# metrics, the series strategy, the driver, nmpc-actuators' and nmpc-bbw's OCPs and strategies, the
+# metrics, the series strategy, the driver, nmpc-actuators' and nmpc-bbw's OCPs, their shared
+# Hessian kernel and their strategies, the
 # R13-H distribution rules, the paper's OCP, prediction model, solver and strategy with the
 # planner the three NMPCs share, and runs only the tests that cover that code;
 # a mutant no test catches is a gap in the evidence (docs/testing.md lists every survivor and
@@ -28,13 +29,14 @@ declare -A MUTANT_GROUPS=(
   [series]="src/strategy/series.rs|--lib --test=stops --test=energy_audit --test=determinism"
   [driver]="src/driver.rs|--lib --test=drive_quality"
   [nmpc-actuators]="src/optimizer/actuator_ocp.rs src/strategy/nmpc_actuators.rs|--lib --test=nmpc_actuators"
+  [nmpc-adjoint]="src/optimizer/adjoint.rs|--lib --test=nmpc_actuators --test=nmpc_bbw"
   [brake-by-wire]="src/braking_distribution.rs src/optimizer/bbw_ocp.rs src/strategy/nmpc_bbw.rs|--lib --test=nmpc_bbw"
   [nmpc-ocp]="src/optimizer/ocp.rs|--lib --test=nmpc_gradient --test=nmpc_doc_formula --test=nmpc_optimality --test=nmpc_problem_set"
   [nmpc-model]="src/optimizer/model.rs|--lib --test=nmpc_gradient --test=nmpc_doc_formula --test=nmpc_model_accuracy --test=nmpc_problem_set"
   [nmpc-solver]="src/optimizer/solver.rs|--lib --test=nmpc_optimality --test=nmpc_problem_set"
   [nmpc-strategy]="src/strategy/nmpc.rs src/strategy/planner.rs|--lib --test=nmpc_strategy"
 )
-ORDER=(series driver metrics plant-parts plant-step plant-motor-battery nmpc-actuators brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy)
+ORDER=(series driver metrics plant-parts plant-step plant-motor-battery nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy)
 
 run_group() {
   local group=$1 shard=${2:-}

@@ -59,7 +59,9 @@ pub fn sensitivities<const NX: usize, const NT: usize, const NU: usize>(
     }
 }
 
-/// Column `a` of Z_i = ∂(x_i, u_i)/∂u: (S_i[:, a], 1 at stage i's own decision a).
+/// Column `a` of Z_i = ∂(x_i, u_i)/∂u: (S_i[:, a], 1 at stage i's own decision a), for the
+/// decisions of stages ≤ i (a < NU·(i + 1)): a later stage's column is zero, and
+/// [`exact_hessian`] does not ask for it.
 #[inline(always)]
 fn zcol<const NX: usize, const NT: usize, const NU: usize>(
     sens: &[[f64; NX]],
@@ -67,10 +69,11 @@ fn zcol<const NX: usize, const NT: usize, const NU: usize>(
     i: usize,
     a: usize,
 ) -> [f64; NT] {
+    debug_assert!(a < NU * i + NU, "Z_i has no column for a later stage's decision");
     let mut z = [0.0; NT];
     if a < NU * i {
         z[..NX].copy_from_slice(&sens[i * nd + a]);
-    } else if a < NU * i + NU {
+    } else {
         z[NX + a - NU * i] = 1.0;
     }
     z
@@ -81,7 +84,8 @@ fn zcol<const NX: usize, const NT: usize, const NU: usize>(
 /// stage Lagrangian under the gradient pass's adjoints `lam` (λ_0..λ_N), and Z_i from the
 /// sensitivities `sens` (as [`sensitivities`] leaves them). `lagrangian_gradient(i, x, u,
 /// λ_{i+1})` is ∇L_i in (x, u), exact (dual numbers); for i = N it is ∇ℓ_N(x) (u and λ zero).
-/// Each NT × NT ∇²L_i is forward differences of it (step 1e-6·(1 + |·|)), symmetrised: only
+/// Each NT × NT ∇²L_i is forward differences of it (step 1e-6·(1 + |·|),
+/// [`STAGE_DIFFERENCE_STEP`]), symmetrised: only
 /// its decision columns at stage 0 (x_0 is fixed) and its state columns at N, so NT·N
 /// evaluations in all. The differences' base point ∇L_i(x_i, u_i) is not evaluated again:
 /// the gradient pass has it. Its state part is the adjoint λ_i (∂L_i/∂x_i is the backward
@@ -121,11 +125,11 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
         for k in ks.clone() {
             let (mut xp, mut up) = (xi, ui);
             let h = if k < NX {
-                let h = 1e-6 * (1.0 + xi[k].abs());
+                let h = difference_step(STAGE_DIFFERENCE_STEP, xi[k]);
                 xp[k] += h;
                 h
             } else {
-                let h = 1e-6 * (1.0 + ui[k - NX].abs());
+                let h = difference_step(STAGE_DIFFERENCE_STEP, ui[k - NX]);
                 up[k - NX] += h;
                 h
             };
@@ -141,7 +145,8 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
                 hs[c][r] = v;
             }
         }
-        // Z_i's columns are nonzero for the decisions of stages ≤ i only.
+        // Z_i's columns are nonzero for the decisions of stages ≤ i only (at N, for all of
+        // them). Only work is saved: more columns would add Z_i's zero columns.
         let cols = if i < n { NU * i + NU } else { nd };
         for a in 0..cols {
             let za = zcol::<NX, NT, NU>(sens, nd, i, a);
@@ -161,6 +166,18 @@ pub fn exact_hessian<const NX: usize, const NT: usize, const NU: usize>(
             }
         }
     }
+}
+
+/// Relative forward-difference step of [`exact_hessian`]'s stage Hessians: the step at x is
+/// [`difference_step`]`(STAGE_DIFFERENCE_STEP, x)`.
+pub const STAGE_DIFFERENCE_STEP: f64 = 1e-6;
+
+/// A forward-difference step at x: `scale`·(1 + |x|), > 0 for `scale` > 0 (relative for
+/// |x| ≫ 1, absolute near zero, where a zero decision, the torque box's upper bound, is the
+/// commonest point). Same units as x.
+#[inline(always)]
+pub fn difference_step(scale: f64, x: f64) -> f64 {
+    scale * (1.0 + x.abs())
 }
 
 /// ∇L_i(x_i, u_i) as the gradient pass kept it: (λ_i, `kept_decisions[i]`), (λ_N, 0) at N
@@ -194,6 +211,180 @@ pub fn add_variation_curvature<const NU: usize>(hess: &mut [f64], nd: usize, i: 
             hess[b * nd + b] += w;
             hess[a * nd + b] -= w;
             hess[b * nd + a] -= w;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_stage_difference_step_is_positive_relative_and_absolute_near_zero() {
+        let h = |x| difference_step(STAGE_DIFFERENCE_STEP, x);
+        assert_eq!(h(0.0), 1e-6);
+        assert_eq!(h(1.0), 2e-6);
+        for x in [-50.0, 50.0] {
+            assert!((h(x) - 51e-6).abs() < 1e-20, "step at {x}: {}", h(x));
+        }
+    }
+
+    /// A stage Jacobian [A_i | B_i] with entries of both signs, distinct per stage.
+    fn jacobian<const NX: usize, const NT: usize>(i: usize) -> [[f64; NT]; NX] {
+        let mut j = [[0.0; NT]; NX];
+        for (r, row) in j.iter_mut().enumerate() {
+            for (c, e) in row.iter_mut().enumerate() {
+                *e = (1.3 * (i * NT * NX + r * NT + c) as f64 + 0.7).sin();
+            }
+        }
+        j
+    }
+
+    /// S_i = ∂x_i/∂u from [`sensitivities`] against the rollout of the affine horizon
+    /// x_{i+1} = A_i·x_i + B_i·u_i from x_0 = 0 under each unit decision e_a (whose states are
+    /// S_i's column a, a different computation), and causal: exactly zero for the decisions of
+    /// stages ≥ i. The buffer starts as NaN, so every entry must be written.
+    #[test]
+    fn sensitivities_are_the_affine_rollouts_states_and_causal() {
+        const NX: usize = 3;
+        const NU: usize = 2;
+        const NT: usize = NX + NU;
+        let n = 5;
+        let nd = NU * n;
+        let jac: Vec<[[f64; NT]; NX]> = (0..n).map(jacobian::<NX, NT>).collect();
+        let mut sens = vec![[f64::NAN; NX]; (n + 1) * nd];
+        sensitivities::<NX, NT, NU>(&jac, &mut sens, n);
+        for a in 0..nd {
+            let mut x = [0.0; NX];
+            for i in 0..=n {
+                let s = sens[i * nd + a];
+                if a >= NU * i {
+                    assert_eq!(s, [0.0; NX], "S_{i} column {a} (a decision of stage {})", a / NU);
+                } else {
+                    for r in 0..NX {
+                        assert!(
+                            (s[r] - x[r]).abs() < 1e-12,
+                            "S_{i}[{r}, {a}] = {} against {}",
+                            s[r],
+                            x[r]
+                        );
+                    }
+                }
+                if i < n {
+                    let mut next = [0.0; NX];
+                    for r in 0..NX {
+                        next[r] = (0..NX).map(|k| jac[i][r][k] * x[k]).sum::<f64>()
+                            + (0..NU)
+                                .map(|q| jac[i][r][NX + q] * f64::from(u8::from(a == NU * i + q)))
+                                .sum::<f64>();
+                    }
+                    x = next;
+                }
+            }
+        }
+    }
+
+    // A small nonlinear horizon with NX = 2, NU = 1, written out by hand, for the Hessian
+    // kernel's own test: Φ(x, u) = (x₀ + 0.3·x₁·u + 0.2·u², x₁ + 0.5·sin(x₀)·u − 0.1·x₀),
+    // ℓ_i = x₀² + 0.5·x₁·u + u⁴/4 (i < N), ℓ_N = x₀²·x₁ + x₁².
+    fn phi(x: [f64; 2], u: f64) -> [f64; 2] {
+        [
+            x[0] + 0.3 * x[1] * u + 0.2 * u * u,
+            x[1] + 0.5 * x[0].sin() * u - 0.1 * x[0],
+        ]
+    }
+    fn phi_jacobian(x: [f64; 2], u: f64) -> [[f64; 3]; 2] {
+        [
+            [1.0, 0.3 * u, 0.3 * x[1] + 0.4 * u],
+            [0.5 * x[0].cos() * u - 0.1, 1.0, 0.5 * x[0].sin()],
+        ]
+    }
+    fn stage_cost(x: [f64; 2], u: f64) -> f64 {
+        x[0] * x[0] + 0.5 * x[1] * u + u.powi(4) / 4.0
+    }
+    fn stage_cost_gradient(x: [f64; 2], u: f64) -> [f64; 3] {
+        [2.0 * x[0], 0.5 * u, 0.5 * x[1] + u.powi(3)]
+    }
+    fn terminal_gradient(x: [f64; 2]) -> [f64; 2] {
+        [2.0 * x[0] * x[1], x[0] * x[0] + 2.0 * x[1]]
+    }
+    fn rollout(x0: [f64; 2], u: &[f64]) -> Vec<[f64; 2]> {
+        let mut x = vec![x0];
+        for &ui in u {
+            x.push(phi(*x.last().unwrap(), ui));
+        }
+        x
+    }
+    fn total_cost(x0: [f64; 2], u: &[f64]) -> f64 {
+        let x = rollout(x0, u);
+        let n = u.len();
+        let xn = x[n];
+        (0..n).map(|i| stage_cost(x[i], u[i])).sum::<f64>() + xn[0] * xn[0] * xn[1] + xn[1] * xn[1]
+    }
+
+    /// [`exact_hessian`] on the hand-written horizon above against central second differences
+    /// of its total cost J(u) (an independent computation: no adjoint, no sensitivities), at a
+    /// point with decisions of both signs and a non-zero start, into a NaN-filled buffer of
+    /// exactly N × N. The base points are the backward sweep's adjoints and ∂L_i/∂u_i,
+    /// `lagrangian_gradient` the exact ∇(ℓ_i + λ_{i+1}ᵀΦ). The kernel's forward differences
+    /// leave errors of order 10⁻⁶ of the largest entry, the second differences (h = 10⁻⁴)
+    /// of order 10⁻⁸; a dropped stage or a stage under the wrong adjoint moves entries by
+    /// their own size.
+    #[test]
+    fn the_exact_hessian_is_the_second_differences_of_the_cost() {
+        let n = 4;
+        let x0 = [0.7, -0.4];
+        let u = [0.8, -0.5, 1.1, -0.9];
+        let x = rollout(x0, &u);
+        let jac: Vec<[[f64; 3]; 2]> = (0..n).map(|i| phi_jacobian(x[i], u[i])).collect();
+        let mut lam = vec![[0.0; 2]; n + 1];
+        lam[n] = terminal_gradient(x[n]);
+        let mut kept = vec![[0.0; 1]; n];
+        for i in (0..n).rev() {
+            let (l, a) = (stage_cost_gradient(x[i], u[i]), jac[i]);
+            for k in 0..2 {
+                lam[i][k] = l[k] + a[0][k] * lam[i + 1][0] + a[1][k] * lam[i + 1][1];
+            }
+            kept[i] = [l[2] + a[0][2] * lam[i + 1][0] + a[1][2] * lam[i + 1][1]];
+        }
+        let lagrangian_gradient = |i: usize, xi: [f64; 2], ui: [f64; 1], ln: [f64; 2]| -> [f64; 3] {
+            if i == n {
+                let g = terminal_gradient(xi);
+                return [g[0], g[1], 0.0];
+            }
+            let (l, a) = (stage_cost_gradient(xi, ui[0]), phi_jacobian(xi, ui[0]));
+            [0, 1, 2].map(|k| l[k] + a[0][k] * ln[0] + a[1][k] * ln[1])
+        };
+        let mut sens = vec![[f64::NAN; 2]; (n + 1) * n];
+        sensitivities::<2, 3, 1>(&jac, &mut sens, n);
+        let mut hess = vec![f64::NAN; n * n];
+        exact_hessian::<2, 3, 1>(n, &x, &u, &lam, &kept, &sens, lagrangian_gradient, &mut hess);
+        let h = 1e-4;
+        let j = |da: usize, sa: f64, db: usize, sb: f64| {
+            let mut v = u;
+            v[da] += sa * h;
+            v[db] += sb * h;
+            total_cost(x0, &v)
+        };
+        let mut scale: f64 = 0.0;
+        let mut reference = vec![0.0; n * n];
+        for a in 0..n {
+            for b in 0..n {
+                let d =
+                    (j(a, 1.0, b, 1.0) - j(a, 1.0, b, -1.0) - j(a, -1.0, b, 1.0) + j(a, -1.0, b, -1.0)) / (4.0 * h * h);
+                reference[a * n + b] = d;
+                scale = scale.max(d.abs());
+            }
+        }
+        assert!(scale > 0.5, "a degenerate test horizon: largest |∂²J| {scale}");
+        for a in 0..n {
+            for b in 0..n {
+                let (got, want) = (hess[a * n + b], reference[a * n + b]);
+                assert!(
+                    (got - want).abs() < 1e-5 * scale,
+                    "∂²J/∂u_{a}∂u_{b}: {got} against {want} (scale {scale})"
+                );
+            }
         }
     }
 }

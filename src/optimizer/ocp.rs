@@ -25,6 +25,7 @@
 // formulas in the docs.
 #![allow(clippy::needless_range_loop)]
 
+use super::adjoint::difference_step;
 use super::dual::{Dual, Real, D4};
 use super::model::{PredictionModel, PredictionScheme};
 use serde::{Deserialize, Serialize};
@@ -497,7 +498,7 @@ impl Ocp {
             // which is affine in u).
             if i < n {
                 if self.model.integration.scheme != PredictionScheme::LinearlyImplicitEuler {
-                    let hu = difference_step(ui);
+                    let hu = difference_step(HESSIAN_DIFFERENCE_STEP, ui);
                     // At u_i itself λ_{i+1}ᵀ·B_i, B_i kept by the gradient pass.
                     let b = ws.jac_u[i];
                     let d0 = lam_next[0] * b[0] + lam_next[1] * b[1] + lam_next[2] * b[2];
@@ -516,7 +517,7 @@ impl Ocp {
                 let g0 = self.stage_lagrangian_gradient_kept(p, ws, i);
                 for k in 0..3 {
                     let mut xp = x;
-                    let h = difference_step(x[k]);
+                    let h = difference_step(HESSIAN_DIFFERENCE_STEP, x[k]);
                     xp[k] += h;
                     let gk = self.stage_lagrangian_gradient(p, i, xp, ui, lam_next);
                     for r in 0..4 {
@@ -630,13 +631,10 @@ impl Ocp {
     }
 }
 
-/// Step of the exact Hessian's forward differences at a coordinate of value `x`:
-/// 1e-8·(1 + |x|) (> 0, relative for |x| ≫ 1, absolute near zero: u = 0, the box's upper
-/// bound, is the commonest point).
-#[inline(always)]
-fn difference_step(x: f64) -> f64 {
-    1e-8 * (1.0 + x.abs())
-}
+/// Relative step of the exact Hessian's forward differences: at a coordinate of value x the
+/// step is [`difference_step`]`(HESSIAN_DIFFERENCE_STEP, x)` = 1e-8·(1 + |x|) (the variants'
+/// OCPs take [`super::adjoint::STAGE_DIFFERENCE_STEP`]).
+const HESSIAN_DIFFERENCE_STEP: f64 = 1e-8;
 
 /// Column `a` of Z_i = ∂(x_i, u_i)/∂u: (S_i[:, a], [a == i]).
 #[inline(always)]
@@ -714,10 +712,11 @@ mod tests {
 
     #[test]
     fn the_difference_step_is_positive_relative_and_absolute_near_zero() {
-        assert_eq!(difference_step(0.0), 1e-8);
-        assert_eq!(difference_step(-50.0), 51e-8);
-        assert_eq!(difference_step(50.0), 51e-8);
-        assert_eq!(difference_step(1.0), 2e-8);
+        let h = |x| difference_step(HESSIAN_DIFFERENCE_STEP, x);
+        assert_eq!(h(0.0), 1e-8);
+        assert_eq!(h(-50.0), 51e-8);
+        assert_eq!(h(50.0), 51e-8);
+        assert_eq!(h(1.0), 2e-8);
     }
 
     /// S_i = ∂x_i/∂u (docs/nmpc.md §2.1) against central differences of the rollout's states,
