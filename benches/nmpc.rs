@@ -16,8 +16,9 @@
 //! reports means and medians only).
 //!
 //! With `NMPC_PROFILE_INSTANCE=battery|slip` it runs neither: it solves that instance
-//! warm-started 5000 times (default settings) inside `profile_solves`, for an instruction-count
-//! profile under callgrind (`scripts/profile_nmpc.sh`).
+//! warm-started 5000 times (default settings; the prediction `NMPC_PROFILE_PREDICTION`,
+//! `linearly_implicit_euler` by default or `sdirk2`) inside `profile_solves`, for an
+//! instruction-count profile under callgrind (`scripts/profile_nmpc.sh`).
 
 use brakeblend::config::{Road, VehicleConfig};
 use brakeblend::cycle::Cycle;
@@ -281,11 +282,19 @@ fn main() {
             "slip" => 2.5,
             other => panic!("NMPC_PROFILE_INSTANCE={other}: battery or slip"),
         };
-        let (ocp, p, warm) = instance(t);
+        let (mut ocp, p, warm) = instance(t);
+        let scheme = match std::env::var("NMPC_PROFILE_PREDICTION").as_deref() {
+            Err(_) | Ok("linearly_implicit_euler") => PredictionScheme::LinearlyImplicitEuler,
+            Ok("sdirk2") => PredictionScheme::Sdirk2,
+            Ok(other) => panic!("NMPC_PROFILE_PREDICTION={other}: linearly_implicit_euler or sdirk2"),
+        };
+        ocp.model.integration.scheme = scheme;
         let n = 5000;
         let it = profile_solves(&ocp, &p, &warm, &options(SolverKind::ProjectedNewton), n);
         println!(
-            "{name}: {n} warm-started solves, {:.2} iterations each",
+            "{name}, {}, {} substeps: {n} warm-started solves, {:.2} iterations each",
+            scheme.name(),
+            ocp.substeps(&p),
             it as f64 / n as f64
         );
         return;
