@@ -840,19 +840,36 @@ mod tests {
 
     /// J(z) = 1000 + (z − ½)², z = u/100, whose Gauss-Newton "Hessian" is `gn_factor` times
     /// the true curvature (2) and whose exact Hessian is exact; `nan_cost` / `nan_gradient`
-    /// make the cost or the gradient non-finite. The workspace logs the Hessians asked for, in
-    /// order: 'g' Gauss-Newton, 'e' exact.
+    /// make the cost or the gradient non-finite; each cost evaluation sleeps `sleep_us`. The
+    /// workspace logs what is asked for, in order: 'c' a cost, 'd' a gradient (with its
+    /// cost), 'g' a Gauss-Newton Hessian, 'e' an exact one.
     struct Parabola {
         gn_factor: f64,
         nan_cost: bool,
         nan_gradient: bool,
+        sleep_us: u64,
     }
     impl Parabola {
         const GOOD: Parabola = Parabola {
             gn_factor: 2.0,
             nan_cost: false,
             nan_gradient: false,
+            sleep_us: 0,
         };
+        fn j(&self, u: &[f64]) -> f64 {
+            if self.sleep_us > 0 {
+                std::thread::sleep(std::time::Duration::from_micros(self.sleep_us));
+            }
+            if self.nan_cost {
+                return f64::NAN;
+            }
+            1000.0 + (u[0] / 100.0 - 0.5).powi(2)
+        }
+    }
+
+    /// The Hessians a solve asked for, in order (the log without its evaluations).
+    fn hessians(log: &[char]) -> String {
+        log.iter().filter(|c| matches!(c, 'g' | 'e')).collect()
     }
     impl BoxProblem for Parabola {
         type Params = ();
@@ -864,19 +881,18 @@ mod tests {
             lo[0] = -1e4;
             hi[0] = 1e4;
         }
-        fn cost(&self, _: &(), u: &[f64], _: &mut Vec<char>) -> f64 {
-            if self.nan_cost {
-                return f64::NAN;
-            }
-            1000.0 + (u[0] / 100.0 - 0.5).powi(2)
+        fn cost(&self, _: &(), u: &[f64], log: &mut Vec<char>) -> f64 {
+            log.push('c');
+            self.j(u)
         }
-        fn gradient(&self, p: &(), u: &[f64], log: &mut Vec<char>, g: &mut [f64]) -> f64 {
+        fn gradient(&self, _: &(), u: &[f64], log: &mut Vec<char>, g: &mut [f64]) -> f64 {
+            log.push('d');
             g[0] = if self.nan_gradient {
                 f64::NAN
             } else {
                 2.0 * (u[0] / 100.0 - 0.5) / 100.0
             };
-            self.cost(p, u, log)
+            self.j(u)
         }
         fn gauss_newton(&self, _: &(), _: &[f64], log: &mut Vec<char>, h: &mut [f64]) {
             log.push('g');
@@ -911,7 +927,7 @@ mod tests {
         let mut u = [0.0];
         let rep = solver.solve(&Parabola::GOOD, &(), &mut u, &options(HessianKind::Auto));
         assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
-        assert_eq!(solver.ws.iter().collect::<String>(), "gge", "{rep:?}");
+        assert_eq!(hessians(&solver.ws), "gge", "{rep:?}");
         assert!((u[0] - 50.0).abs() < 1e-6, "u = {}", u[0]);
         // The costs reported are J at the start u = 0 (z = 0) and at the solution.
         assert_eq!(rep.initial_cost, 1000.25, "{rep:?}");
@@ -925,14 +941,23 @@ mod tests {
         let mut u = [0.0];
         let rep = solver.solve(&exact_gn, &(), &mut u, &options(HessianKind::Auto));
         assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
-        assert!(solver.ws.iter().all(|c| *c == 'g'), "{:?} {rep:?}", solver.ws);
+        assert!(
+            hessians(&solver.ws).chars().all(|c| c == 'g'),
+            "{:?} {rep:?}",
+            solver.ws
+        );
 
         // The two fixed choices ask for theirs only.
         for (kind, want) in [(HessianKind::GaussNewton, 'g'), (HessianKind::Exact, 'e')] {
             let mut solver = Solver::with_workspace(1, Vec::new());
             let mut u = [0.0];
             solver.solve(&Parabola::GOOD, &(), &mut u, &options(kind));
-            assert!(solver.ws.iter().all(|c| *c == want), "{kind:?}: {:?}", solver.ws);
+            let asked = hessians(&solver.ws);
+            assert!(
+                !asked.is_empty() && asked.chars().all(|c| c == want),
+                "{kind:?}: {:?}",
+                solver.ws
+            );
         }
     }
 
@@ -972,27 +997,257 @@ mod tests {
         }
     }
 
-    /// The report's solve time is the solve's own wall time in µs: positive and within the
-    /// time measured around the call.
+    /// The report's solve time is the solve's own wall time in µs: within the time measured
+    /// around the call, and at least the sleeps of the cost evaluations it made (2 ms each:
+    /// a bound a sleep guarantees, not a speed).
     #[test]
     fn the_reported_solve_time_is_within_the_callers_clock() {
+        let slow = Parabola {
+            sleep_us: 2000,
+            ..Parabola::GOOD
+        };
+        for kind in [SolverKind::ProjectedNewton, SolverKind::Panoc] {
+            let mut solver = Solver::with_workspace(1, Vec::new());
+            let mut u = [0.0];
+            let t0 = Instant::now();
+            let rep = solver.solve(
+                &slow,
+                &(),
+                &mut u,
+                &SolverOptions {
+                    kind,
+                    ..options(HessianKind::Auto)
+                },
+            );
+            let outer_us = t0.elapsed().as_secs_f64() * 1e6;
+            let slept_us = 2000.0 * solver.ws.iter().filter(|c| matches!(c, 'c' | 'd')).count() as f64;
+            assert!(slept_us >= 2000.0, "{kind:?}: no evaluation logged");
+            assert!(
+                rep.solve_time_us >= slept_us && rep.solve_time_us <= outer_us,
+                "{kind:?}: {} µs reported, {slept_us} slept, {outer_us} around the call",
+                rep.solve_time_us
+            );
+        }
+    }
+
+    /// The report's evaluation count is the cost and gradient passes the problem saw, for
+    /// both solvers (one gradient counts once).
+    #[test]
+    fn the_reported_evaluations_are_the_problems_cost_and_gradient_calls() {
+        for kind in [SolverKind::ProjectedNewton, SolverKind::Panoc] {
+            for gn_factor in [2.0, 0.25] {
+                let problem = Parabola {
+                    gn_factor,
+                    ..Parabola::GOOD
+                };
+                let mut solver = Solver::with_workspace(1, Vec::new());
+                let mut u = [0.0];
+                let rep = solver.solve(
+                    &problem,
+                    &(),
+                    &mut u,
+                    &SolverOptions {
+                        kind,
+                        ..options(HessianKind::Auto)
+                    },
+                );
+                let calls = solver.ws.iter().filter(|c| matches!(c, 'c' | 'd')).count();
+                assert!(rep.status.is_success(), "{kind:?}: {rep:?}");
+                assert_eq!(
+                    rep.evaluations, calls,
+                    "{kind:?}, GN factor {gn_factor}: {:?}",
+                    solver.ws
+                );
+            }
+        }
+    }
+
+    /// The Armijo search backtracks by halving (docs/nmpc.md §2.2 step 4): a Gauss-Newton
+    /// curvature a quarter of the true one makes the Newton step four times too long, which
+    /// overshoots to J(z = 2) > J(0); α = ½ lands on J(1) = J(0), short of the Armijo
+    /// decrease; α = ¼ is the minimum, to rounding (the solve then ends within 1000
+    /// tolerances of it, `stalled`).
+    #[test]
+    fn the_line_search_halves_an_overlong_step() {
+        let short = Parabola {
+            gn_factor: 0.25,
+            ..Parabola::GOOD
+        };
         let mut solver = Solver::with_workspace(1, Vec::new());
         let mut u = [0.0];
-        let t0 = Instant::now();
-        let rep = solver.solve(&Parabola::GOOD, &(), &mut u, &options(HessianKind::Auto));
-        let outer_us = t0.elapsed().as_secs_f64() * 1e6;
+        let rep = solver.solve(&short, &(), &mut u, &options(HessianKind::GaussNewton));
+        assert!(rep.status.is_success(), "{rep:?}");
+        assert!((u[0] - 50.0).abs() < 1e-6, "u = {}", u[0]);
+        // The start's gradient, the full step's gradient pass, then two plain rollouts.
+        assert_eq!(solver.ws[..4], ['d', 'g', 'd', 'c'], "{:?}", solver.ws);
+    }
+
+    /// J(z) = d²/2 + d⁴, d = z − ½ (z = u/100), with its exact Hessian 1 + 12·d² (in z),
+    /// logging 'e' for each exact Hessian asked for.
+    struct Quartic;
+    impl BoxProblem for Quartic {
+        type Params = ();
+        type Workspace = Vec<char>;
+        fn dim(&self) -> usize {
+            1
+        }
+        fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
+            lo[0] = -1e4;
+            hi[0] = 1e4;
+        }
+        fn cost(&self, _: &(), u: &[f64], _: &mut Vec<char>) -> f64 {
+            let d = u[0] / 100.0 - 0.5;
+            d * d / 2.0 + d.powi(4)
+        }
+        fn gradient(&self, p: &(), u: &[f64], log: &mut Vec<char>, g: &mut [f64]) -> f64 {
+            let d = u[0] / 100.0 - 0.5;
+            g[0] = (d + 4.0 * d.powi(3)) / 100.0;
+            self.cost(p, u, log)
+        }
+        fn gauss_newton(&self, _: &(), _: &[f64], _: &mut Vec<char>, h: &mut [f64]) {
+            h[0] = 1.0 / 1e4;
+        }
+        fn exact_hessian(&self, _: &(), u: &[f64], log: &mut Vec<char>, h: &mut [f64]) -> bool {
+            log.push('e');
+            let d = u[0] / 100.0 - 0.5;
+            h[0] = (1.0 + 12.0 * d * d) / 1e4;
+            true
+        }
+    }
+
+    /// An exact Hessian is reused once, for the next iteration, when its full Newton step was
+    /// taken and cut the projected gradient at least 4× (docs/nmpc.md §2.2), and never twice
+    /// in a row. From d = −½ Newton's steps cut |∇J| by 3.2×, 4.3×, … (quadratic
+    /// convergence): the first step's Hessian is not reused, the second's is, and from then on
+    /// every other iteration asks for one.
+    #[test]
+    fn an_exact_hessian_is_reused_once_after_a_fast_full_step() {
+        let mut solver = Solver::with_workspace(1, Vec::new());
+        let mut u = [0.0];
+        let rep = solver.solve(&Quartic, &(), &mut u, &options(HessianKind::Exact));
+        assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+        assert!((u[0] - 50.0).abs() < 1e-6, "u = {}", u[0]);
+        let asked = solver.ws.len();
+        assert!(rep.iterations >= 4, "{rep:?}");
         assert!(
-            rep.solve_time_us > 0.0 && rep.solve_time_us <= outer_us,
-            "{} of {outer_us} µs",
-            rep.solve_time_us
+            asked < rep.iterations,
+            "{asked} exact Hessians in {} iterations",
+            rep.iterations
         );
+        assert!(
+            2 * asked >= rep.iterations,
+            "{asked} exact Hessians in {} iterations",
+            rep.iterations
+        );
+        assert!(solver.ws.len() >= 2, "the first two iterations each ask for their own");
+    }
+
+    /// A two-decision problem in z = u/100 given by J(z) and ∇_z J, z₁ ≤ `hi_z1`, with the
+    /// Gauss-Newton "Hessian" H = [[1, 0.9], [0.9, 1]] (z units), whose Newton direction
+    /// −H⁻¹g turns well away from −g.
+    struct Coupled {
+        j: fn([f64; 2]) -> f64,
+        g: fn([f64; 2]) -> [f64; 2],
+        hi_z1: f64,
+    }
+    impl BoxProblem for Coupled {
+        type Params = ();
+        type Workspace = ();
+        fn dim(&self) -> usize {
+            2
+        }
+        fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
+            lo.fill(-1e4);
+            hi.copy_from_slice(&[100.0 * self.hi_z1, 1e4]);
+        }
+        fn cost(&self, _: &(), u: &[f64], _: &mut ()) -> f64 {
+            (self.j)([u[0] / 100.0, u[1] / 100.0])
+        }
+        fn gradient(&self, p: &(), u: &[f64], ws: &mut (), g: &mut [f64]) -> f64 {
+            let gz = (self.g)([u[0] / 100.0, u[1] / 100.0]);
+            g[0] = gz[0] / 100.0;
+            g[1] = gz[1] / 100.0;
+            self.cost(p, u, ws)
+        }
+        fn gauss_newton(&self, _: &(), _: &[f64], _: &mut (), h: &mut [f64]) {
+            h.copy_from_slice(&[1e-4, 0.9e-4, 0.9e-4, 1e-4]);
+        }
+        fn exact_hessian(&self, _: &(), _: &[f64], _: &mut (), _: &mut [f64]) -> bool {
+            false
+        }
+    }
+
+    /// Where no step along the Newton direction passes the Armijo test, projected steepest
+    /// descent stands in (docs/nmpc.md §2.2 step 4). J = (z₁ − 5)² with a wall (J = +∞)
+    /// below z₂ = 1 − 10⁻¹³, from z = (0, 1): g = (−10, 0), and −H⁻¹g = (52.6, −47.4) runs into
+    /// the wall at every one of the 40 backtracks, while −g moves z₁ alone. One iteration
+    /// lowers J and leaves z₂ where it was.
+    #[test]
+    fn steepest_descent_stands_in_where_the_newton_search_fails() {
+        let walled = Coupled {
+            j: |z| {
+                if z[1] < 1.0 - 1e-13 {
+                    f64::INFINITY
+                } else {
+                    (z[0] - 5.0).powi(2)
+                }
+            },
+            g: |z| [2.0 * (z[0] - 5.0), 0.0],
+            hi_z1: 100.0,
+        };
+        let mut solver = Solver::with_workspace(2, ());
+        let mut u = [0.0, 100.0];
+        let opts = SolverOptions {
+            max_iterations: 1,
+            ..options(HessianKind::GaussNewton)
+        };
+        let rep = solver.solve(&walled, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
+        assert!(rep.cost < rep.initial_cost, "{rep:?}");
+        assert!(u[0] > 0.0 && u[0] < 1000.0 && u[1] == 100.0, "u = {u:?}");
+    }
+
+    /// Where the projection makes the arc's linear decrease g·(z(α) − z) non-negative, the
+    /// search halves α until it is a descent again (docs/nmpc.md §2.2 step 4), rather than
+    /// giving the Newton direction up. J = 1000 − z₁ − ½z₂ (g = (−1, −½)) from z = (0.9, 0)
+    /// with z₁ ≤ 1: −H⁻¹g = (2.89, −2.11) is a descent, but z₁ stops at its bound 0.1 away,
+    /// so α = 1, ½, ¼, ⅛ have g·Δz > 0 and α = 1/16 is the first descent: z₂ = −2.11/16.
+    /// (Steepest descent, had the search given up, would have raised z₂.)
+    #[test]
+    fn the_line_search_halves_past_a_projection_that_undoes_the_descent() {
+        let cornered = Coupled {
+            j: |z| 1000.0 - z[0] - 0.5 * z[1],
+            g: |_| [-1.0, -0.5],
+            hi_z1: 1.0,
+        };
+        let mut solver = Solver::with_workspace(2, ());
+        let mut u = [90.0, 0.0];
+        let opts = SolverOptions {
+            max_iterations: 1,
+            ..options(HessianKind::GaussNewton)
+        };
+        let rep = solver.solve(&cornered, &(), &mut u, &opts);
+        assert!(rep.cost < rep.initial_cost, "{rep:?}");
+        let dz2 = -(0.9 - 0.5 * 1.0) / 0.19 / 16.0;
+        assert_eq!(u[0], 100.0, "z₁ ends on its bound: {u:?}");
+        // Within the regularisation μ = 2·10⁻⁹ of H's inverse.
+        assert!((u[1] / 100.0 - dz2).abs() < 1e-6, "z₂ = {} against {dz2}", u[1] / 100.0);
+    }
+
+    /// The solver's `Debug` names it and its size; `dim` is the size it was made for.
+    #[test]
+    fn the_solver_reports_its_size() {
+        let solver: Solver<Parabola> = Solver::with_workspace(3, Vec::new());
+        assert_eq!(solver.dim(), 3);
+        let shown = format!("{solver:?}");
+        assert!(shown.starts_with("Solver") && shown.contains("n: 3"), "{shown}");
     }
 
     /// The regularised Newton direction on the free set (docs/nmpc.md §2.2 step 3): a
     /// singular positive semi-definite H_FF = [[2, 2], [2, 2]] with g = (1, 1) gives
-    /// −(H + μI)⁻¹g ≈ −(¼, ¼), μ = 1e-9·(1 + max diag H_ii); an indefinite one, beyond every μ
-    /// tried, falls back to −g_i/max(H_ii, 1) (with `strict`, the exact Hessian's rule, it
-    /// reports failure instead).
+    /// −(H + μI)⁻¹g ≈ −(¼, ¼), μ = 1e-9·(1 + max diag H_ii), also where max diag H_ii = 0; an
+    /// indefinite one, beyond every μ tried, falls back to −g_i/max(H_ii, 1) (with `strict`,
+    /// the exact Hessian's rule, it reports failure instead).
     #[test]
     fn the_free_set_direction_regularises_a_singular_hessian_and_falls_back_on_an_indefinite_one() {
         let mut s: Solver<Parabola> = Solver::with_workspace(2, Vec::new());
@@ -1010,8 +1265,17 @@ mod tests {
         let mu = 1e-9 * (1.0 + 1e12);
         assert!((s.dir[0] + 1.0 / mu).abs() < 1e-12, "{:?}", s.dir);
         assert!((s.dir[1] + 1.0 / (1e12 + mu)).abs() < 1e-20, "{:?}", s.dir);
+        // A flat coordinate alone: μ = 1e-9·(1 + 0) regularises it (−g/μ), no fallback.
+        s.free = vec![0];
+        s.g.copy_from_slice(&[2.0, 0.0]);
+        s.hess.copy_from_slice(&[0.0, 0.0, 0.0, 0.0]);
+        assert!(s.newton_on_free_set(false));
+        assert!((s.dir[0] + 2.0 / 1e-9).abs() < 1e-6 * 2e9, "{:?}", s.dir);
+        // The fallback divides by each coordinate's own diagonal entry (not an off-diagonal
+        // one, which differs here).
+        s.free = vec![0, 1];
         s.g.copy_from_slice(&[2.0, 3.0]);
-        s.hess.copy_from_slice(&[4.0, 0.0, 0.0, -1e9]);
+        s.hess.copy_from_slice(&[4.0, 2.0, 2.0, -1e9]);
         assert!(!s.newton_on_free_set(true));
         assert!(s.newton_on_free_set(false));
         assert_eq!(s.dir, vec![-0.5, -3.0]);
