@@ -283,10 +283,13 @@ fn main() {
             other => panic!("NMPC_PROFILE_INSTANCE={other}: battery or slip"),
         };
         let (mut ocp, p, warm) = instance(t);
-        let scheme = match std::env::var("NMPC_PROFILE_PREDICTION").as_deref() {
-            Err(_) | Ok("linearly_implicit_euler") => PredictionScheme::LinearlyImplicitEuler,
-            Ok("sdirk2") => PredictionScheme::Sdirk2,
-            Ok(other) => panic!("NMPC_PROFILE_PREDICTION={other}: linearly_implicit_euler or sdirk2"),
+        let schemes = [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2];
+        let scheme = match std::env::var("NMPC_PROFILE_PREDICTION") {
+            Err(_) => PredictionScheme::default(),
+            Ok(v) => *schemes
+                .iter()
+                .find(|s| s.name() == v)
+                .unwrap_or_else(|| panic!("NMPC_PROFILE_PREDICTION={v}: linearly_implicit_euler or sdirk2")),
         };
         ocp.model.integration.scheme = scheme;
         let n = 5000;

@@ -272,10 +272,9 @@ mod tests {
                 if i < n {
                     let mut next = [0.0; NX];
                     for r in 0..NX {
-                        next[r] = (0..NX).map(|k| jac[i][r][k] * x[k]).sum::<f64>()
-                            + (0..NU)
-                                .map(|q| jac[i][r][NX + q] * f64::from(u8::from(a == NU * i + q)))
-                                .sum::<f64>();
+                        // B_i·e_a: B_i's column q where a is stage i's decision q.
+                        let unit = if a / NU == i { jac[i][r][NX + a % NU] } else { 0.0 };
+                        next[r] = (0..NX).map(|k| jac[i][r][k] * x[k]).sum::<f64>() + unit;
                     }
                     x = next;
                 }
