@@ -130,8 +130,9 @@ pub struct SolverOptions {
     pub hessian: HessianKind,
     /// Iteration budget, ≥ 1; reaching it ends the solve with [`SolveStatus::MaxIterations`].
     pub max_iterations: usize,
-    /// Wall-clock budget, µs; running out ends the solve with [`SolveStatus::OutOfTime`].
-    /// Wall-clock budget, µs (∞: none).
+    /// Wall-clock budget of the whole solve, µs (∞: none); running out ends it with
+    /// [`SolveStatus::OutOfTime`]. PANOC is handed what is left of it after the start's cost
+    /// (at least 1 µs).
     pub time_budget_us: f64,
     /// On ‖z − P(z − ∇_z J)‖_∞.
     pub tolerance: f64,
@@ -1232,6 +1233,76 @@ mod tests {
         assert_eq!(u[0], 100.0, "z₁ ends on its bound: {u:?}");
         // Within the regularisation μ = 2·10⁻⁹ of H's inverse.
         assert!((u[1] / 100.0 - dz2).abs() < 1e-6, "z₂ = {} against {dz2}", u[1] / 100.0);
+    }
+
+    /// Rosenbrock's valley in z = u/100, J = (1 − z₁)² + 100·(z₂ − z₁²)², z in ±100, whose
+    /// first cost evaluation sleeps `first_sleep_ms`; the workspace counts the evaluations.
+    struct SlowStartRosenbrock {
+        first_sleep_ms: u64,
+    }
+    impl BoxProblem for SlowStartRosenbrock {
+        type Params = ();
+        type Workspace = usize;
+        fn dim(&self) -> usize {
+            2
+        }
+        fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
+            lo.fill(-1e4);
+            hi.fill(1e4);
+        }
+        fn cost(&self, _: &(), u: &[f64], calls: &mut usize) -> f64 {
+            if *calls == 0 {
+                std::thread::sleep(std::time::Duration::from_millis(self.first_sleep_ms));
+            }
+            *calls += 1;
+            let (z1, z2) = (u[0] / 100.0, u[1] / 100.0);
+            (1.0 - z1).powi(2) + 100.0 * (z2 - z1 * z1).powi(2)
+        }
+        fn gradient(&self, p: &(), u: &[f64], calls: &mut usize, g: &mut [f64]) -> f64 {
+            let j = self.cost(p, u, calls);
+            let (z1, z2) = (u[0] / 100.0, u[1] / 100.0);
+            g[0] = (-2.0 * (1.0 - z1) - 400.0 * z1 * (z2 - z1 * z1)) / 100.0;
+            g[1] = 200.0 * (z2 - z1 * z1) / 100.0;
+            j
+        }
+        fn gauss_newton(&self, _: &(), _: &[f64], _: &mut usize, h: &mut [f64]) {
+            h.copy_from_slice(&[1e-4, 0.0, 0.0, 1e-4]);
+        }
+        fn exact_hessian(&self, _: &(), _: &[f64], _: &mut usize, _: &mut [f64]) -> bool {
+            false
+        }
+    }
+
+    /// PANOC is handed what is left of the time budget after the start's cost, not the
+    /// whole budget: a start that takes 50 ms of a 40 ms budget leaves OpEn 1 µs, so it ends
+    /// `out_of_time` after the one iteration it always makes, where without a budget (and
+    /// with a budget of 10 s, in both cases far beyond the cheap iterations' time) it runs
+    /// for many. The first case holds on any machine, since a sleep only lasts longer.
+    #[test]
+    fn panoc_is_handed_what_is_left_of_the_time_budget() {
+        let solve = |first_sleep_ms: u64, time_budget_us: f64| {
+            let mut solver = Solver::with_workspace(2, 0usize);
+            let mut u = [-120.0, 100.0];
+            let opts = SolverOptions {
+                kind: SolverKind::Panoc,
+                time_budget_us,
+                ..options(HessianKind::Auto)
+            };
+            let rep = solver.solve(&SlowStartRosenbrock { first_sleep_ms }, &(), &mut u, &opts);
+            assert_eq!(rep.evaluations, solver.ws, "{rep:?}");
+            rep
+        };
+        for budget_us in [f64::INFINITY, 1e7] {
+            let free = solve(0, budget_us);
+            assert!(
+                free.iterations > 5 && free.status != SolveStatus::OutOfTime,
+                "budget {budget_us} µs: {free:?}"
+            );
+        }
+        let starved = solve(50, 4e4);
+        assert_eq!(starved.status, SolveStatus::OutOfTime, "{starved:?}");
+        assert_eq!(starved.iterations, 1, "{starved:?}");
+        assert!(starved.solve_time_us >= 5e4, "{starved:?}");
     }
 
     /// The solver's `Debug` names it and its size; `dim` is the size it was made for.
