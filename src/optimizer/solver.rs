@@ -710,10 +710,13 @@ mod tests {
     /// and the Newton steps zig-zag about the optimum at a cost that is the same double. With
     /// p = 4 (c = 1e-8: 1000 + (z − ½)⁴) and no error, Newton closes a third of the distance
     /// per iteration: slow, but every step lowers J by far more than its rounding.
+    /// `drift` lowers J by that much per gradient evaluation (a floor that creeps down by
+    /// rounding-sized steps).
     struct Floor {
         power: i32,
         coefficient: f64,
         noise: f64,
+        drift: f64,
     }
     impl BoxProblem for Floor {
         type Params = ();
@@ -726,8 +729,8 @@ mod tests {
             lo[0] = -1e4;
             hi[0] = 1e4;
         }
-        fn cost(&self, _: &(), u: &[f64], _: &mut u64) -> f64 {
-            1000.0 + self.coefficient * (u[0] - 50.0).powi(self.power)
+        fn cost(&self, _: &(), u: &[f64], calls: &mut u64) -> f64 {
+            1000.0 + self.coefficient * (u[0] - 50.0).powi(self.power) - self.drift * *calls as f64
         }
         fn gradient(&self, p: &(), u: &[f64], calls: &mut u64, g: &mut [f64]) -> f64 {
             *calls += 1;
@@ -762,6 +765,7 @@ mod tests {
             power: 2,
             coefficient: 1e-4,
             noise: 3e-8,
+            drift: 0.0,
         };
         let mut solver = Solver::with_workspace(1, 0u64);
         let mut u = [0.0];
@@ -779,6 +783,7 @@ mod tests {
             power: 4,
             coefficient: 1e-8,
             noise: 0.0,
+            drift: 0.0,
         };
         let mut solver = Solver::with_workspace(1, 0u64);
         let mut u = [0.0];
@@ -793,6 +798,15 @@ mod tests {
         let mut u = [0.0];
         let rep = solver.solve(&coarse, &(), &mut u, &opts);
         assert!(!rep.status.is_success(), "{rep:?}");
+
+        // The floor is relative to |J|: a floor that creeps down by 10⁻¹² per step (nine of
+        // J = 1000's ulps of 1.1·10⁻¹³, under 10⁻¹⁴·|J| = 10⁻¹¹) still stalls.
+        let creeping = Floor { drift: 1e-12, ..noisy };
+        let mut solver = Solver::with_workspace(1, 0u64);
+        let mut u = [0.0];
+        let rep = solver.solve(&creeping, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::Stalled, "{rep:?}");
+        assert!(rep.iterations <= 4, "{rep:?}");
     }
 
     /// The outcome rule of docs/nmpc.md §3 step 4, case by case.
@@ -844,11 +858,13 @@ mod tests {
     /// make the cost or the gradient non-finite; each cost evaluation sleeps `sleep_us`. The
     /// workspace logs what is asked for, in order: 'c' a cost, 'd' a gradient (with its
     /// cost), 'g' a Gauss-Newton Hessian, 'e' an exact one.
+    /// J = +∞ above u = `wall_above_nm`.
     struct Parabola {
         gn_factor: f64,
         nan_cost: bool,
         nan_gradient: bool,
         sleep_us: u64,
+        wall_above_nm: f64,
     }
     impl Parabola {
         const GOOD: Parabola = Parabola {
@@ -856,6 +872,7 @@ mod tests {
             nan_cost: false,
             nan_gradient: false,
             sleep_us: 0,
+            wall_above_nm: f64::INFINITY,
         };
         fn j(&self, u: &[f64]) -> f64 {
             if self.sleep_us > 0 {
@@ -863,6 +880,9 @@ mod tests {
             }
             if self.nan_cost {
                 return f64::NAN;
+            }
+            if u[0] > self.wall_above_nm {
+                return f64::INFINITY;
             }
             1000.0 + (u[0] / 100.0 - 0.5).powi(2)
         }
@@ -1061,6 +1081,72 @@ mod tests {
                 );
             }
         }
+        // A wall just past the start fails both searches, Newton's and steepest descent's:
+        // the count includes the start's data restored after them.
+        let walled = Parabola {
+            wall_above_nm: 0.0,
+            ..Parabola::GOOD
+        };
+        let mut solver = Solver::with_workspace(1, Vec::new());
+        let mut u = [0.0];
+        let rep = solver.solve(&walled, &(), &mut u, &options(HessianKind::Auto));
+        let calls = solver.ws.iter().filter(|c| matches!(c, 'c' | 'd')).count();
+        assert_eq!(rep.status, SolveStatus::LineSearchFailed, "{rep:?}");
+        assert_eq!((rep.evaluations, u[0]), (calls, 0.0), "{rep:?}");
+    }
+
+    /// J = (z₁ − ½)² + (z₂ + 1)² on z₂ ≥ 0 (z = u/100), whose exact Hessian diag(−1, 2) is
+    /// indefinite on the free set {z₁}: the solver falls back to Gauss-Newton's diag(2, 2)
+    /// (docs/nmpc.md §2.2 step 3) and recomputes the ε-active z₂'s step from it. The log
+    /// records the Hessians asked for, 'e' exact and 'g' Gauss-Newton.
+    struct IndefiniteExact;
+    impl BoxProblem for IndefiniteExact {
+        type Params = ();
+        type Workspace = Vec<char>;
+        fn dim(&self) -> usize {
+            2
+        }
+        fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
+            lo.copy_from_slice(&[-1e4, 0.0]);
+            hi.fill(1e4);
+        }
+        fn cost(&self, _: &(), u: &[f64], _: &mut Vec<char>) -> f64 {
+            (u[0] / 100.0 - 0.5).powi(2) + (u[1] / 100.0 + 1.0).powi(2)
+        }
+        fn gradient(&self, p: &(), u: &[f64], log: &mut Vec<char>, g: &mut [f64]) -> f64 {
+            g[0] = 2.0 * (u[0] / 100.0 - 0.5) / 100.0;
+            g[1] = 2.0 * (u[1] / 100.0 + 1.0) / 100.0;
+            self.cost(p, u, log)
+        }
+        fn gauss_newton(&self, _: &(), _: &[f64], log: &mut Vec<char>, h: &mut [f64]) {
+            log.push('g');
+            h.copy_from_slice(&[2e-4, 0.0, 0.0, 2e-4]);
+        }
+        fn exact_hessian(&self, _: &(), _: &[f64], log: &mut Vec<char>, h: &mut [f64]) -> bool {
+            log.push('e');
+            h.copy_from_slice(&[-1e-4, 0.0, 0.0, 2e-4]);
+            true
+        }
+    }
+
+    /// An exact Hessian that is indefinite on the free set gives way to Gauss-Newton, scaled
+    /// to z units like the first: its Newton step lands on z₁ = ½ in one iteration (to the
+    /// regularisation's 10⁻⁹), with z₂
+    /// held on its bound, and the solve ends converged there.
+    #[test]
+    fn an_indefinite_exact_hessian_gives_way_to_gauss_newton_in_the_same_iteration() {
+        let mut solver = Solver::with_workspace(2, Vec::new());
+        let mut u = [0.0, 0.0];
+        // A tolerance above the step's error from the regularisation μ = 3·10⁻⁹ (§2.2 step 3).
+        let opts = SolverOptions {
+            tolerance: 1e-6,
+            ..options(HessianKind::Exact)
+        };
+        let rep = solver.solve(&IndefiniteExact, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+        assert_eq!(rep.iterations, 1, "{rep:?}");
+        assert_eq!(hessians(&solver.ws), "eg", "{rep:?}");
+        assert!((u[0] - 50.0).abs() < 1e-6 && u[1] == 0.0, "{u:?}");
     }
 
     /// The Armijo search backtracks by halving (docs/nmpc.md §2.2 step 4): a Gauss-Newton
@@ -1312,6 +1398,7 @@ mod tests {
         assert_eq!(solver.dim(), 3);
         let shown = format!("{solver:?}");
         assert!(shown.starts_with("Solver") && shown.contains("n: 3"), "{shown}");
+        assert_eq!(Solver::new(4).horizon(), 4);
     }
 
     /// The regularised Newton direction on the free set (docs/nmpc.md §2.2 step 3): a
