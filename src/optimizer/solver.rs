@@ -1206,7 +1206,8 @@ mod tests {
     /// taken and cut the projected gradient at least 4× (docs/nmpc.md §2.2), and never twice
     /// in a row. From d = −½ Newton's steps cut |∇J| by 3.2×, 4.3×, … (quadratic
     /// convergence): the first step's Hessian is not reused, the second's is, and from then on
-    /// every other iteration asks for one.
+    /// every other iteration asks for one. Stopped after 2, 3 and 4 iterations, a solve has
+    /// asked for 2, 2 and 3.
     #[test]
     fn an_exact_hessian_is_reused_once_after_a_fast_full_step() {
         let mut solver = Solver::with_workspace(1, Vec::new());
@@ -1227,6 +1228,17 @@ mod tests {
             rep.iterations
         );
         assert!(solver.ws.len() >= 2, "the first two iterations each ask for their own");
+        for (max_iterations, asked) in [(2, 2), (3, 2), (4, 3)] {
+            let mut solver = Solver::with_workspace(1, Vec::new());
+            let mut u = [0.0];
+            let opts = SolverOptions {
+                max_iterations,
+                ..options(HessianKind::Exact)
+            };
+            let rep = solver.solve(&Quartic, &(), &mut u, &opts);
+            assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
+            assert_eq!(solver.ws.len(), asked, "{max_iterations} iterations: {:?}", solver.ws);
+        }
     }
 
     /// A two-decision problem in z = u/100 given by J(z) and ∇_z J, z₁ ≤ `hi_z1`, with the
@@ -1359,36 +1371,64 @@ mod tests {
         }
     }
 
-    /// PANOC is handed what is left of the time budget after the start's cost, not the
-    /// whole budget: a start that takes 50 ms of a 40 ms budget leaves OpEn 1 µs, so it ends
-    /// `out_of_time` after the one iteration it always makes, where without a budget (and
-    /// with a budget of 10 s, in both cases far beyond the cheap iterations' time) it runs
-    /// for many. The first case holds on any machine, since a sleep only lasts longer.
+    /// The time budget is the whole solve's, counted from its start, for both solvers; PANOC
+    /// is handed what is left of it after the start's cost. A start that takes 50 ms of a
+    /// 40 ms budget ends `out_of_time`: projected Newton before its first iteration, PANOC
+    /// after the one iteration OpEn always makes (it gets 1 µs). Without the sleep, and both
+    /// without a budget and with 0.5 s (far beyond the cheap iterations' time), both run for
+    /// many iterations. The starved case holds on any machine, since a sleep only lasts
+    /// longer.
     #[test]
-    fn panoc_is_handed_what_is_left_of_the_time_budget() {
-        let solve = |first_sleep_ms: u64, time_budget_us: f64| {
+    fn the_time_budget_counts_from_the_solves_start_for_both_solvers() {
+        let solve = |kind: SolverKind, first_sleep_ms: u64, time_budget_us: f64| {
             let mut solver = Solver::with_workspace(2, 0usize);
             let mut u = [-120.0, 100.0];
             let opts = SolverOptions {
-                kind: SolverKind::Panoc,
+                kind,
                 time_budget_us,
-                ..options(HessianKind::Auto)
+                ..options(HessianKind::GaussNewton)
             };
             let rep = solver.solve(&SlowStartRosenbrock { first_sleep_ms }, &(), &mut u, &opts);
-            assert_eq!(rep.evaluations, solver.ws, "{rep:?}");
+            assert_eq!(rep.evaluations, solver.ws, "{kind:?}: {rep:?}");
             rep
         };
-        for budget_us in [f64::INFINITY, 1e7] {
-            let free = solve(0, budget_us);
-            assert!(
-                free.iterations > 5 && free.status != SolveStatus::OutOfTime,
-                "budget {budget_us} µs: {free:?}"
-            );
+        for (kind, starved_iterations) in [(SolverKind::ProjectedNewton, 0), (SolverKind::Panoc, 1)] {
+            for budget_us in [f64::INFINITY, 5e5] {
+                let free = solve(kind, 0, budget_us);
+                assert!(
+                    free.iterations > 5 && free.status != SolveStatus::OutOfTime,
+                    "{kind:?}, budget {budget_us} µs: {free:?}"
+                );
+            }
+            let starved = solve(kind, 50, 4e4);
+            assert_eq!(starved.status, SolveStatus::OutOfTime, "{kind:?}: {starved:?}");
+            assert_eq!(starved.iterations, starved_iterations, "{kind:?}: {starved:?}");
+            assert!(starved.solve_time_us >= 5e4, "{kind:?}: {starved:?}");
         }
-        let starved = solve(50, 4e4);
-        assert_eq!(starved.status, SolveStatus::OutOfTime, "{starved:?}");
-        assert_eq!(starved.iterations, 1, "{starved:?}");
-        assert!(starved.solve_time_us >= 5e4, "{starved:?}");
+    }
+
+    /// The free part of the Newton step is capped at the box's width along its own direction
+    /// (docs/nmpc.md §2.2 step 3), before the projection: from z = 0 on z₁ ≤ 1, |z₂| ≤ 100
+    /// (width 200), a linear J whose Newton direction is (3000, 300) steps by (200, 20), which
+    /// projects to (1, 20); uncapped, or scaled by the width itself, it would project to
+    /// (1, 100).
+    #[test]
+    fn the_free_step_is_capped_at_the_box_width_along_its_direction() {
+        let linear = Coupled {
+            j: |z| -3270.0 * z[0] - 3000.0 * z[1],
+            g: |_| [-3270.0, -3000.0],
+            hi_z1: 1.0,
+        };
+        let mut solver = Solver::with_workspace(2, ());
+        let mut u = [0.0, 0.0];
+        let opts = SolverOptions {
+            max_iterations: 1,
+            ..options(HessianKind::GaussNewton)
+        };
+        let rep = solver.solve(&linear, &(), &mut u, &opts);
+        assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
+        assert_eq!(u[0], 100.0, "{u:?}");
+        assert!((u[1] - 2000.0).abs() < 1e-3, "{u:?}");
     }
 
     /// The solver's `Debug` names it and its size; `dim` is the size it was made for.
