@@ -1171,7 +1171,10 @@ mod tests {
 
     /// J(z) = d²/2 + d⁴, d = z − ½ (z = u/100), with its exact Hessian 1 + 12·d² (in z),
     /// logging 'e' for each exact Hessian asked for.
-    struct Quartic;
+    struct Quartic {
+        /// J's scale (the Newton steps do not depend on it; the projected gradient does).
+        scale: f64,
+    }
     impl BoxProblem for Quartic {
         type Params = ();
         type Workspace = Vec<char>;
@@ -1184,20 +1187,20 @@ mod tests {
         }
         fn cost(&self, _: &(), u: &[f64], _: &mut Vec<char>) -> f64 {
             let d = u[0] / 100.0 - 0.5;
-            d * d / 2.0 + d.powi(4)
+            self.scale * (d * d / 2.0 + d.powi(4))
         }
         fn gradient(&self, p: &(), u: &[f64], log: &mut Vec<char>, g: &mut [f64]) -> f64 {
             let d = u[0] / 100.0 - 0.5;
-            g[0] = (d + 4.0 * d.powi(3)) / 100.0;
+            g[0] = self.scale * (d + 4.0 * d.powi(3)) / 100.0;
             self.cost(p, u, log)
         }
         fn gauss_newton(&self, _: &(), _: &[f64], _: &mut Vec<char>, h: &mut [f64]) {
-            h[0] = 1.0 / 1e4;
+            h[0] = self.scale / 1e4;
         }
         fn exact_hessian(&self, _: &(), u: &[f64], log: &mut Vec<char>, h: &mut [f64]) -> bool {
             log.push('e');
             let d = u[0] / 100.0 - 0.5;
-            h[0] = (1.0 + 12.0 * d * d) / 1e4;
+            h[0] = self.scale * (1.0 + 12.0 * d * d) / 1e4;
             true
         }
     }
@@ -1207,12 +1210,13 @@ mod tests {
     /// in a row. From d = −½ Newton's steps cut |∇J| by 3.2×, 4.3×, … (quadratic
     /// convergence): the first step's Hessian is not reused, the second's is, and from then on
     /// every other iteration asks for one. Stopped after 2, 3 and 4 iterations, a solve has
-    /// asked for 2, 2 and 3.
+    /// asked for 2, 2 and 3, also with J a tenth as large (a projected gradient below 1, where
+    /// a rule on pg alone rather than on its ratio would differ).
     #[test]
     fn an_exact_hessian_is_reused_once_after_a_fast_full_step() {
         let mut solver = Solver::with_workspace(1, Vec::new());
         let mut u = [0.0];
-        let rep = solver.solve(&Quartic, &(), &mut u, &options(HessianKind::Exact));
+        let rep = solver.solve(&Quartic { scale: 1.0 }, &(), &mut u, &options(HessianKind::Exact));
         assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
         assert!((u[0] - 50.0).abs() < 1e-6, "u = {}", u[0]);
         let asked = solver.ws.len();
@@ -1228,16 +1232,23 @@ mod tests {
             rep.iterations
         );
         assert!(solver.ws.len() >= 2, "the first two iterations each ask for their own");
-        for (max_iterations, asked) in [(2, 2), (3, 2), (4, 3)] {
-            let mut solver = Solver::with_workspace(1, Vec::new());
-            let mut u = [0.0];
-            let opts = SolverOptions {
-                max_iterations,
-                ..options(HessianKind::Exact)
-            };
-            let rep = solver.solve(&Quartic, &(), &mut u, &opts);
-            assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
-            assert_eq!(solver.ws.len(), asked, "{max_iterations} iterations: {:?}", solver.ws);
+        for scale in [1.0, 0.1] {
+            for (max_iterations, asked) in [(2, 2), (3, 2), (4, 3)] {
+                let mut solver = Solver::with_workspace(1, Vec::new());
+                let mut u = [0.0];
+                let opts = SolverOptions {
+                    max_iterations,
+                    ..options(HessianKind::Exact)
+                };
+                let rep = solver.solve(&Quartic { scale }, &(), &mut u, &opts);
+                assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
+                assert_eq!(
+                    solver.ws.len(),
+                    asked,
+                    "J × {scale}, {max_iterations} iterations: {:?}",
+                    solver.ws
+                );
+            }
         }
     }
 
@@ -1279,8 +1290,10 @@ mod tests {
     /// Where no step along the Newton direction passes the Armijo test, projected steepest
     /// descent stands in (docs/nmpc.md §2.2 step 4). J = (z₁ − 5)² with a wall (J = +∞)
     /// below z₂ = 1 − 10⁻¹³, from z = (0, 1): g = (−10, 0), and −H⁻¹g = (52.6, −47.4) runs into
-    /// the wall at every one of the 40 backtracks, while −g moves z₁ alone. One iteration
-    /// lowers J and leaves z₂ where it was.
+    /// the wall at every one of the 40 backtracks, while −g moves z₁ alone. Its first trial
+    /// is the box's width (200) along −g/max|g|, z₁ = 200, halved to 100, 50, 25, 12.5 (each
+    /// above J(0) = 25) and 6.25, which passes: one iteration lowers J, ends at z₁ = 6.25
+    /// and leaves z₂ where it was.
     #[test]
     fn steepest_descent_stands_in_where_the_newton_search_fails() {
         let walled = Coupled {
@@ -1303,7 +1316,7 @@ mod tests {
         let rep = solver.solve(&walled, &(), &mut u, &opts);
         assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
         assert!(rep.cost < rep.initial_cost, "{rep:?}");
-        assert!(u[0] > 0.0 && u[0] < 1000.0 && u[1] == 100.0, "u = {u:?}");
+        assert_eq!(u, [625.0, 100.0]);
     }
 
     /// Where the projection makes the arc's linear decrease g·(z(α) − z) non-negative, the
