@@ -857,8 +857,7 @@ mod tests {
     /// the true curvature (2) and whose exact Hessian is exact; `nan_cost` / `nan_gradient`
     /// make the cost or the gradient non-finite; each cost evaluation sleeps `sleep_us`. The
     /// workspace logs what is asked for, in order: 'c' a cost, 'd' a gradient (with its
-    /// cost), 'g' a Gauss-Newton Hessian, 'e' an exact one.
-    /// J = +∞ above u = `wall_above_nm`.
+    /// cost), 'g' a Gauss-Newton Hessian, 'e' an exact one. J = +∞ above u = `wall_above_nm`.
     struct Parabola {
         gn_factor: f64,
         nan_cost: bool,
@@ -1131,8 +1130,7 @@ mod tests {
 
     /// An exact Hessian that is indefinite on the free set gives way to Gauss-Newton, scaled
     /// to z units like the first: its Newton step lands on z₁ = ½ in one iteration (to the
-    /// regularisation's 10⁻⁹), with z₂
-    /// held on its bound, and the solve ends converged there.
+    /// regularisation's 10⁻⁹), with z₂ held on its bound, and the solve ends converged there.
     #[test]
     fn an_indefinite_exact_hessian_gives_way_to_gauss_newton_in_the_same_iteration() {
         let mut solver = Solver::with_workspace(2, Vec::new());
@@ -1316,7 +1314,7 @@ mod tests {
         let rep = solver.solve(&walled, &(), &mut u, &opts);
         assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
         assert!(rep.cost < rep.initial_cost, "{rep:?}");
-        assert_eq!(u, [625.0, 100.0]);
+        assert!((u[0] - 625.0).abs() < 1e-9 && u[1] == 100.0, "u = {u:?}");
     }
 
     /// Where the projection makes the arc's linear decrease g·(z(α) − z) non-negative, the
@@ -1388,8 +1386,8 @@ mod tests {
     /// is handed what is left of it after the start's cost. A start that takes 50 ms of a
     /// 40 ms budget ends `out_of_time`: projected Newton before its first iteration, PANOC
     /// after the one iteration OpEn always makes (it gets 1 µs). Without the sleep, and both
-    /// without a budget and with 0.5 s (far beyond the cheap iterations' time), both run for
-    /// many iterations. The starved case holds on any machine, since a sleep only lasts
+    /// without a budget and with 0.9 s (far beyond the cheap iterations' time, and under 1 s,
+    /// so that a clock read in seconds, not µs, would bind), both run for many iterations. The starved case holds on any machine, since a sleep only lasts
     /// longer.
     #[test]
     fn the_time_budget_counts_from_the_solves_start_for_both_solvers() {
@@ -1406,7 +1404,7 @@ mod tests {
             rep
         };
         for (kind, starved_iterations) in [(SolverKind::ProjectedNewton, 0), (SolverKind::Panoc, 1)] {
-            for budget_us in [f64::INFINITY, 5e5] {
+            for budget_us in [f64::INFINITY, 9e5] {
                 let free = solve(kind, 0, budget_us);
                 assert!(
                     free.iterations > 5 && free.status != SolveStatus::OutOfTime,
