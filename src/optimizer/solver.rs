@@ -1285,6 +1285,17 @@ mod tests {
         }
     }
 
+    /// One Gauss-Newton iteration of `problem` from `u` (N·m): its report and where it ends.
+    fn one_gauss_newton_iteration(problem: &Coupled, mut u: [f64; 2]) -> (SolveReport, [f64; 2]) {
+        let mut solver = Solver::with_workspace(2, ());
+        let opts = SolverOptions {
+            max_iterations: 1,
+            ..options(HessianKind::GaussNewton)
+        };
+        let rep = solver.solve(problem, &(), &mut u, &opts);
+        (rep, u)
+    }
+
     /// Where no step along the Newton direction passes the Armijo test, projected steepest
     /// descent stands in (docs/nmpc.md §2.2 step 4). J = (z₁ − 5)² with a wall (J = +∞)
     /// below z₂ = 1 − 10⁻¹³, from z = (0, 1): g = (−10, 0), and −H⁻¹g = (52.6, −47.4) runs into
@@ -1305,13 +1316,7 @@ mod tests {
             g: |z| [2.0 * (z[0] - 5.0), 0.0],
             hi_z1: 100.0,
         };
-        let mut solver = Solver::with_workspace(2, ());
-        let mut u = [0.0, 100.0];
-        let opts = SolverOptions {
-            max_iterations: 1,
-            ..options(HessianKind::GaussNewton)
-        };
-        let rep = solver.solve(&walled, &(), &mut u, &opts);
+        let (rep, u) = one_gauss_newton_iteration(&walled, [0.0, 100.0]);
         assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
         assert!(rep.cost < rep.initial_cost, "{rep:?}");
         assert!((u[0] - 625.0).abs() < 1e-9 && u[1] == 100.0, "u = {u:?}");
@@ -1330,13 +1335,7 @@ mod tests {
             g: |_| [-1.0, -0.5],
             hi_z1: 1.0,
         };
-        let mut solver = Solver::with_workspace(2, ());
-        let mut u = [90.0, 0.0];
-        let opts = SolverOptions {
-            max_iterations: 1,
-            ..options(HessianKind::GaussNewton)
-        };
-        let rep = solver.solve(&cornered, &(), &mut u, &opts);
+        let (rep, u) = one_gauss_newton_iteration(&cornered, [90.0, 0.0]);
         assert!(rep.cost < rep.initial_cost, "{rep:?}");
         let dz2 = -(0.9 - 0.5 * 1.0) / 0.19 / 16.0;
         assert_eq!(u[0], 100.0, "z₁ ends on its bound: {u:?}");
@@ -1430,13 +1429,7 @@ mod tests {
             g: |_| [-3270.0, -3000.0],
             hi_z1: 1.0,
         };
-        let mut solver = Solver::with_workspace(2, ());
-        let mut u = [0.0, 0.0];
-        let opts = SolverOptions {
-            max_iterations: 1,
-            ..options(HessianKind::GaussNewton)
-        };
-        let rep = solver.solve(&linear, &(), &mut u, &opts);
+        let (rep, u) = one_gauss_newton_iteration(&linear, [0.0, 0.0]);
         assert_eq!(rep.status, SolveStatus::MaxIterations, "{rep:?}");
         assert_eq!(u[0], 100.0, "{u:?}");
         assert!((u[1] - 2000.0).abs() < 1e-3, "{u:?}");
