@@ -719,6 +719,111 @@ mod tests {
         assert_eq!(h(1.0), 2e-8);
     }
 
+    /// The rollout integrates every stage with the substeps of the measured speed v₀ = x₀[0],
+    /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) (docs/nmpc.md §1.2), held over the horizon: with
+    /// `sdirk2` M_max = 10 at 2 m/s and 2 at 12.5 m/s, where fewer substeps give other states;
+    /// the one-step scheme takes 1 at any speed. Its states are the model's stages with that
+    /// M, to the bit. The workspace holds the horizon it was made for, at least 1.
+    #[test]
+    fn the_rollout_takes_the_substeps_of_the_measured_speed() {
+        use PredictionScheme::{LinearlyImplicitEuler, Sdirk2};
+        for (scheme, v, m) in [(Sdirk2, 2.0, 10), (Sdirk2, 12.5, 2), (LinearlyImplicitEuler, 2.0, 1)] {
+            let o = ocp(3, scheme);
+            let p = params(v);
+            assert_eq!(o.substeps(&p), m, "{scheme:?} at {v} m/s");
+            let u = [-30.0, -50.0, -70.0];
+            let mut ws = Workspace::new(3);
+            o.rollout(&p, &u, &mut ws);
+            let mut x = p.x0;
+            for (i, &ui) in u.iter().enumerate() {
+                x = o.model.stage(x, ui, p.demand_nm, o.dt_s, m);
+                assert_eq!(ws.x[i + 1], x, "{scheme:?} at {v} m/s, stage {i}");
+            }
+            if m > 1 {
+                let one = o.model.stage(p.x0, u[0], p.demand_nm, o.dt_s, 1);
+                assert_ne!(one, ws.x[1], "{scheme:?} at {v} m/s: M does not matter here");
+            }
+        }
+        assert_eq!(Workspace::new(7).capacity(), 7);
+        assert_eq!(Workspace::new(0).capacity(), 1);
+    }
+
+    /// J three ways: the line search's `cost`, the value `gradient` returns and the report's
+    /// `terms` (three separate passes over the horizon) agree, and each of `terms`' parts is its
+    /// sum over the rollout's slips and powers (docs/nmpc.md §1.3), sp(x) = ½(x + √(x² + τ²)):
+    /// on an instance where every term is active (a slip limit of 0.01 the front is beyond, a
+    /// charge limit of 20 A the regeneration is beyond) and on one where neither limit binds,
+    /// with both schemes.
+    #[test]
+    fn the_cost_the_gradient_and_the_terms_agree_and_the_terms_are_their_sums() {
+        use PredictionScheme::{LinearlyImplicitEuler, Sdirk2};
+        let u = [-180.0, -120.0, -150.0, -60.0];
+        for scheme in [LinearlyImplicitEuler, Sdirk2] {
+            let o = ocp(4, scheme);
+            for (slip_limit, charge_limit_a, binding) in [(0.01, 20.0, true), (0.5, 1000.0, false)] {
+                let p = OcpParams {
+                    slip_limit,
+                    charge_limit_a,
+                    ..params(12.0)
+                };
+                let mut ws = Workspace::new(4);
+                let mut g = [0.0; 4];
+                let j_cost = o.cost(&p, &u, &mut ws);
+                let j_grad = o.gradient(&p, &u, &mut ws, &mut g);
+                let t = o.terms(&p, &u, &mut ws);
+                let tol = 1e-12 * t.total.abs().max(1.0);
+                let case = format!("{scheme:?}, s_max {slip_limit}, I_max {charge_limit_a} A");
+                assert!(
+                    (j_cost - t.total).abs() < tol && (j_grad - t.total).abs() < tol,
+                    "{case}: {j_cost} {j_grad} {t:?}"
+                );
+
+                let (c, w) = (&o.cost, &o.cost.weights);
+                let sp = |x: f64| 0.5 * (x + (x * x + c.penalty_smoothing * c.penalty_smoothing).sqrt());
+                let i_ref = charge_limit_a.max(CURRENT_REF_FLOOR_A);
+                let rho_i = c.current_penalty * w.w_p * p.ocv_v * i_ref;
+                let (mut tv, mut prev) = (0.0, p.prev_torque_nm);
+                for &ui in &u {
+                    let d: f64 = ui - prev;
+                    tv += w.w_u * ((d * d + c.smoothing_nm * c.smoothing_nm).sqrt() - c.smoothing_nm);
+                    prev = ui;
+                }
+                let current = |i: usize| ws.preg[i] / p.ocv_v;
+                let violation = |i: usize| -slip_limit - ws.slip[i];
+                let expected = [
+                    (tv, t.torque_variation),
+                    ((1..=4).map(|i| w.w_s * ws.slip[i].powi(2)).sum(), t.slip),
+                    (-w.w_p * ws.preg.iter().take(4).sum::<f64>(), t.regen_power),
+                    (
+                        (1..=4)
+                            .map(|i| c.slip_penalty * sp(violation(i) / slip_limit).powi(2))
+                            .sum(),
+                        t.slip_penalty,
+                    ),
+                    (
+                        (0..4)
+                            .map(|i| rho_i * sp((current(i) - charge_limit_a) / i_ref).powi(2))
+                            .sum(),
+                        t.current_penalty,
+                    ),
+                    ((1..=4).map(violation).fold(0.0, f64::max), t.max_slip_violation),
+                    (
+                        (0..4).map(|i| current(i) - charge_limit_a).fold(0.0, f64::max),
+                        t.max_current_violation_a,
+                    ),
+                ];
+                for (k, (want, got)) in expected.iter().enumerate() {
+                    assert!(
+                        (want - got).abs() <= 1e-12 * want.abs().max(1e-3),
+                        "{case}, part {k}: {got} against {want}"
+                    );
+                }
+                assert_eq!(t.max_slip_violation > 0.0, binding, "{case}: {t:?}");
+                assert_eq!(t.max_current_violation_a > 0.0, binding, "{case}: {t:?}");
+            }
+        }
+    }
+
     /// S_i = ∂x_i/∂u (docs/nmpc.md §2.1) against central differences of the rollout's states,
     /// and causal: exactly zero for u_j with j ≥ i. The workspace first serves a longer
     /// horizon, whose layout leaves non-zeros where the shorter one keeps its zeros.
