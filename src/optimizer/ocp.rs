@@ -824,6 +824,78 @@ mod tests {
         }
     }
 
+    /// The Gauss-Newton Hessian (docs/nmpc.md §2.2) against its definition, built without the
+    /// sensitivities: φ''(q)·∇q∇qᵀ for the slip of stages 1..N and P_reg of stages 0..N−1,
+    /// with ∇q by central differences of [`Ocp::rollout`] and φ'' by central differences of
+    /// the slope the gradient uses; the convex part of dℓ_P/dP·∂²P_reg/∂u_i² at the stage's
+    /// own ω₁; the |ΔT| terms by second differences of their sum. On three instances, each
+    /// with a different term setting the scale (the slip limit binding; the charge limit
+    /// binding; neither, with sub-N·m torque steps where the |ΔT| term's curvature is large),
+    /// with both schemes.
+    #[test]
+    fn gauss_newton_is_its_definition() {
+        use crate::optimizer::test_support::{
+            add_outer_dense, add_second_differences, assert_entries_close, rollout_differences, slope_derivative,
+        };
+        let n = 4;
+        let steps = [-180.0, -120.0, -150.0, -60.0];
+        let fine = [-60.0, -60.4, -59.7, -60.2];
+        let cases = [
+            ("slip limit", 0.01, 1000.0, steps),
+            ("charge limit", 0.5, 20.0, steps),
+            ("neither", 0.5, 1000.0, fine),
+        ];
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            let o = ocp(n, scheme);
+            for (name, slip_limit, charge_limit_a, u) in cases {
+                let name = format!("{scheme:?}, {name}");
+                let p = OcpParams {
+                    slip_limit,
+                    charge_limit_a,
+                    ..params(12.0)
+                };
+                let mut ws = Workspace::new(n);
+                o.gradient(&p, &u, &mut ws, &mut [0.0; 4]);
+                let mut gn = vec![f64::NAN; n * n];
+                o.gauss_newton(&p, &u, &mut ws, &mut gn);
+
+                let sweep = |u: &[f64]| {
+                    let mut ws = Workspace::new(n);
+                    o.rollout(&p, u, &mut ws);
+                    ws
+                };
+                let at = sweep(&u);
+                let dq = rollout_differences(&u, 1e-3, |u| {
+                    let ws = sweep(u);
+                    vec![ws.slip, ws.preg]
+                });
+                let mut reference = vec![0.0; n * n];
+                for i in 0..n {
+                    let s = at.slip[i + 1];
+                    let w = slope_derivative(&|s| o.slip_cost(&p, s).1, s, 1e-7);
+                    add_outer_dense(&mut reference, &dq[0][i + 1], w);
+                    let pr = at.preg[i];
+                    let w = slope_derivative(&|q| o.power_cost(&p, q).1, pr, 1e-6 * (1.0 + pr.abs()));
+                    add_outer_dense(&mut reference, &dq[1][i], w);
+                    let w1 = Ocp::output(&p, i, at.x[i])[1];
+                    let dp_du = |t: f64| o.model.regen_power(D4::var(t, 3), D4::cst(w1)).d[3];
+                    let puu = slope_derivative(&dp_du, u[i], 1e-3 * (1.0 + u[i].abs()));
+                    reference[i * n + i] += (o.power_cost(&p, pr).1 * puu).max(0.0);
+                }
+                add_second_differences(&mut reference, &u, 1e-2, |u| {
+                    let mut prev = p.prev_torque_nm;
+                    let mut j = 0.0;
+                    for &ui in u {
+                        j += o.cost.weights.w_u * o.smooth_abs(ui - prev).0;
+                        prev = ui;
+                    }
+                    j
+                });
+                assert_entries_close(&name, &gn, &reference, 1e-4);
+            }
+        }
+    }
+
     /// S_i = ∂x_i/∂u (docs/nmpc.md §2.1) against central differences of the rollout's states,
     /// and causal: exactly zero for u_j with j ≥ i. The workspace first serves a longer
     /// horizon, whose layout leaves non-zeros where the shorter one keeps its zeros.
