@@ -86,8 +86,8 @@ fn zcol<const NX: usize, const NT: usize, const NU: usize>(
 /// λ_{i+1})` is ∇L_i in (x, u), exact (dual numbers); for i = N it is ∇ℓ_N(x) (u and λ zero).
 /// Each NT × NT ∇²L_i is forward differences of it (step 1e-6·(1 + |·|),
 /// [`STAGE_DIFFERENCE_STEP`]), symmetrised: only its decision columns at stage 0 (x_0 is
-/// fixed) and its state columns at N, so NT·N evaluations in all. The differences' base point ∇L_i(x_i, u_i) is not evaluated again:
-/// the gradient pass has it. Its state part is the adjoint λ_i (∂L_i/∂x_i is the backward
+/// fixed) and its state columns at N, so NT·N evaluations in all. The differences' base
+/// point ∇L_i(x_i, u_i) is not evaluated again: the gradient pass has it. Its state part is the adjoint λ_i (∂L_i/∂x_i is the backward
 /// sweep's λ_i, the slip terms ℓ_i included), its decision part `kept_decisions[i]`
 /// (= ∂L_i/∂u_i without the variation terms, i < N; zero at N), both to the bit what
 /// `lagrangian_gradient` returns there (each OCP's test checks it). Terms of J outside the

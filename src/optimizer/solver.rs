@@ -704,6 +704,13 @@ fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
 mod tests {
     use super::*;
 
+    /// The test problems' box, ±10⁴ N·m (±100 in z) on every decision: wide enough that
+    /// only the tests that set their own bounds meet one.
+    fn wide_box(lo: &mut [f64], hi: &mut [f64]) {
+        lo.fill(-1e4);
+        hi.fill(1e4);
+    }
+
     /// J(u) = 1000 + c·(u − 50)^p (N·m; z = u/100), p even. With p = 2 (c = 1e-4: 1000 +
     /// (z − ½)²) the gradient carries a rounding-like error of ±3e-6 in z units, alternating in
     /// sign from one evaluation to the next: the projected gradient cannot fall below 1e-6,
@@ -726,8 +733,7 @@ mod tests {
             1
         }
         fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
-            lo[0] = -1e4;
-            hi[0] = 1e4;
+            wide_box(lo, hi);
         }
         fn cost(&self, _: &(), u: &[f64], calls: &mut u64) -> f64 {
             1000.0 + self.coefficient * (u[0] - 50.0).powi(self.power) - self.drift * *calls as f64
@@ -898,8 +904,7 @@ mod tests {
             1
         }
         fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
-            lo[0] = -1e4;
-            hi[0] = 1e4;
+            wide_box(lo, hi);
         }
         fn cost(&self, _: &(), u: &[f64], log: &mut Vec<char>) -> f64 {
             log.push('c');
@@ -1180,8 +1185,7 @@ mod tests {
             1
         }
         fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
-            lo[0] = -1e4;
-            hi[0] = 1e4;
+            wide_box(lo, hi);
         }
         fn cost(&self, _: &(), u: &[f64], _: &mut Vec<char>) -> f64 {
             let d = u[0] / 100.0 - 0.5;
@@ -1355,8 +1359,7 @@ mod tests {
             2
         }
         fn bounds(&self, _: &(), lo: &mut [f64], hi: &mut [f64]) {
-            lo.fill(-1e4);
-            hi.fill(1e4);
+            wide_box(lo, hi);
         }
         fn cost(&self, _: &(), u: &[f64], calls: &mut usize) -> f64 {
             if *calls == 0 {
