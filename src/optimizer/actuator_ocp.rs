@@ -675,7 +675,8 @@ mod tests {
         ActuatorOcp::new(s.ocp(&m), weights, ActuatorModel::of(&m))
     }
 
-    /// A braking instance at `v` m/s with demand `demand` N·m and actuator states (T_m, T_f1).
+    /// A braking instance at `v` m/s with demand `demand` N·m and actuator states (T_m, T_f1),
+    /// with an output correction in every component (so the derivatives see y_i = x_i + e).
     fn params(ocp: &ActuatorOcp, v: f64, slip: f64, demand: f64, tm: f64, tf: f64) -> ActuatorParams {
         let m = ocp.model();
         let w = v * (1.0 + slip) / m.tire_radius_m;
@@ -688,7 +689,7 @@ mod tests {
                 ocv_v: 380.0,
                 charge_limit_a: 150.0,
                 slip_limit: 0.14,
-                correction: [0.0; 3],
+                correction: [0.01, -0.05, 0.04],
                 torque_min_nm: lo,
             },
             motor_nm: tm,

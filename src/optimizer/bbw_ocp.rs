@@ -608,7 +608,8 @@ mod tests {
         )
     }
 
-    /// A braking instance at `v` m/s, front slip `slip` (rear 0.3 of it), demand `demand` N·m.
+    /// A braking instance at `v` m/s, front slip `slip` (rear 0.3 of it), demand `demand` N·m,
+    /// with an output correction in every component (so the derivatives see y_i = x_i + e).
     fn params(o: &BbwOcp, v: f64, slip: f64, demand: f64, prev_c: f64, prev_r: f64) -> BbwParams {
         let m = o.model();
         let w = v * (1.0 + slip) / m.tire_radius_m;
@@ -620,7 +621,7 @@ mod tests {
                 ocv_v: 380.0,
                 charge_limit_a: 150.0,
                 slip_limit: 0.14,
-                correction: [0.0; 3],
+                correction: [0.01, -0.05, 0.04],
                 torque_min_nm: m.torque_lower_bound(v, w, demand),
             },
             prev_rear_nm: prev_r,

@@ -581,7 +581,8 @@ impl Ocp {
     /// outer function of an inner quantity q (w_s·s² and ρ_s·sp(g)² of the slip, ρ_I·sp(h)² of
     /// the current) φ''(q)·∇q∇qᵀ, which drops only ∇²q; and for −w_P·P_reg only its direct
     /// curvature in u_i, dℓ_P/dP·∂²P_reg/∂u_i² (the loss's ∂²L/∂T²), where that is ≥ 0.
-    /// Forward sensitivities S_{i+1} = A_i·S_i + B_i·e_iᵀ: O(N²).
+    /// Forward sensitivities S_{i+1} = A_i·S_i + B_i·e_iᵀ: O(N²). The rows ∇q = ∂q/∂x_i·S_i
+    /// skip the structural zeros: s₁ depends on (v, ω₁) and P_reg on ω₁ alone.
     pub fn gauss_newton(&self, p: &OcpParams, u: &[f64], ws: &mut Workspace, hess: &mut [f64]) {
         let n = self.horizon;
         hess[..n * n].iter_mut().for_each(|h| *h = 0.0);
@@ -595,9 +596,10 @@ impl Ocp {
             if i > 0 {
                 let w = self.slip_curvature(p, ws.slip[i]);
                 let ds = ws.ds_dx[i];
+                debug_assert!(ds[2] == 0.0, "s₁ does not depend on ω₂");
                 for j in 0..i {
                     let sj = ws.sens[i * n + j];
-                    ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1] + ds[2] * sj[2];
+                    ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1];
                 }
                 add_outer(hess, n, &ws.row[..i], w);
             }
@@ -609,9 +611,9 @@ impl Ocp {
                 / (iref * iref * p.ocv_v * p.ocv_v);
             if w > 1e-300 {
                 let dp = ws.dp_dx[i];
+                debug_assert!(dp[0] == 0.0 && dp[2] == 0.0, "P_reg depends on ω₁ alone");
                 for j in 0..i {
-                    let sj = ws.sens[i * n + j];
-                    ws.row[j] = dp[0] * sj[0] + dp[1] * sj[1] + dp[2] * sj[2];
+                    ws.row[j] = dp[1] * ws.sens[i * n + j][1];
                 }
                 ws.row[i] = ws.dp_du[i];
                 add_outer(hess, n, &ws.row[..=i], w);
@@ -622,9 +624,10 @@ impl Ocp {
         // Terminal slip.
         let w = self.slip_curvature(p, ws.slip[n]);
         let ds = ws.ds_dx[n];
+        debug_assert!(ds[2] == 0.0, "s₁ does not depend on ω₂");
         for j in 0..n {
             let sj = ws.sens[n * n + j];
-            ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1] + ds[2] * sj[2];
+            ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1];
         }
         add_outer(hess, n, &ws.row[..n], w);
         self.add_abs_hessian(p, u, hess);
@@ -717,6 +720,42 @@ mod tests {
         assert_eq!(h(-50.0), 51e-8);
         assert_eq!(h(50.0), 51e-8);
         assert_eq!(h(1.0), 2e-8);
+    }
+
+    /// The outputs of docs/nmpc.md §1.2, by hand: y_0 = x_0 (the measured state, uncorrected)
+    /// and y_i = x_i + e for i ≥ 1, each of (v, ω₁, ω₂) shifted by its own part of e.
+    #[test]
+    fn the_outputs_are_the_states_plus_the_correction_after_stage_0() {
+        let p = params(10.0);
+        let x = [10.0, 31.0, 32.0];
+        assert_eq!(Ocp::output(&p, 0, x), x);
+        for i in [1, 4] {
+            let y = Ocp::output(&p, i, x);
+            for (k, want) in [10.02, 30.9, 32.05].into_iter().enumerate() {
+                assert!((y[k] - want).abs() < 1e-12, "y_{i}[{k}] = {}, want {want}", y[k]);
+            }
+        }
+    }
+
+    /// The smoothed |Δ| of docs/nmpc.md §1.3 by hand at ε = 2 N·m (away from the default 1,
+    /// where ε² = ε/ε = 1 would hide a wrong power of ε): at Δ = 1.5 N·m, r = √(Δ² + ε²) = 2.5,
+    /// the value r − ε = 0.5, the slope Δ/r = 0.6, the curvature ε²/r³ = 0.256; at Δ = 0 the
+    /// curvature is 1/ε; and the slope and curvature are the value's central differences.
+    #[test]
+    fn the_smoothed_abs_is_its_formula() {
+        let mut o = ocp(1, PredictionScheme::default());
+        o.cost.smoothing_nm = 2.0;
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        let (v, d1, d2) = o.smooth_abs(1.5);
+        assert!(close(v, 0.5) && close(d1, 0.6) && close(d2, 0.256), "{v} {d1} {d2}");
+        assert_eq!(o.smooth_abs(0.0), (0.0, 0.0, 0.5));
+        for d in [-7.0, -0.3, 0.8, 40.0] {
+            let h = 1e-4;
+            let f = |x: f64| o.smooth_abs(x);
+            let slope = (f(d + h).0 - f(d - h).0) / (2.0 * h);
+            let curv = (f(d + h).1 - f(d - h).1) / (2.0 * h);
+            assert!((slope - f(d).1).abs() < 1e-8 && (curv - f(d).2).abs() < 1e-7, "at {d}");
+        }
     }
 
     /// The rollout integrates every stage with the substeps of the measured speed v₀ = x₀[0],
@@ -840,21 +879,36 @@ mod tests {
         let n = 4;
         let steps = [-180.0, -120.0, -150.0, -60.0];
         let fine = [-60.0, -60.4, -59.7, -60.2];
+        // A charge limit of `None` is set at stage 1's current, the others within 5·τ·I_ref of
+        // it: the penalty's kink, where its curvature varies with the current.
         let cases = [
-            ("slip limit", 0.01, 1000.0, steps),
-            ("charge limit", 0.5, 20.0, steps),
-            ("neither", 0.5, 1000.0, fine),
+            ("slip limit", 0.01, Some(1000.0), steps),
+            ("charge limit", 0.5, Some(20.0), steps),
+            ("charge kink", 0.5, None, [-60.0; 4]),
+            ("neither", 0.5, Some(1000.0), fine),
         ];
         for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
             let o = ocp(n, scheme);
             for (name, slip_limit, charge_limit_a, u) in cases {
                 let name = format!("{scheme:?}, {name}");
-                let p = OcpParams {
+                let mut p = OcpParams {
                     slip_limit,
-                    charge_limit_a,
                     ..params(12.0)
                 };
                 let mut ws = Workspace::new(n);
+                o.rollout(&p, &u, &mut ws);
+                p.charge_limit_a = charge_limit_a.unwrap_or(ws.preg[1] / p.ocv_v);
+                if charge_limit_a.is_none() {
+                    let (iref, tau) = (Ocp::i_ref(&p), o.cost.penalty_smoothing);
+                    let h: Vec<f64> = ws.preg[..n]
+                        .iter()
+                        .map(|q| (q / p.ocv_v - p.charge_limit_a) / iref)
+                        .collect();
+                    assert!(
+                        h.iter().all(|h| h.abs() < 5.0 * tau) && h.iter().any(|h| h.abs() > 0.1 * tau),
+                        "{name}: {h:?}"
+                    );
+                }
                 o.gradient(&p, &u, &mut ws, &mut [0.0; 4]);
                 let mut gn = vec![f64::NAN; n * n];
                 o.gauss_newton(&p, &u, &mut ws, &mut gn);
