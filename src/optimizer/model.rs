@@ -717,9 +717,17 @@ mod tests {
     fn one_step_equals_the_plant_step_with_instant_actuators() {
         // With the plant's actuators already at the commanded torques (no lag left), one plant
         // step of 10 ms equals one model step (same linearly implicit scheme, the same Δv factor
-        // k_j = 1 + s_j: `plant::slip_speed_factor`), from free rolling and from a braking slip.
-        let p = plant();
-        let mut m = PredictionModel::new(&VehicleModel::of(&p));
+        // k_j = 1 + s_j: `plant::slip_speed_factor`), from free rolling and from a braking slip,
+        // on the flat and on a 10 % grade up and down (whose force the flat road hides).
+        for grade in [0.0, 10.0, -10.0] {
+            let mut car = VehicleConfig::default();
+            car.body.grade_pct = grade;
+            one_step_equals_the_plant_step_on(&Plant::new(&car, Road::Dry).unwrap());
+        }
+    }
+
+    fn one_step_equals_the_plant_step_on(p: &Plant) {
+        let mut m = PredictionModel::new(&VehicleModel::of(p));
         m.stiffness_smoothing = 0.0; // the plant's sharp max(μ', 0)
         let (v, t_m, demand) = (15.0, -60.0, 1500.0);
         let t_f1 = m.friction_front(demand, t_m);
@@ -746,7 +754,7 @@ mod tests {
             if k1 < 0.98 {
                 continue;
             }
-            let x1d = PredictionModel::new(&VehicleModel::of(&p)).step(x0, t_m, demand, 0.01);
+            let x1d = PredictionModel::new(&VehicleModel::of(p)).step(x0, t_m, demand, 0.01);
             assert!(
                 (x1d[0] - s.v_mps).abs() < 1e-5 && (x1d[1] - s.omega_front).abs() < 1e-3,
                 "ω/ω₀ {k1}: δ = 1 gives {x1d:?}, plant ({}, {})",
