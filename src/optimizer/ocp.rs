@@ -596,7 +596,7 @@ impl Ocp {
             if i > 0 {
                 let w = self.slip_curvature(p, ws.slip[i]);
                 let ds = ws.ds_dx[i];
-                debug_assert!(ds[2] == 0.0, "s₁ does not depend on ω₂");
+                debug_assert!(zero_or_not_finite(ds[2]), "s₁ does not depend on ω₂");
                 for j in 0..i {
                     let sj = ws.sens[i * n + j];
                     ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1];
@@ -611,7 +611,10 @@ impl Ocp {
                 / (iref * iref * p.ocv_v * p.ocv_v);
             if w > 1e-300 {
                 let dp = ws.dp_dx[i];
-                debug_assert!(dp[0] == 0.0 && dp[2] == 0.0, "P_reg depends on ω₁ alone");
+                debug_assert!(
+                    zero_or_not_finite(dp[0]) && zero_or_not_finite(dp[2]),
+                    "P_reg depends on ω₁ alone"
+                );
                 for j in 0..i {
                     ws.row[j] = dp[1] * ws.sens[i * n + j][1];
                 }
@@ -624,7 +627,7 @@ impl Ocp {
         // Terminal slip.
         let w = self.slip_curvature(p, ws.slip[n]);
         let ds = ws.ds_dx[n];
-        debug_assert!(ds[2] == 0.0, "s₁ does not depend on ω₂");
+        debug_assert!(zero_or_not_finite(ds[2]), "s₁ does not depend on ω₂");
         for j in 0..n {
             let sj = ws.sens[n * n + j];
             ws.row[j] = ds[0] * sj[0] + ds[1] * sj[1];
@@ -638,6 +641,12 @@ impl Ocp {
 /// step is [`difference_step`]`(HESSIAN_DIFFERENCE_STEP, x)` = 1e-8·(1 + |x|) (the variants'
 /// OCPs take [`super::adjoint::STAGE_DIFFERENCE_STEP`]).
 const HESSIAN_DIFFERENCE_STEP: f64 = 1e-8;
+
+/// A partial that is zero by construction reads 0, or not finite where a non-finite state
+/// spoilt every tangent (which the solver then reports as `not_finite`).
+fn zero_or_not_finite(d: f64) -> bool {
+    d == 0.0 || !d.is_finite()
+}
 
 /// Column `a` of Z_i = ∂(x_i, u_i)/∂u: (S_i[:, a], [a == i]).
 #[inline(always)]
