@@ -718,20 +718,24 @@ mod tests {
         // With the plant's actuators already at the commanded torques (no lag left), one plant
         // step of 10 ms equals one model step (same linearly implicit scheme, the same Δv factor
         // k_j = 1 + s_j: `plant::slip_speed_factor`), from free rolling and from a braking slip,
-        // on the flat and on a 10 % grade up and down (whose force the flat road hides).
+        // on the flat and on a 10 % grade up and down (whose force the flat road hides), and at
+        // the slip's speed floor v_ε = 0.5 m/s itself, where the Δv factor is 1 (v ≤ v_ε).
         for grade in [0.0, 10.0, -10.0] {
             let mut car = VehicleConfig::default();
             car.body.grade_pct = grade;
-            one_step_equals_the_plant_step_on(&Plant::new(&car, Road::Dry).unwrap());
+            let p = Plant::new(&car, Road::Dry).unwrap();
+            one_step_equals_the_plant_step_on(&p, 15.0, -60.0, 1500.0, &[(1.0, 1.0), (0.99, 0.995), (0.93, 0.97)]);
         }
+        // (At v_ε the plant's step from a deeper slip is not its unlocked scheme alone.)
+        let floor = crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
+        one_step_equals_the_plant_step_on(&plant(), floor, -5.0, 60.0, &[(0.99, 0.995)]);
     }
 
-    fn one_step_equals_the_plant_step_on(p: &Plant) {
+    fn one_step_equals_the_plant_step_on(p: &Plant, v: f64, t_m: f64, demand: f64, slips: &[(f64, f64)]) {
         let mut m = PredictionModel::new(&VehicleModel::of(p));
         m.stiffness_smoothing = 0.0; // the plant's sharp max(μ', 0)
-        let (v, t_m, demand) = (15.0, -60.0, 1500.0);
         let t_f1 = m.friction_front(demand, t_m);
-        for (k1, k2) in [(1.0, 1.0), (0.99, 0.995), (0.93, 0.97)] {
+        for &(k1, k2) in slips {
             let mut s = PlantState {
                 motor_torque_nm: t_m,
                 friction_front_nm: t_f1,
@@ -750,8 +754,9 @@ mod tests {
             for (a, b) in x1.iter().zip([s.v_mps, s.omega_front, s.omega_rear]) {
                 assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ω/ω₀ {k1}: {a} vs {b}");
             }
-            // With the default δ the difference is O(δ²/μ'²): checked where μ' ≥ 17 (s ≥ −0.01).
-            if k1 < 0.98 {
+            // With the default δ the difference is O(δ²/μ'²): checked where μ' ≥ 17 (s ≥ −0.01),
+            // at speed.
+            if k1 < 0.98 || v < 1.0 {
                 continue;
             }
             let x1d = PredictionModel::new(&VehicleModel::of(p)).step(x0, t_m, demand, 0.01);
@@ -900,6 +905,24 @@ mod tests {
 
     /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) (docs/nmpc.md §1.2) by hand, its guards, and 1 for
     /// the one-step scheme whatever the speed.
+    /// A car at rest on the flat with no torque stays at rest, exactly, with either scheme:
+    /// at v = 0 the rolling resistance f_r·m·g·cosθ·[v > 0] is off (module docs, item 3), so
+    /// nothing pushes the car backwards; the wheels free at zero slip carry no force. Just
+    /// above standstill the resistance is on and the car slows.
+    #[test]
+    fn a_car_at_rest_stays_at_rest() {
+        for scheme in [PredictionScheme::LinearlyImplicitEuler, PredictionScheme::Sdirk2] {
+            let mut m = PredictionModel::new(&VehicleModel::of(&plant()));
+            m.integration.scheme = scheme;
+            let ms = m.integration.substeps(0.0);
+            assert_eq!(m.stage([0.0; 3], 0.0, 0.0, 0.01, ms), [0.0; 3], "{scheme:?}");
+            let v = 0.01;
+            let x = [v, v / m.tire_radius_m, v / m.tire_radius_m];
+            let next = m.stage(x, 0.0, 0.0, 0.01, m.integration.substeps(v));
+            assert!(next[0] < v, "{scheme:?}: {next:?}");
+        }
+    }
+
     #[test]
     fn substeps_follow_the_documented_rule() {
         let sd = Integration {
