@@ -903,10 +903,8 @@ mod tests {
         assert!(x[0] < 0.6, "the car brakes: v = {}", x[0]);
     }
 
-    /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) (docs/nmpc.md §1.2) by hand, its guards, and 1 for
-    /// the one-step scheme whatever the speed.
     /// A car at rest on the flat with no torque stays at rest, exactly, with either scheme:
-    /// at v = 0 the rolling resistance f_r·m·g·cosθ·[v > 0] is off (module docs, item 3), so
+    /// at v = 0 the rolling resistance f_r·m·g·cosθ·[v > 0] is off (docs/nmpc.md §1.2, item 3), so
     /// nothing pushes the car backwards; the wheels free at zero slip carry no force. Just
     /// above standstill the resistance is on and the car slows.
     #[test]
@@ -923,6 +921,8 @@ mod tests {
         }
     }
 
+    /// M = clamp(⌈v_sub/v₀⌉, 1, M_max) (docs/nmpc.md §1.2) by hand, its guards, and 1 for
+    /// the one-step scheme whatever the speed.
     #[test]
     fn substeps_follow_the_documented_rule() {
         let sd = Integration {
