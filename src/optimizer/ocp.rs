@@ -759,11 +759,11 @@ mod tests {
         assert!(close(v, 0.5) && close(d1, 0.6) && close(d2, 0.256), "{v} {d1} {d2}");
         assert_eq!(o.smooth_abs(0.0), (0.0, 0.0, 0.5));
         for d in [-7.0, -0.3, 0.8, 40.0] {
-            let h = 1e-4;
-            let f = |x: f64| o.smooth_abs(x);
-            let slope = (f(d + h).0 - f(d - h).0) / (2.0 * h);
-            let curv = (f(d + h).1 - f(d - h).1) / (2.0 * h);
-            assert!((slope - f(d).1).abs() < 1e-8 && (curv - f(d).2).abs() < 1e-7, "at {d}");
+            use crate::optimizer::test_support::slope_derivative;
+            let slope = slope_derivative(&|x| o.smooth_abs(x).0, d, 1e-4);
+            let curv = slope_derivative(&|x| o.smooth_abs(x).1, d, 1e-4);
+            let (_, d1, d2) = o.smooth_abs(d);
+            assert!((slope - d1).abs() < 1e-8 && (curv - d2).abs() < 1e-7, "at {d}");
         }
     }
 
