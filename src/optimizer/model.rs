@@ -726,7 +726,8 @@ mod tests {
             let p = Plant::new(&car, Road::Dry).unwrap();
             one_step_equals_the_plant_step_on(&p, 15.0, -60.0, 1500.0, &[(1.0, 1.0), (0.99, 0.995), (0.93, 0.97)]);
         }
-        // (At v_ε the plant's step from a deeper slip is not its unlocked scheme alone.)
+        // At v_ε from slip −0.07 the two differ by 1.4 mm/s in v (not yet explained), so only
+        // the shallow slip is held to 1e-12 there.
         let floor = crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
         one_step_equals_the_plant_step_on(&plant(), floor, -5.0, 60.0, &[(0.99, 0.995)]);
     }
