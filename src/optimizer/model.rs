@@ -718,30 +718,56 @@ mod tests {
         // With the plant's actuators already at the commanded torques (no lag left), one plant
         // step of 10 ms equals one model step (same linearly implicit scheme, the same Δv factor
         // k_j = 1 + s_j: `plant::slip_speed_factor`), from free rolling and from a braking slip,
-        // on the flat and on a 10 % grade up and down (whose force the flat road hides), and at
-        // the slip's speed floor v_ε = 0.5 m/s itself, where the Δv factor is 1 (v ≤ v_ε).
+        // on the flat and on a 10 % grade up and down (whose force the flat road hides).
         for grade in [0.0, 10.0, -10.0] {
             let mut car = VehicleConfig::default();
             car.body.grade_pct = grade;
             let p = Plant::new(&car, Road::Dry).unwrap();
-            one_step_equals_the_plant_step_on(&p, 15.0, -60.0, 1500.0, &[(1.0, 1.0), (0.99, 0.995), (0.93, 0.97)]);
+            let slips = [(1.0, 1.0), (0.99, 0.995), (0.93, 0.97)];
+            assert_eq!(
+                one_step_equals_the_plant_step_on(&p, 15.0, -60.0, 1500.0, &slips),
+                (3, 0)
+            );
         }
-        // At v_ε from slip −0.07 the two differ by 1.4 mm/s in v (not yet explained), so only
-        // the shallow slip is held to 1e-12 there.
+        // At low speed and at the slip's speed floor v_ε = 0.5 m/s itself (where the Δv factor
+        // is 1): equal wherever the model's step leaves each wheel's slip velocity R·ω − v on the
+        // side it started; where it crosses free rolling, the plant solves the step again with
+        // the chord stiffness (its phase 3b) and ends behind the car, which the model does not
+        // (at v_ε from −0.07 the model's front ends 0.052 m/s ahead, v 1.4 mm/s apart).
         let floor = crate::plant::tire::SLIP_SPEED_FLOOR_MPS;
-        one_step_equals_the_plant_step_on(&plant(), floor, -5.0, 60.0, &[(0.99, 0.995)]);
+        let slips = [(0.99, 0.995), (0.93, 0.97), (0.97, 0.99), (0.99, 0.97), (0.995, 0.999)];
+        assert_eq!(
+            one_step_equals_the_plant_step_on(&plant(), floor, -5.0, 60.0, &slips),
+            (2, 3)
+        );
+        assert_eq!(
+            one_step_equals_the_plant_step_on(&plant(), 2.0, -40.0, 600.0, &slips),
+            (3, 2)
+        );
     }
 
-    fn one_step_equals_the_plant_step_on(p: &Plant, v: f64, t_m: f64, demand: f64, slips: &[(f64, f64)]) {
+    /// One plant step and one model step (δ = 0, the plant's sharp max(μ', 0)) of 10 ms from
+    /// each start (ω₁R/v, ω₂R/v) in `slips`, the actuators settled: equal to 1e-12 where the
+    /// model's step keeps both slip velocities' signs; where it crosses free rolling on a wheel,
+    /// the plant's (phase 3b) does not. Returns how many starts were (equal, crossing).
+    fn one_step_equals_the_plant_step_on(
+        p: &Plant,
+        v: f64,
+        t_m: f64,
+        demand: f64,
+        slips: &[(f64, f64)],
+    ) -> (usize, usize) {
         let mut m = PredictionModel::new(&VehicleModel::of(p));
         m.stiffness_smoothing = 0.0; // the plant's sharp max(μ', 0)
         let t_f1 = m.friction_front(demand, t_m);
+        let r = p.tire_radius_m;
+        let mut counts = (0, 0);
         for &(k1, k2) in slips {
             let mut s = PlantState {
                 motor_torque_nm: t_m,
                 friction_front_nm: t_f1,
-                omega_front: k1 * v / p.tire_radius_m,
-                omega_rear: k2 * v / p.tire_radius_m,
+                omega_front: k1 * v / r,
+                omega_rear: k2 * v / r,
                 ..p.rolling_state(v, 0.5)
             };
             let x0 = [s.v_mps, s.omega_front, s.omega_rear];
@@ -751,10 +777,33 @@ mod tests {
                 friction_rear_nm: None,
             };
             p.step(&mut s, &cmd, 0.01);
+            assert!(!s.abs[0].active && !s.abs[1].active, "ω/ω₀ ({k1}, {k2}): no ABS here");
             let x1 = m.step(x0, t_m, demand, 0.01);
-            for (a, b) in x1.iter().zip([s.v_mps, s.omega_front, s.omega_rear]) {
-                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ω/ω₀ {k1}: {a} vs {b}");
+            let xp = [s.v_mps, s.omega_front, s.omega_rear];
+            // Slip velocities at the start, after the model's step and after the plant's, m/s.
+            let u0 = [r * x0[1] - x0[0], r * x0[2] - x0[0]];
+            let um = [r * x1[1] - x1[0], r * x1[2] - x1[0]];
+            let up = [r * xp[1] - xp[0], r * xp[2] - xp[0]];
+            if (0..2).any(|j| u0[j] * um[j] < 0.0) {
+                for j in 0..2 {
+                    assert!(
+                        u0[j] * up[j] > 0.0,
+                        "ω/ω₀ ({k1}, {k2}): the plant's wheel {j} ends at {}",
+                        up[j]
+                    );
+                }
+                eprintln!(
+                    "v {v} m/s, ω/ω₀ ({k1}, {k2}): R·ω − v from {u0:.4?} to {um:.4?} (model), {up:.4?} \
+                     (plant) m/s; v apart by {:.2} mm/s",
+                    1e3 * (x1[0] - xp[0]).abs()
+                );
+                counts.1 += 1;
+                continue;
             }
+            for (a, b) in x1.iter().zip(xp) {
+                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "ω/ω₀ ({k1}, {k2}): {a} vs {b}");
+            }
+            counts.0 += 1;
             // With the default δ the difference is O(δ²/μ'²): checked where μ' ≥ 17 (s ≥ −0.01),
             // at speed.
             if k1 < 0.98 || v < 1.0 {
@@ -768,6 +817,7 @@ mod tests {
                 s.omega_front
             );
         }
+        counts
     }
 
     /// The tyre-force linearisation (F⁰_j, ∂F_j/∂ω_j, ∂F_j/∂v) a model step applies, recovered
