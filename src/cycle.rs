@@ -964,5 +964,31 @@ mod tests {
             let e = Cycle::new("bad", t, v).unwrap_err();
             assert!(matches!(e, Error::Invalid { .. }), "{e:?}");
         }
+        // The bounds, each named by its field: above 500 km/h or more than a week after the
+        // first sample is refused, exactly 500 km/h and exactly a week are not ("above", "more
+        // than"), and a week is counted from the first sample, so epoch stamps are welcome.
+        let week = MAX_CYCLE_DURATION_S;
+        for (t, v, key, says) in [
+            (vec![0.0, 1.0], vec![0.0, f64::INFINITY], "speed_mps", "not finite"),
+            (vec![0.0, 1.0], vec![0.0, 600.0 / 3.6], "speed_mps", "above"),
+            (vec![0.0, week + 1.0], vec![0.0, 1.0], "time_s", "one week"),
+            (vec![1.7e9, 1.7e9 + week + 1.0], vec![0.0, 1.0], "time_s", "one week"),
+        ] {
+            match Cycle::new("bad", t, v) {
+                Err(Error::Invalid { file, key: k, message }) => {
+                    assert_eq!((file.as_str(), k.as_str()), ("bad", key));
+                    assert!(message.contains(says), "{message}");
+                }
+                other => panic!("{key}: {other:?}"),
+            }
+        }
+        for (t, v) in [
+            (vec![0.0, 1.0], vec![0.0, MAX_CYCLE_SPEED_MPS]),
+            (vec![0.0, week], vec![0.0, 1.0]),
+            (vec![1.7e9, 1.7e9 + 2.0 * 86_400.0], vec![0.0, 1.0]),
+        ] {
+            let end = t[1];
+            assert_eq!(Cycle::new("ok", t, v).unwrap().time_s()[1], end);
+        }
     }
 }
