@@ -689,6 +689,18 @@ mod tests {
         assert!((dl - 2.0 * 0.05 * -95.0).abs() < 1e-9 && (ddl - 0.1).abs() < 1e-9);
     }
 
+    /// The name a report prints is the one a settings file takes (serde's snake case).
+    #[test]
+    fn a_schemes_name_is_its_settings_spelling() {
+        for (scheme, name) in [
+            (PredictionScheme::LinearlyImplicitEuler, "linearly_implicit_euler"),
+            (PredictionScheme::Sdirk2, "sdirk2"),
+        ] {
+            assert_eq!(scheme.name(), name);
+            assert_eq!(serde_json::to_string(&scheme).unwrap(), format!("\"{name}\""));
+        }
+    }
+
     /// The smooth loss by hand, on a table the default map does not reach: torque nodes 0, 1,
     /// 2, 4 N·m (not uniform: the binary-search cell) with L = T³ W at ω = 0 and T³ + 50 W at
     /// ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and its
