@@ -702,18 +702,18 @@ mod tests {
     }
 
     /// The smooth loss by hand, on a table the default map does not reach: torque nodes 0, 1,
-    /// 2, 4 N·m (not uniform: the binary-search cell) with L = T³ W at ω = 0 and T³ + 50 W at
-    /// ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and its
-    /// neighbours (one-sided at the ends): −2, 4 (through 0, 1, 2: 3T² − 2T) and 14, 42
-    /// (through 1, 2, 4: 7T² − 14T + 8). The cubic Hermite on [1, 2] at T = 1.5 (t = ½: h₀₀ =
-    /// h₀₁ = ½, h₁₀ = −h₁₁ = ⅛, slopes times the cell width 1) gives ½·1 + ⅛·4 + ½·8 − ⅛·14 =
-    /// 3.25 (the cubic itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 + 1.5·8 − ¼·14 = 6 and ∂²/∂T² =
-    /// −4 + 14 = 10; on [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 + ½·64 − ⅛·84 = 29. Linear in
-    /// speed: +25 W and ∂L/∂ω = 0.5 W·s/rad at ω = 50 (and at ω = −50, |ω|). Outside the table
-    /// the value is the edge's and the derivative across it 0.
+    /// 2, 4, 5 N·m (not uniform: the binary-search cell) with L = T³ W at ω = 0 and T³ + 50 W
+    /// at ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and
+    /// its neighbours (one-sided at the ends): −2, 4 (through 0, 1, 2: 3T² − 2T), 14 (through
+    /// 1, 2, 4: 7T² − 14T + 8), 50, 72 (through 2, 4, 5: 11T² − 38T + 40). The cubic Hermite on
+    /// [1, 2] at T = 1.5 (t = ½: h₀₀ = h₀₁ = ½, h₁₀ = −h₁₁ = ⅛, slopes times the cell width 1)
+    /// gives ½·1 + ⅛·4 + ½·8 − ⅛·14 = 3.25 (the cubic itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 +
+    /// 1.5·8 − ¼·14 = 6 and ∂²/∂T² = −4 + 14 = 10; on [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 +
+    /// ½·64 − ⅛·100 = 27. Linear in speed: +25 W and ∂L/∂ω = 0.5 W·s/rad at ω = 50 (and at
+    /// ω = −50, |ω|). Outside the table the value is the edge's and the derivative across it 0.
     #[test]
     fn the_smooth_loss_is_the_hermite_of_the_table_by_hand() {
-        let torque = vec![0.0, 1.0, 2.0, 4.0];
+        let torque = vec![0.0, 1.0, 2.0, 4.0, 5.0];
         let speed = vec![0.0, 100.0];
         let loss: Vec<f64> = torque
             .iter()
@@ -729,9 +729,9 @@ mod tests {
         close(l.eval(1.5, 0.0), (3.25, 6.0, 0.5, 10.0));
         close(l.eval(1.5, 50.0), (28.25, 6.0, 0.5, 10.0));
         close(l.eval(1.5, -50.0), (28.25, 6.0, 0.5, 10.0));
-        assert!((l.eval(3.0, 0.0).0 - 29.0).abs() < 1e-12);
+        assert!((l.eval(3.0, 0.0).0 - 27.0).abs() < 1e-12);
         // At the nodes: the table's values and the parabolas' slopes.
-        for (t, slope) in torque.iter().zip([-2.0, 4.0, 14.0, 42.0]) {
+        for (t, slope) in torque.iter().zip([-2.0, 4.0, 14.0, 50.0, 72.0]) {
             let (v, d, _, _) = l.eval(*t, 100.0);
             assert!(
                 (v - (t.powi(3) + 50.0)).abs() < 1e-12 && (d - slope).abs() < 1e-12,
@@ -739,13 +739,13 @@ mod tests {
             );
         }
         // Outside: clamped at the edge, flat across it (and the speed slope 0 beyond 100 rad/s).
-        close(l.eval(5.0, 50.0), (89.0, 0.0, 0.5, 0.0));
+        close(l.eval(6.0, 50.0), (150.0, 0.0, 0.5, 0.0));
         close(l.eval(-1.0, 50.0), (25.0, 0.0, 0.5, 0.0));
         close(l.eval(1.5, 150.0), (53.25, 6.0, 0.0, 10.0));
-        // A two-node torque axis: the chord's slope at both ends (a cubic Hermite with equal
-        // end slopes (y₁ − y₀)/h is the straight line).
-        let map = crate::plant::motor::LossMap::new(vec![0.0, 2.0], vec![0.0, 100.0], vec![1.0, 1.0, 5.0, 5.0], "test");
-        close(SmoothLoss::new(&map.unwrap()).eval(0.5, 10.0), (2.0, 2.0, 0.0, 0.0));
+        // A two-node torque axis, 1 and 3 N·m: the chord's slope at both ends (a cubic Hermite
+        // with equal end slopes (y₁ − y₀)/h is the straight line, here 1 + 2·(T − 1)).
+        let map = crate::plant::motor::LossMap::new(vec![1.0, 3.0], vec![0.0, 100.0], vec![1.0, 1.0, 5.0, 5.0], "test");
+        close(SmoothLoss::new(&map.unwrap()).eval(1.5, 10.0), (2.0, 2.0, 0.0, 0.0));
     }
 
     #[test]
