@@ -702,22 +702,25 @@ mod tests {
     }
 
     /// The smooth loss by hand, on a table the default map does not reach: torque nodes 0, 1,
-    /// 2, 4, 5 N·m (not uniform: the binary-search cell) with L = T³ W at ω = 0 and T³ + 50 W
-    /// at ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and
+    /// 2, 4, 5 N·m (not uniform: the binary-search cell) with L = T³ W at ω = 0 and 2·T³ + 50
+    /// W at ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and
     /// its neighbours (one-sided at the ends): −2, 4 (through 0, 1, 2: 3T² − 2T), 14 (through
-    /// 1, 2, 4: 7T² − 14T + 8), 50, 72 (through 2, 4, 5: 11T² − 38T + 40). The cubic Hermite on
+    /// 1, 2, 4: 7T² − 14T + 8), 50, 72 (through 2, 4, 5: 11T² − 38T + 40), twice those at
+    /// ω = 100. The cubic Hermite on
     /// [1, 2] at T = 1.5 (t = ½: h₀₀ = h₀₁ = ½, h₁₀ = −h₁₁ = ⅛, slopes times the cell width 1)
     /// gives ½·1 + ⅛·4 + ½·8 − ⅛·14 = 3.25 (the cubic itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 +
     /// 1.5·8 − ¼·14 = 6 and ∂²/∂T² = −4 + 14 = 10; on [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 +
-    /// ½·64 − ⅛·100 = 27. Linear in speed: +25 W and ∂L/∂ω = 0.5 W·s/rad at ω = 50 (and at
-    /// ω = −50, |ω|). Outside the table the value is the edge's and the derivative across it 0.
+    /// ½·64 − ⅛·100 = 27. Linear in speed between the columns (3.25 and 56.5 W at T = 1.5):
+    /// ∂L/∂ω = 53.25/100 W·s/rad, and at ω = 50 (or −50: |ω|) L = 29.875 W, ∂/∂T = 9 and
+    /// ∂²/∂T² = 15, the columns' means. Outside the table the value is the edge's and the
+    /// derivative across it 0.
     #[test]
     fn the_smooth_loss_is_the_hermite_of_the_table_by_hand() {
         let torque = vec![0.0, 1.0, 2.0, 4.0, 5.0];
         let speed = vec![0.0, 100.0];
         let loss: Vec<f64> = torque
             .iter()
-            .flat_map(|t: &f64| [t.powi(3), t.powi(3) + 50.0])
+            .flat_map(|t: &f64| [t.powi(3), 2.0 * t.powi(3) + 50.0])
             .collect();
         let map = crate::plant::motor::LossMap::new(torque.clone(), speed, loss, "test").unwrap();
         let l = SmoothLoss::new(&map);
@@ -725,23 +728,23 @@ mod tests {
             let d = [a.0 - b.0, a.1 - b.1, a.2 - b.2, a.3 - b.3];
             assert!(d.iter().all(|x| x.abs() < 1e-12), "{a:?} vs {b:?}");
         };
-        // (L, ∂L/∂T, ∂L/∂|ω|, ∂²L/∂T²): at ω = 0 the speed slope is the cell's, 50/100.
-        close(l.eval(1.5, 0.0), (3.25, 6.0, 0.5, 10.0));
-        close(l.eval(1.5, 50.0), (28.25, 6.0, 0.5, 10.0));
-        close(l.eval(1.5, -50.0), (28.25, 6.0, 0.5, 10.0));
+        // (L, ∂L/∂T, ∂L/∂|ω|, ∂²L/∂T²): at ω = 0 the speed slope is the cell's.
+        close(l.eval(1.5, 0.0), (3.25, 6.0, 0.5325, 10.0));
+        close(l.eval(1.5, 50.0), (29.875, 9.0, 0.5325, 15.0));
+        close(l.eval(1.5, -50.0), (29.875, 9.0, 0.5325, 15.0));
         assert!((l.eval(3.0, 0.0).0 - 27.0).abs() < 1e-12);
         // At the nodes: the table's values and the parabolas' slopes.
         for (t, slope) in torque.iter().zip([-2.0, 4.0, 14.0, 50.0, 72.0]) {
             let (v, d, _, _) = l.eval(*t, 100.0);
             assert!(
-                (v - (t.powi(3) + 50.0)).abs() < 1e-12 && (d - slope).abs() < 1e-12,
+                (v - (2.0 * t.powi(3) + 50.0)).abs() < 1e-12 && (d - 2.0 * slope).abs() < 1e-12,
                 "T {t}: {v}, {d}"
             );
         }
         // Outside: clamped at the edge, flat across it (and the speed slope 0 beyond 100 rad/s).
-        close(l.eval(6.0, 50.0), (150.0, 0.0, 0.5, 0.0));
+        close(l.eval(6.0, 50.0), (212.5, 0.0, 1.75, 0.0));
         close(l.eval(-1.0, 50.0), (25.0, 0.0, 0.5, 0.0));
-        close(l.eval(1.5, 150.0), (53.25, 6.0, 0.0, 10.0));
+        close(l.eval(1.5, 150.0), (56.5, 12.0, 0.0, 20.0));
         // A two-node torque axis, 1 and 3 N·m: the chord's slope at both ends (a cubic Hermite
         // with equal end slopes (y₁ − y₀)/h is the straight line, here 1 + 2·(T − 1)).
         let map = crate::plant::motor::LossMap::new(vec![1.0, 3.0], vec![0.0, 100.0], vec![1.0, 1.0, 5.0, 5.0], "test");
