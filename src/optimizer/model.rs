@@ -751,6 +751,55 @@ mod tests {
         close(SmoothLoss::new(&map.unwrap()).eval(1.5, 10.0), (2.0, 2.0, 0.0, 0.0));
     }
 
+    /// A one-off prediction is one period at the substeps of the state's own speed: the
+    /// one-step scheme's step, and `sdirk2`'s M = 10 at 1 m/s (not one substep).
+    #[test]
+    fn predict_is_one_period_at_the_states_own_substeps() {
+        let p = plant();
+        let mut m = PredictionModel::new(&VehicleModel::of(&p));
+        let x = [1.0, 0.97 / p.tire_radius_m, 0.99 / p.tire_radius_m];
+        let (t, demand) = (-20.0, 300.0);
+        assert_eq!(m.predict(x, t, demand, 0.01), m.step(x, t, demand, 0.01));
+        m.integration.scheme = PredictionScheme::Sdirk2;
+        assert_eq!(m.integration.substeps(1.0), 10);
+        let ten = m.stage(x, t, demand, 0.01, 10);
+        assert_eq!(m.predict(x, t, demand, 0.01), ten);
+        assert_ne!(ten, m.stage(x, t, demand, 0.01, 1));
+    }
+
+    /// P_reg's dual-number derivatives in T_m and ω₁ are its central differences, the motor
+    /// turning either way (the loss is even in ω_m, so its ω slope takes ω_m's sign), and its
+    /// curvature in T_m is the second difference.
+    #[test]
+    fn the_regenerated_powers_derivatives_are_its_differences_both_ways_round() {
+        let p = plant();
+        let m = PredictionModel::new(&VehicleModel::of(&p));
+        for (t, w) in [(-80.0, 40.3), (-80.0, -40.3), (-20.0, -71.7)] {
+            let pd = m.regen_power(D4::var(t, 3), D4::var(w, 1));
+            let f = |t: f64, w: f64| m.regen_power(t, w);
+            let (ht, hw) = (1e-3, 1e-6);
+            let dt = (f(t + ht, w) - f(t - ht, w)) / (2.0 * ht);
+            let dw = (f(t, w + hw) - f(t, w - hw)) / (2.0 * hw);
+            let ddt = (f(t + ht, w) - 2.0 * f(t, w) + f(t - ht, w)) / (ht * ht);
+            assert!((pd.v - f(t, w)).abs() < 1e-12 * pd.v.abs());
+            assert!(
+                (pd.d[3] - dt).abs() < 1e-6 * dt.abs(),
+                "∂/∂T at ({t}, {w}): {} vs {dt}",
+                pd.d[3]
+            );
+            assert!(
+                (pd.d[1] - dw).abs() < 1e-6 * dw.abs(),
+                "∂/∂ω at ({t}, {w}): {} vs {dw}",
+                pd.d[1]
+            );
+            let (_, curv) = m.regen_power_and_curvature(t, w);
+            assert!(
+                (curv - ddt).abs() < 1e-3 * ddt.abs(),
+                "∂²/∂T² at ({t}, {w}): {curv} vs {ddt}"
+            );
+        }
+    }
+
     #[test]
     fn the_box_fades_the_motor_envelope_not_the_demand() {
         // In the fade band (0.5 → 3 m/s) a demand below the faded envelope is the bound, as in

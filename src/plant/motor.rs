@@ -596,4 +596,32 @@ mod tests {
             .to_string();
         assert!(e.contains("line 2") && e.contains("cells"), "{e}");
     }
+
+    /// The programmatic constructor checks what the CSV reader checks: a table whose size
+    /// does not match its axes, and a loss that is negative, NaN or infinite, are errors that
+    /// name the file and the map; a zero loss is fine.
+    #[test]
+    fn new_refuses_a_bad_table() {
+        let axes = || (vec![-100.0, 0.0], vec![0.0, 100.0]);
+        for (loss, says) in [
+            (vec![1.0, 2.0, 3.0], "size"),
+            (vec![1.0, -2.0, 3.0, 4.0], "-2"),
+            (vec![1.0, f64::NAN, 3.0, 4.0], "NaN"),
+            (vec![1.0, 2.0, f64::INFINITY, 4.0], "inf"),
+        ] {
+            let (t, w) = axes();
+            match LossMap::new(t, w, loss, "car.toml") {
+                Err(Error::Invalid { file, key, message }) => {
+                    assert_eq!((file.as_str(), key.as_str()), ("car.toml", "loss map"));
+                    assert!(message.contains(says), "{message}");
+                }
+                other => panic!("{says}: {other:?}"),
+            }
+        }
+        let (t, w) = axes();
+        assert_eq!(
+            LossMap::new(t, w, vec![0.0; 4], "car.toml").unwrap().loss(-50.0, 50.0),
+            0.0
+        );
+    }
 }
