@@ -706,11 +706,10 @@ mod tests {
     /// W at ω = 100 rad/s. Node slopes are the derivatives of the parabola through each node and
     /// its neighbours (one-sided at the ends): −2, 4 (through 0, 1, 2: 3T² − 2T), 14 (through
     /// 1, 2, 4: 7T² − 14T + 8), 50, 72 (through 2, 4, 5: 11T² − 38T + 40), twice those at
-    /// ω = 100. The cubic Hermite on
-    /// [1, 2] at T = 1.5 (t = ½: h₀₀ = h₀₁ = ½, h₁₀ = −h₁₁ = ⅛, slopes times the cell width 1)
-    /// gives ½·1 + ⅛·4 + ½·8 − ⅛·14 = 3.25 (the cubic itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 +
-    /// 1.5·8 − ¼·14 = 6 and ∂²/∂T² = −4 + 14 = 10; on [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 +
-    /// ½·64 − ⅛·100 = 27. Linear in speed between the columns (3.25 and 56.5 W at T = 1.5):
+    /// ω = 100. The cubic Hermite on [1, 2] at T = 1.5 (t = ½: h₀₀ = h₀₁ = ½, h₁₀ = −h₁₁ = ⅛,
+    /// slopes times the cell width 1) gives, at ω = 0, ½·1 + ⅛·4 + ½·8 − ⅛·14 = 3.25 (the cubic
+    /// itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 + 1.5·8 − ¼·14 = 6 and ∂²/∂T² = −4 + 14 = 10; on
+    /// [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 + ½·64 − ⅛·100 = 27. Linear in speed between the columns (3.25 and 56.5 W at T = 1.5):
     /// ∂L/∂ω = 53.25/100 W·s/rad, and at ω = 50 (or −50: |ω|) L = 29.875 W, ∂/∂T = 9 and
     /// ∂²/∂T² = 15, the columns' means. Outside the table the value is the edge's and the
     /// derivative across it 0.
