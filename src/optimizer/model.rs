@@ -689,6 +689,21 @@ mod tests {
         assert!((dl - 2.0 * 0.05 * -95.0).abs() < 1e-9 && (ddl - 0.1).abs() < 1e-9);
     }
 
+    /// The smooth max pos(y) = ½·(y + √(y² + δ²)) by hand (3-4-5 triangles): pos(±3) at δ = 4
+    /// is 4 and 1, pos(0) = δ/2, and δ = 0 gives the sharp max(y, 0).
+    #[test]
+    fn the_smooth_max_is_its_formula() {
+        for (y, delta, want) in [
+            (3.0, 4.0, 4.0),
+            (-3.0, 4.0, 1.0),
+            (0.0, 1.0, 0.5),
+            (3.0, 0.0, 3.0),
+            (-3.0, 0.0, 0.0),
+        ] {
+            assert_eq!(pos(y, delta), want, "pos({y}, {delta})");
+        }
+    }
+
     /// The name a report prints is the one a settings file takes (serde's snake case).
     #[test]
     fn a_schemes_name_is_its_settings_spelling() {
