@@ -3,7 +3,10 @@
 # metrics, the series strategy, the driver, nmpc-actuators' and nmpc-bbw's OCPs, their shared
 # Hessian kernel and their strategies, the
 # R13-H distribution rules, the paper's OCP, prediction model, solver and strategy with the
-# planner the three NMPCs share, and runs only the tests that cover that code;
+# planner the three NMPCs share, and the constructors (functions named `new`, which
+# cargo-mutants skips elsewhere) of the cycle, the loss map and motor, the prediction model
+# and its smooth loss, the actuator OCP, the plant and the body, and runs only the tests
+# that cover that code;
 # a mutant no test catches is a gap in the evidence (docs/testing.md lists every survivor and
 # what was done about it). Not part of the default test command.
 #
@@ -36,15 +39,28 @@ declare -A MUTANT_GROUPS=(
   [nmpc-solver]="src/optimizer/solver.rs|--lib --test=nmpc_optimality --test=nmpc_problem_set"
   [nmpc-strategy]="src/strategy/nmpc.rs src/strategy/planner.rs|--lib --test=nmpc_strategy"
 )
-ORDER=(series driver metrics plant-parts plant-step plant-motor-battery nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy)
+# cargo-mutants (27.1) leaves the body of every associated function named `new` unmutated,
+# which would hide the checks and tables built there (the loss interpolant's node slopes, the
+# cycle's and loss map's input checks, the OCPs' constants). This group runs on a scratch copy
+# of the tree in which those files spell it `fn r#new` (the same function; cargo-mutants then
+# mutates it) and only those bodies are mutated; line numbers are the repository's.
+MUTANT_GROUPS[constructors]="src/optimizer/model.rs src/cycle.rs src/plant/motor.rs src/optimizer/actuator_ocp.rs src/plant/mod.rs src/plant/vehicle.rs|--lib --test=cli --test=nmpc_doc_formula --test=nmpc_actuators --test=plant_physics --test=regression_loss_map_points --test=regression_cycle_uniform_lookup"
+ORDER=(series driver metrics plant-parts plant-step plant-motor-battery nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors)
 
 run_group() {
   local group=$1 shard=${2:-}
   local spec=${MUTANT_GROUPS[$group]:?unknown group $group (one of ${ORDER[*]})}
   local files=${spec%%|*} tests=${spec#*|}
   local out="mutants.out-$group${shard:+-${shard/\//of}}"
-  local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "$out")
+  local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "$PWD/$out")
   for f in $files; do args+=(-f "$f"); done
+  if [[ $group == constructors ]]; then
+    local scratch
+    scratch=$(mktemp -d)
+    git ls-files -z | xargs -0 cp --parents -t "$scratch"
+    for f in $files; do sed -i -E 's/\bfn new([(<])/fn r#new\1/' "$scratch/$f"; done
+    args+=(-d "$scratch" -F 'r#new( ->|$)')
+  fi
   [[ -n $shard ]] && args+=(--shard "$shard")
   # Two stages. Stage 1 runs only the library's unit tests (an incremental build and about two
   # seconds of tests per mutant); stage 2 (`--iterate`) re-tests only stage 1's survivors against
