@@ -41,7 +41,7 @@ declare -A MUTANT_GROUPS=(
 )
 # cargo-mutants (27.1) leaves the body of every associated function named `new` unmutated,
 # which would hide the checks and tables built there (the loss interpolant's node slopes, the
-# cycle's and loss map's input checks, the OCPs' constants). This group runs on a scratch copy
+# cycle's and loss map's input checks, the actuator OCP's constants). This group runs on a scratch copy
 # of the tree in which those files spell it `fn r#new` (the same function; cargo-mutants then
 # mutates it) and only those bodies are mutated; line numbers are the repository's.
 MUTANT_GROUPS[constructors]="src/optimizer/model.rs src/cycle.rs src/plant/motor.rs src/optimizer/actuator_ocp.rs src/plant/mod.rs src/plant/vehicle.rs|--lib --test=cli --test=nmpc_doc_formula --test=nmpc_actuators --test=plant_physics --test=regression_loss_map_points --test=regression_cycle_uniform_lookup"
@@ -54,27 +54,40 @@ run_group() {
   local out="mutants.out-$group${shard:+-${shard/\//of}}"
   local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "$PWD/$out")
   for f in $files; do args+=(-f "$f"); done
+  # Which mutants stage 1 takes: the shard, and for `constructors` only the `new` bodies.
+  local select=()
+  local scratch=
   if [[ $group == constructors ]]; then
-    local scratch
     scratch=$(mktemp -d)
     git ls-files -z | xargs -0 cp --parents -t "$scratch"
     for f in $files; do sed -i -E 's/\bfn new([(<])/fn r#new\1/' "$scratch/$f"; done
-    args+=(-d "$scratch" -F 'r#new( ->|$)')
+    args+=(-d "$scratch")
+    select+=(-F 'r#new( ->|$)')
   fi
-  [[ -n $shard ]] && args+=(--shard "$shard")
+  [[ -n $shard ]] && select+=(--shard "$shard")
   # Two stages. Stage 1 runs only the library's unit tests (an incremental build and about two
-  # seconds of tests per mutant); stage 2 (`--iterate`) re-tests only stage 1's survivors against
-  # the group's integration tests. A mutant is caught if either stage catches it; the
-  # counts of both are in "$out"/mutants.out/{previously_caught,caught,missed,timeout}.txt.
+  # seconds of tests per mutant); stage 2 (`--iterate`) re-tests only stage 1's survivors
+  # (missed or timed out, selected by their exact names) against the group's integration
+  # tests. A mutant is caught if either stage catches it; the counts of both are in
+  # "$out"/mutants.out/{previously_caught,caught,missed,timeout}.txt.
   # Exit status 2 means "some mutants missed": reported, not a script failure.
   # The CLI compare test runs the binary on four whole cycles: slow at opt-level 1, and the
   # library tests reach the same code.
   echo "== $group stage 1: $files; tests: --lib ${shard:+shard $shard}" >&2
-  cargo mutants "${args[@]}" -C --lib -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
-  local stage2=(--iterate)
-  for t in $tests; do stage2+=(-C "$t"); done
-  echo "== $group stage 2 (survivors of stage 1): tests: $tests" >&2
-  cargo mutants "${args[@]}" "${stage2[@]}" -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
+  cargo mutants "${args[@]}" ${select[@]+"${select[@]}"} -C --lib -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
+  # The survivors' names as one anchored regex (regex metacharacters escaped).
+  local survivors
+  survivors=$({ cat "$out"/mutants.out/{missed,timeout}.txt 2>/dev/null || true; } \
+    | sed -e 's,[][\.*^$+?(){}|],\\&,g' -e 's/^/^/' -e 's/$/$/' | paste -sd'|' -)
+  if [[ -z $survivors ]]; then
+    echo "== $group stage 2: no survivors of stage 1" >&2
+  else
+    local stage2=(--iterate --re "$survivors")
+    for t in $tests; do stage2+=(-C "$t"); done
+    echo "== $group stage 2 (survivors of stage 1): tests: $tests" >&2
+    cargo mutants "${args[@]}" "${stage2[@]}" -- -- --skip default_compare || { rc=$?; [[ $rc -eq 2 || $rc -eq 3 ]]; }
+  fi
+  [[ -z $scratch ]] || rm -rf "$scratch"
 }
 
 if [[ $# -ge 1 ]]; then
