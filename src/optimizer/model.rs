@@ -724,10 +724,10 @@ mod tests {
     /// ω = 100. The cubic Hermite on [1, 2] at T = 1.5 (t = ½: h₀₀ = h₀₁ = ½, h₁₀ = −h₁₁ = ⅛,
     /// slopes times the cell width 1) gives, at ω = 0, ½·1 + ⅛·4 + ½·8 − ⅛·14 = 3.25 (the cubic
     /// itself is 3.375), ∂/∂T = −1.5·1 − ¼·4 + 1.5·8 − ¼·14 = 6 and ∂²/∂T² = −4 + 14 = 10; on
-    /// [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 + ½·64 − ⅛·100 = 27. Linear in speed between the columns (3.25 and 56.5 W at T = 1.5):
-    /// ∂L/∂ω = 53.25/100 W·s/rad, and at ω = 50 (or −50: |ω|) L = 29.875 W, ∂/∂T = 9 and
-    /// ∂²/∂T² = 15, the columns' means. Outside the table the value is the edge's and the
-    /// derivative across it 0.
+    /// [2, 4] at T = 3 (width 2) ½·8 + ⅛·28 + ½·64 − ⅛·100 = 27. Linear in speed between the
+    /// columns (3.25 and 56.5 W at T = 1.5): ∂L/∂ω = 53.25/100 W·s/rad, and at ω = 50 (or −50:
+    /// |ω|) L = 29.875 W, ∂/∂T = 9 and ∂²/∂T² = 15, the columns' means. Outside the table the
+    /// value is the edge's and the derivative across it 0.
     #[test]
     fn the_smooth_loss_is_the_hermite_of_the_table_by_hand() {
         let torque = vec![0.0, 1.0, 2.0, 4.0, 5.0];
