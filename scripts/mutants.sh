@@ -38,6 +38,9 @@ declare -A MUTANT_GROUPS=(
   [nmpc-model]="src/optimizer/model.rs|--lib --test=nmpc_gradient --test=nmpc_doc_formula --test=nmpc_model_accuracy --test=nmpc_problem_set"
   [nmpc-solver]="src/optimizer/solver.rs|--lib --test=nmpc_optimality --test=nmpc_problem_set"
   [nmpc-strategy]="src/strategy/nmpc.rs src/strategy/planner.rs|--lib --test=nmpc_strategy"
+  [braking-quality]="src/braking_quality.rs|--lib --test=stops --test=nmpc_actuators --test=nmpc_bbw"
+  [ecu]="src/ecu.rs src/supervisor.rs|--lib --test=faults --test=stops --test=architecture"
+  [cycle]="src/cycle.rs|--lib --test=cli --test=regression_cycle_uniform_lookup"
 )
 # cargo-mutants (27.1) leaves the body of every associated function named `new` unmutated,
 # which would hide the checks and tables built there (the loss interpolant's node slopes, the
@@ -45,7 +48,7 @@ declare -A MUTANT_GROUPS=(
 # of the tree in which those files spell it `fn r#new` (the same function; cargo-mutants then
 # mutates it) and only those bodies are mutated; line numbers are the repository's.
 MUTANT_GROUPS[constructors]="src/optimizer/model.rs src/cycle.rs src/plant/motor.rs src/optimizer/actuator_ocp.rs src/plant/mod.rs src/plant/vehicle.rs|--lib --test=cli --test=nmpc_doc_formula --test=nmpc_actuators --test=plant_physics --test=regression_loss_map_points --test=regression_cycle_uniform_lookup"
-ORDER=(series driver metrics plant-parts plant-step plant-motor-battery nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors)
+ORDER=(series driver metrics braking-quality plant-parts plant-step plant-motor-battery ecu cycle nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors)
 
 run_group() {
   local group=$1 shard=${2:-}
