@@ -182,7 +182,8 @@ mod tests {
         p.rolling_state(v, 0.5)
     }
 
-    /// Hand values: three 0.5 s braking steps at 10 m/s and one below v_ε.
+    /// Hand values: three braking steps at 10 m/s of different lengths (0.5, 0.25 and 0.2 s,
+    /// so that a time counted in the wrong step shows), one at v_ε and one without demand.
     #[test]
     fn tracking_limits_and_abs_time_from_hand_made_steps() {
         let mut t = BrakingQualityTracker::new(0.3, 2000.0, geometry());
@@ -212,7 +213,7 @@ mod tests {
             abs_active: [false, true],
             ..StepOutputs::default()
         };
-        t.plant_step(800.0, &state(10.0), &b, 0.5);
+        t.plant_step(800.0, &state(10.0), &b, 0.25);
         // C: short by 400 N·m; the motor idle (T_m = 0) within 0.5 N·m of a bound of −0.3 N·m
         // (a nearly full pack): not held at a limit, it is not braking. I_max = 0.
         let c = StepOutputs {
@@ -220,16 +221,20 @@ mod tests {
             motor_torque_min_nm: -0.3,
             ..StepOutputs::default()
         };
-        t.plant_step(800.0, &state(10.0), &c, 0.5);
+        t.plant_step(800.0, &state(10.0), &c, 0.2);
         // Not counted: exactly at v_ε, and no demand.
         t.plant_step(5000.0, &state(SLIP_SPEED_FLOOR_MPS), &c, 0.5);
         t.plant_step(0.0, &state(10.0), &c, 0.5);
         let q = t.finish();
         let near = |a: f64, b: f64, what: &str| assert!((a - b).abs() < 1e-9 * b.abs().max(1.0), "{what}: {a} vs {b}");
-        near(q.braking_time_s, 1.5, "braking time");
-        near(q.torque_tracking_error_nms, 0.5 * (100.0 + 200.0 + 400.0), "∫|error|");
-        near(q.torque_shortfall_nms, 0.5 * (100.0 + 400.0), "∫ shortfall");
-        near(q.torque_tracking_error_mean_nm, 700.0 * 0.5 / 1.5, "mean |error|");
+        near(q.braking_time_s, 0.95, "braking time");
+        near(
+            q.torque_tracking_error_nms,
+            0.5 * 100.0 + 0.25 * 200.0 + 0.2 * 400.0,
+            "∫|error|",
+        );
+        near(q.torque_shortfall_nms, 0.5 * 100.0 + 0.2 * 400.0, "∫ shortfall");
+        near(q.torque_tracking_error_mean_nm, 180.0 / 0.95, "mean |error|");
         near(q.deepest_dip_nm, 400.0, "deepest dip");
         near(
             q.deepest_dip_mps2,
@@ -238,7 +243,7 @@ mod tests {
         );
         near(q.motor_at_bound_s, 0.5, "motor on its bound");
         near(q.charge_limit_s, 0.5, "charge limit");
-        near(q.abs_active_s, 0.5, "ABS");
+        near(q.abs_active_s, 0.25, "ABS");
         assert_eq!((q.jerk_rms_mps3, q.jerk_peak_mps3), (0.0, 0.0));
         // Axle forces: the front's friction plus the motor's braking torque (not B's drive).
         let g = geometry();
@@ -280,5 +285,49 @@ mod tests {
         let q = t.finish();
         assert!((q.jerk_peak_mps3 - 20.0).abs() < 1e-9, "{q:?}");
         assert!((q.jerk_rms_mps3 - (500.0f64 / 3.0).sqrt()).abs() < 1e-9, "{q:?}");
+    }
+
+    /// A control period of zero length (a run that ends on a period start) has no mean
+    /// acceleration: it breaks the chain and adds no jerk, and no NaN reaches the summary.
+    #[test]
+    fn a_zero_length_period_adds_no_jerk() {
+        let mut t = BrakingQualityTracker::new(0.3, 2000.0, geometry());
+        t.control_period(20.0, true, 0.1);
+        t.control_period(19.9, true, 0.1);
+        t.control_period(19.9, true, 0.0);
+        let q = t.finish();
+        assert_eq!((q.jerk_rms_mps3, q.jerk_peak_mps3), (0.0, 0.0), "{q:?}");
+        // The chain starts again after it: −1 then −3 m/s² over 0.1 s is 20 m/s³.
+        t.control_period(19.8, true, 0.1);
+        t.control_period(19.5, true, 0.1);
+        let q = t.finish();
+        assert!(
+            (q.jerk_peak_mps3 - 20.0).abs() < 1e-9 && (q.jerk_rms_mps3 - 20.0).abs() < 1e-9,
+            "{q:?}"
+        );
+    }
+
+    /// A run without braking reports zeros, not 0/0: the mean error over no braking time, the
+    /// RMS jerk over no pairs of periods, the dip as a deceleration with no scale (R_t·m_eff
+    /// = 0, which a checked car never has).
+    #[test]
+    fn a_run_without_braking_reports_zeros_not_nan() {
+        let q = BrakingQualityTracker::new(0.3, 2000.0, geometry()).finish();
+        assert_eq!(q, BrakingQuality::default());
+        let q = BrakingQualityTracker::new(0.0, 0.0, geometry()).finish();
+        assert_eq!(q, BrakingQuality::default());
+    }
+
+    /// A period that ends exactly at v_ε is left out like one that ends at standstill (the
+    /// jerk counts periods that end above it).
+    #[test]
+    fn a_period_that_ends_at_the_speed_floor_adds_no_jerk() {
+        let v_eps = SLIP_SPEED_FLOOR_MPS;
+        let mut t = BrakingQualityTracker::new(0.3, 2000.0, geometry());
+        t.control_period(v_eps + 0.3, true, 0.1);
+        t.control_period(v_eps + 0.2, true, 0.1);
+        t.control_period(v_eps, true, 0.1);
+        let q = t.finish();
+        assert_eq!((q.jerk_rms_mps3, q.jerk_peak_mps3), (0.0, 0.0), "{q:?}");
     }
 }
