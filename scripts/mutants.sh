@@ -48,7 +48,9 @@ declare -A MUTANT_GROUPS=(
 # of the tree in which those files spell it `fn r#new` (the same function; cargo-mutants then
 # mutates it) and only those bodies are mutated; line numbers are the repository's.
 MUTANT_GROUPS[constructors]="src/optimizer/model.rs src/cycle.rs src/plant/motor.rs src/optimizer/actuator_ocp.rs src/plant/mod.rs src/plant/vehicle.rs|--lib --test=cli --test=nmpc_doc_formula --test=nmpc_actuators --test=plant_physics --test=regression_loss_map_points --test=regression_cycle_uniform_lookup"
-ORDER=(series driver metrics braking-quality plant-parts plant-step plant-motor-battery ecu cycle nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors)
+# The other files with a `new` (the first group's six were run first, docs/testing.md).
+MUTANT_GROUPS[constructors-rest]="src/braking_quality.rs src/drive_quality.rs src/driver.rs src/ecu.rs src/fault.rs src/metrics.rs src/optimizer/bbw_ocp.rs src/optimizer/ocp.rs src/optimizer/solver.rs src/plant/abs.rs src/plant/battery.rs src/plant/brake.rs src/provenance.rs src/sim/demand.rs src/sim/mod.rs src/sim/record.rs src/sim/step_control.rs src/strategy/friction.rs src/strategy/mod.rs src/strategy/nmpc.rs src/strategy/nmpc_actuators.rs src/strategy/nmpc_bbw.rs src/strategy/parallel.rs src/strategy/planner.rs src/strategy/series.rs src/supervisor.rs src/timeseries.rs src/vehicle_model.rs|--lib --test=faults --test=stops --test=cli --test=nmpc_strategy --test=nmpc_bbw --test=nmpc_actuators --test=properties"
+ORDER=(series driver metrics braking-quality plant-parts plant-step plant-motor-battery ecu cycle nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors constructors-rest)
 
 run_group() {
   local group=$1 shard=${2:-}
@@ -57,10 +59,11 @@ run_group() {
   local out="mutants.out-$group${shard:+-${shard/\//of}}"
   local args=(--profile mutants -j "${MUTANTS_JOBS:-2}" --timeout-multiplier 4 --minimum-test-timeout 60 --output "$PWD/$out")
   for f in $files; do args+=(-f "$f"); done
-  # Which mutants stage 1 takes: the shard, and for `constructors` only the `new` bodies.
+  # Which mutants stage 1 takes: the shard, and for the `constructors` groups only the `new`
+  # bodies.
   local select=()
   local scratch=
-  if [[ $group == constructors ]]; then
+  if [[ $group == constructors* ]]; then
     scratch=$(mktemp -d)
     git ls-files -z | xargs -0 cp --parents -t "$scratch"
     for f in $files; do sed -i -E 's/\bfn new([(<])/fn r#new\1/' "$scratch/$f"; done
