@@ -468,6 +468,122 @@ mod tests {
         assert_eq!(ecu.control(&f, 0.0, s.as_mut()).command.motor_torque_nm, 0.0);
     }
 
+    /// Under brake-by-wire the floor takes the friction the ECU expects from both circuits:
+    /// a strategy that swaps 100 N·m of regeneration for front friction at once keeps the
+    /// motor at the part the front circuit has not built up yet, 100·e^(−Δt/τ_h) = 88.25 N·m
+    /// after one period (the rear, unchanged, is delivered already).
+    #[test]
+    fn under_brake_by_wire_the_withdrawal_floor_counts_both_circuits() {
+        let (m, mut ecu, _) = setup();
+        let regen = m.wheel_for_motor(100.0);
+        let (demand, rear) = (3000.0, 700.0);
+        let front = demand - regen - rear;
+        let mut f = m.rolling_frame(15.0, 0.5, demand);
+        let mut strategy = Fixed(BrakeCommand {
+            motor_torque_nm: -100.0,
+            friction_front_nm: front,
+            friction_rear_nm: Some(rear),
+        });
+        // 200 periods: the ECU's model of both circuits settles on the commands (e^(−25)),
+        // the measured motor torque following its command through τ_m (a healthy motor).
+        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
+        for _ in 0..200 {
+            let out = ecu.control(&f, 0.0, &mut strategy);
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+        }
+        assert!(!ecu.supervisor().motor_limited());
+        strategy.0 = BrakeCommand {
+            motor_torque_nm: 0.0,
+            friction_front_nm: front + regen,
+            friction_rear_nm: Some(rear),
+        };
+        let out = ecu.control(&f, 0.0, &mut strategy);
+        let held = 100.0 * (-0.01f64 / m.brake().time_constant_s).exp();
+        assert!((held - 88.25).abs() < 0.01, "{held}");
+        assert!((out.command.motor_torque_nm + held).abs() < 1e-6, "{out:?}");
+        assert_eq!(out.command.friction_rear_nm, Some(rear), "{out:?}");
+        assert!(
+            (out.command.friction_front_nm - (front + regen)).abs() < 1e-9,
+            "{out:?}"
+        );
+    }
+
+    /// Torque compensation: a motor measured short of what the ECU's model of its response
+    /// expects has the deficit's wheel torque added to friction by β, while braking and
+    /// healthy; in the degraded mode friction is already the whole demand and gets nothing
+    /// more.
+    #[test]
+    fn a_motor_that_falls_short_has_its_deficit_sent_to_friction() {
+        let (m, mut ecu, mut s) = setup();
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
+        for _ in 0..30 {
+            let out = ecu.control(&f, 0.0, s.as_mut());
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+        }
+        // `series` regenerates all of 1000 N·m (117.15 N·m at the motor): no friction. The
+        // motor now gives nothing; the ECU's model expects what it gave (the same lag).
+        let expected = f.motor_torque_nm;
+        assert!((expected + 1000.0 * 0.97 / 8.28).abs() < 1e-6, "{expected}");
+        f.motor_torque_nm = 0.0;
+        let out = ecu.control(&f, 0.0, s.as_mut());
+        let want = 0.7 * m.wheel_for_motor(-expected);
+        assert!((out.command.friction_front_nm - want).abs() < 1e-6, "{out:?} vs {want}");
+        assert!(!ecu.supervisor().degraded());
+
+        // Degraded (the BMS refuses all charge below full), the same short motor: friction is
+        // β·T_total and no more.
+        let (m, mut ecu, mut s) = setup();
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        for _ in 0..30 {
+            let out = ecu.control(&f, 0.0, s.as_mut());
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+        }
+        f.motor_torque_nm = 0.0;
+        f.charge_current_limit_a = 0.0;
+        let out = ecu.control(&f, 0.0, s.as_mut());
+        assert!(ecu.supervisor().degraded());
+        assert!((out.command.friction_front_nm - 0.7 * 1000.0).abs() < 1e-9, "{out:?}");
+    }
+
+    /// A controller's fallback is noted once its count rises, not before, and does not
+    /// degrade the ECU.
+    #[test]
+    fn a_controllers_fallback_is_noted_when_its_count_rises() {
+        struct Counting(u64);
+        impl Strategy for Counting {
+            fn name(&self) -> &'static str {
+                "counting"
+            }
+            fn command(&mut self, _: &SensorFrame) -> BrakeCommand {
+                BrakeCommand {
+                    motor_torque_nm: 0.0,
+                    friction_front_nm: 700.0,
+                    friction_rear_nm: None,
+                }
+            }
+            fn fallbacks(&self) -> u64 {
+                self.0
+            }
+        }
+        let (m, mut ecu, _) = setup();
+        let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
+        let mut strategy = Counting(0);
+        ecu.control(&f, 0.0, &mut strategy);
+        assert!(
+            ecu.supervisor().detections.is_empty(),
+            "{:?}",
+            ecu.supervisor().detections
+        );
+        f.time_s = 0.01;
+        strategy.0 = 1;
+        ecu.control(&f, 0.0, &mut strategy);
+        let d = &ecu.supervisor().detections;
+        assert_eq!(d.len(), 1, "{d:?}");
+        assert!(d[0].reason.contains("fell back") && d[0].at_s == 0.01, "{d:?}");
+        assert!(!ecu.supervisor().degraded());
+    }
+
     #[test]
     fn traction_control_cuts_drive_between_five_and_fifteen_percent_slip() {
         let (m, mut ecu, mut s) = setup();

@@ -360,6 +360,215 @@ mod tests {
         assert!(!degraded_after(&m, -0.24, 200));
     }
 
+    /// The motor's deficit: the measured regenerative torque short of the expected one,
+    /// counted beyond a 1 N·m deadband until the motor is seen to fail (two periods beyond
+    /// max(15 N·m, 15 %)), then all of it; never for over-delivery or a NaN reading.
+    #[test]
+    fn the_motor_deficit_counts_beyond_a_deadband_then_all_of_it() {
+        let m = model(true);
+        let mut sup = Supervisor::new(&m);
+        sup.expected_motor_nm = -100.0;
+        let mut f = m.rolling_frame(20.0, 0.5, 1000.0);
+        let deficit = |sup: &Supervisor, f: &mut SensorFrame, measured: f64| {
+            f.motor_torque_nm = measured;
+            sup.motor_deficit_nm(f)
+        };
+        assert_eq!(deficit(&sup, &mut f, -99.5), 0.0);
+        assert_eq!(deficit(&sup, &mut f, -99.0), 0.0, "exactly the deadband");
+        assert_eq!(deficit(&sup, &mut f, -98.5), 1.5);
+        assert_eq!(deficit(&sup, &mut f, -101.0), 0.0, "more than expected");
+        assert_eq!(deficit(&sup, &mut f, 5.0), 100.0, "driving: all of the regeneration");
+        assert_eq!(deficit(&sup, &mut f, f64::NAN), 0.0);
+        // The motor gives nothing for two periods: seen to fail on the second, noted once,
+        // and the mode is not latched.
+        f.motor_torque_nm = 0.0;
+        sup.check(&f, false);
+        assert!(!sup.motor_limited());
+        sup.check(&f, false);
+        sup.check(&f, false);
+        assert!(sup.motor_limited() && !sup.degraded());
+        assert_eq!(sup.detections.len(), 1, "{:?}", sup.detections);
+        assert!(sup.detections[0].reason.contains("motor torque not achieved"));
+        // From then on a deficit inside the deadband counts too.
+        assert_eq!(deficit(&sup, &mut f, -99.5), 0.5);
+    }
+
+    /// Stuck: the same front reading for 0.1 s while the car slows by 0.01 m/s per period
+    /// latches on the eleventh period (the first has nothing to compare with); not at a
+    /// constant speed (a wheel rolling steadily reads the same), nor below 1 m/s.
+    #[test]
+    fn a_wheel_speed_sensor_that_stops_changing_while_the_car_slows_is_stuck() {
+        let m = model(true);
+        let r = m.tire_radius_m();
+        let run = |v0: f64, dv: f64, periods: usize| {
+            let mut sup = Supervisor::new(&m);
+            let mut f = m.rolling_frame(v0, 0.5, 500.0);
+            for k in 0..periods {
+                f.time_s = k as f64 * f.dt_s;
+                f.v_mps = v0 - dv * k as f64;
+                f.omega_rear = f.v_mps / r;
+                sup.check(&f, false);
+            }
+            sup
+        };
+        assert!(!run(20.0, 0.01, 10).degraded());
+        let sup = run(20.0, 0.01, 11);
+        let got: Vec<&str> = sup.detections.iter().map(|d| d.reason.as_str()).collect();
+        assert_eq!(got, ["front wheel-speed sensor stuck"]);
+        assert_eq!(sup.detections[0].at_s, 0.1);
+        assert!(!run(20.0, 0.0, 100).degraded(), "constant speed");
+        assert!(!run(0.95, 0.01, 60).degraded(), "below 1 m/s");
+    }
+
+    /// Noise: two changes of the front reading faster than 1000 rad/s² (10 rad/s in a 10 ms
+    /// period) within 1 s latch; one does not, changes of exactly 10 rad/s do not count, and
+    /// two 1.5 s apart do not latch.
+    #[test]
+    fn two_impossible_wheel_speed_changes_within_a_second_are_noise() {
+        let m = model(true);
+        let r = m.tire_radius_m();
+        // (time, front reading) after a first period at 60 rad/s (v = 60·R).
+        let run = |steps: &[(f64, f64)]| {
+            let mut sup = Supervisor::new(&m);
+            let mut f = m.rolling_frame(60.0 * r, 0.5, 500.0);
+            f.omega_front = 60.0;
+            f.omega_rear = 60.0;
+            sup.check(&f, false);
+            for &(t, w) in steps {
+                f.time_s = t;
+                f.omega_front = w;
+                sup.check(&f, false);
+            }
+            sup
+        };
+        assert!(!run(&[(0.01, 72.0)]).degraded(), "one change");
+        assert!(
+            !run(&[(0.01, 70.0), (0.02, 60.0), (0.03, 70.0), (0.04, 60.0)]).degraded(),
+            "exactly 10 rad/s"
+        );
+        let sup = run(&[(2.0, 72.0), (2.5, 60.0)]);
+        let got: Vec<(f64, &str)> = sup.detections.iter().map(|d| (d.at_s, d.reason.as_str())).collect();
+        assert_eq!(got, [(2.5, "front wheel-speed sensor noisy")]);
+        assert!(!run(&[(2.0, 72.0), (3.5, 60.0)]).degraded(), "1.5 s apart");
+    }
+
+    /// Which wheel is implausible is named: both (the vehicle speed is then the suspect), or
+    /// the rear alone.
+    #[test]
+    fn an_implausible_speed_names_the_wheels_that_disagree() {
+        let m = model(true);
+        let r = m.tire_radius_m();
+        let reasons = |front_slip: f64, rear_slip: f64| {
+            let mut sup = Supervisor::new(&m);
+            let mut f = m.rolling_frame(20.0, 0.5, 500.0);
+            f.omega_front = 20.0 * (1.0 - front_slip) / r;
+            f.omega_rear = 20.0 * (1.0 - rear_slip) / r;
+            for k in 0..10 {
+                f.time_s = k as f64 * f.dt_s;
+                sup.check(&f, false);
+            }
+            sup.detections.iter().map(|d| d.reason.clone()).collect::<Vec<_>>()
+        };
+        assert_eq!(
+            reasons(0.4, 0.4),
+            ["vehicle speed estimate implausible against both wheel speeds"]
+        );
+        assert_eq!(
+            reasons(0.0, 0.4),
+            ["rear wheel speed implausible against vehicle speed"]
+        );
+        assert_eq!(
+            reasons(0.4, 0.0),
+            ["front wheel speed implausible against vehicle speed"]
+        );
+    }
+
+    /// The motor check's tolerance is max(15 N·m, 15 % of the expected torque): expecting
+    /// −200 N·m, 25 and exactly 30 N·m off pass, 35 N·m off for two periods in a row is a
+    /// motor seen to fail (one period, then a good one, is not).
+    #[test]
+    fn the_motor_check_allows_fifteen_percent_for_two_periods() {
+        let m = model(true);
+        assert_eq!(MOTOR_TOLERANCE_REL * 200.0, 30.0);
+        let limited_after = |measured: &[f64]| {
+            let mut sup = Supervisor::new(&m);
+            let mut f = m.rolling_frame(20.0, 0.5, 1000.0);
+            for &t in measured {
+                sup.expected_motor_nm = -200.0;
+                f.motor_torque_nm = t;
+                sup.check(&f, false);
+            }
+            sup.motor_limited()
+        };
+        assert!(!limited_after(&[-175.0, -175.0, -175.0]));
+        assert!(!limited_after(&[-170.0, -170.0, -170.0]), "exactly the tolerance");
+        assert!(!limited_after(&[-165.0, -200.0, -165.0, -200.0]), "never two in a row");
+        assert!(limited_after(&[-165.0, -165.0]));
+        assert!(limited_after(&[-235.0, -235.0]), "too much as well");
+    }
+
+    /// The ECU's model of the motor's response is limited by the BMS charge power at the
+    /// measured motor speed: asked for 300 N·m at 20 m/s with 5 kW of charge accepted, it
+    /// settles where the electrical power is −5 kW.
+    #[test]
+    fn the_expected_motor_torque_respects_the_charge_power_limit() {
+        let m = model(true);
+        let mut sup = Supervisor::new(&m);
+        let mut f = m.rolling_frame(20.0, 0.5, 1000.0);
+        f.charge_power_limit_w = 5000.0;
+        for _ in 0..200 {
+            sup.expect(-300.0, &f);
+        }
+        let w_m = m.gear_ratio() * 20.0 / m.tire_radius_m();
+        let t = sup.expected_motor_nm;
+        let p = m.motor().electrical_power(t, w_m);
+        assert!(t < -10.0 && t > -m.motor().max_regen_torque(w_m), "{t}");
+        assert!((p + 5000.0).abs() < 1e-3, "{t} N·m gives {p} W");
+    }
+
+    /// Detections and notes are recorded once per reason, at their first time; a note does
+    /// not degrade, a detection does.
+    #[test]
+    fn each_reason_is_recorded_once_at_its_first_time() {
+        let m = model(true);
+        let mut sup = Supervisor::new(&m);
+        sup.note(1.0, "controller fell back");
+        sup.note(2.0, "controller fell back");
+        assert!(!sup.degraded());
+        sup.detect(3.0, "front wheel-speed sensor stuck".into(), false);
+        sup.detect(4.0, "front wheel-speed sensor stuck".into(), false);
+        sup.detect(5.0, "rear wheel-speed sensor noisy".into(), false);
+        assert!(sup.degraded());
+        let got: Vec<(f64, &str)> = sup.detections.iter().map(|d| (d.at_s, d.reason.as_str())).collect();
+        assert_eq!(
+            got,
+            [
+                (1.0, "controller fell back"),
+                (3.0, "front wheel-speed sensor stuck"),
+                (5.0, "rear wheel-speed sensor noisy")
+            ]
+        );
+    }
+
+    /// A BMS that accepts no charge below 99 % SOC is a battery fault; at 99 % and above a
+    /// zero limit is a full pack.
+    #[test]
+    fn a_zero_charge_limit_below_full_is_a_battery_fault() {
+        let m = model(true);
+        for (soc, fault) in [(0.5, true), (0.989, true), (0.99, false), (0.995, false)] {
+            let mut sup = Supervisor::new(&m);
+            let mut f = m.rolling_frame(20.0, soc, 1000.0);
+            f.charge_current_limit_a = 0.0;
+            sup.check(&f, false);
+            assert_eq!(sup.degraded(), fault, "SOC {soc}: {:?}", sup.detections);
+            // A small positive limit is no fault.
+            let mut sup = Supervisor::new(&m);
+            f.charge_current_limit_a = 0.1;
+            sup.check(&f, false);
+            assert!(!sup.degraded(), "SOC {soc}");
+        }
+    }
+
     #[test]
     fn degraded_handover_never_brakes_beyond_a_falling_demand() {
         let m = model(true);
