@@ -407,6 +407,32 @@ impl Sensors {
 mod tests {
     use super::*;
 
+    /// The generator against an independent implementation: xorshift64* (Vigna 2016, the
+    /// 12/25/27 shifts and the 0x2545F4914F6CDD1D multiplier) with Box–Muller, written out
+    /// again in Python from those definitions; its first three samples for seed 0 (whose
+    /// scrambled state is 0 before the `| 1`) and seed 7 (whose is odd). Seed 0 is a stream,
+    /// not a constant: mean and variance of 20 000 samples within 4σ of 0 and 1.
+    #[test]
+    fn noise_is_xorshift64_star_with_box_muller_for_any_seed() {
+        let cases = [
+            (0, [-0.7577863290384502, -0.2641954195379086, 0.49144103642205755]),
+            (7, [-1.1193414664238044, 0.9440506457890084, -0.16830562947362532]),
+        ];
+        for (seed, want) in cases {
+            let mut n = Noise::new(seed);
+            for w in want {
+                let g = n.gaussian();
+                assert!((g - w).abs() < 1e-12, "seed {seed}: {g} vs {w}");
+            }
+        }
+        let mut n = Noise::new(0);
+        let xs: Vec<f64> = (0..20_000).map(|_| n.gaussian()).collect();
+        let mean = xs.iter().sum::<f64>() / xs.len() as f64;
+        let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (xs.len() - 1) as f64;
+        assert!(mean.abs() < 4.0 / (xs.len() as f64).sqrt(), "{mean}");
+        assert!((var - 1.0).abs() < 4.0 * (2.0 / xs.len() as f64).sqrt(), "{var}");
+    }
+
     #[test]
     fn a_bad_value_is_named_with_its_line_in_its_own_entry() {
         // The second entry's cap_nm (line 8), not the first entry's (line 4).

@@ -180,12 +180,16 @@ mod tests {
     fn a_mismatched_model_is_recorded_as_such() {
         let car = VehicleConfig::default();
         let s = SimSettings::default();
-        assert!(Provenance::new(&car, &car, s.road, &s, None).ecu_model_matches_vehicle);
+        let same = Provenance::new(&car, &car, s.road, &s, None);
+        assert!(same.ecu_model_matches_vehicle);
+        assert_eq!(same.ecu_model.source, "embedded defaults");
+        assert_eq!(same.vehicle.source, "embedded defaults");
         assert!(!Provenance::new(&car, &car, Road::Wet, &s, None).ecu_model_matches_vehicle);
         let mut heavy = car.clone();
         heavy.body.mass_kg *= 1.1;
         let p = Provenance::new(&car, &heavy, s.road, &s, None);
         assert!(!p.ecu_model_matches_vehicle);
         assert_ne!(p.vehicle.hash, p.ecu_model.hash);
+        assert_eq!(p.ecu_model.source, "set by the caller");
     }
 }

@@ -247,6 +247,16 @@ impl VehicleModel {
 mod tests {
     use super::*;
 
+    /// The rolling frame carries the car's own battery temperature (a cold car's 0 °C, not the
+    /// frame default's 25 °C).
+    #[test]
+    fn the_rolling_frame_reports_the_cars_battery_temperature() {
+        let mut cfg = VehicleConfig::default();
+        cfg.battery.temperature_c = 0.0;
+        let m = VehicleModel::new(&cfg, Road::Dry).unwrap();
+        assert_eq!(m.rolling_frame(10.0, 0.5, 0.0).battery_temperature_c, 0.0);
+    }
+
     #[test]
     fn regen_limit_is_the_envelope_at_speed_and_the_battery_at_high_power() {
         let cfg = VehicleConfig::default();

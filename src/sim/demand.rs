@@ -197,3 +197,54 @@ impl DemandSource for ScriptedStop {
         false
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Road, VehicleConfig};
+
+    /// SPEC §7's open-loop stop by hand, on a 5 % grade (so that the grade force's sign
+    /// shows): before the onset the drive force holds v₀ against drag, rolling resistance
+    /// and the grade, ½ρC_dA·v₀² + f_r·m·g·cosθ + m·g·sinθ; from the onset the demand ramps
+    /// to z·m·g·R_t over `ramp_s` and holds.
+    #[test]
+    fn the_scripted_stop_holds_v0_then_ramps_to_z_m_g_r() {
+        let mut cfg = VehicleConfig::default();
+        cfg.body.grade_pct = 5.0;
+        let plant = Plant::new(&cfg, Road::Dry).unwrap();
+        let spec = StopSpec {
+            from_kmh: 90.0,
+            intensity: 0.6,
+            ramp_s: 0.4,
+            onset_s: 0.5,
+            hold_deceleration: false,
+        };
+        let mut stop = ScriptedStop::new(&spec, &plant, 2.0);
+        let v0 = 25.0;
+        assert!((stop.start_speed_mps() - v0).abs() < 1e-12);
+        let b = &cfg.body;
+        let theta = (0.05f64).atan();
+        let hold = 0.5 * b.air_density_kgpm3 * b.drag_coefficient * b.frontal_area_m2 * v0 * v0
+            + b.rolling_resistance * b.mass_kg * 9.81 * theta.cos()
+            + b.mass_kg * 9.81 * theta.sin();
+        let before = stop.demand(2.3, v0, 0.01);
+        assert!((before.force_n - hold).abs() < 1e-9 * hold, "{before:?} vs {hold}");
+        assert_eq!(
+            (before.brake_torque_nm, before.target_mps, before.braking_onset),
+            (0.0, v0, false)
+        );
+        let full = 0.6 * 9.81 * b.mass_kg * cfg.wheels.tire_radius_m;
+        let half = stop.demand(2.7, v0, 0.01);
+        assert!(
+            (half.brake_torque_nm - 0.5 * full).abs() < 1e-9 * full,
+            "{half:?} vs {full}"
+        );
+        assert!(
+            (half.force_n + 0.5 * full / cfg.wheels.tire_radius_m).abs() < 1e-6,
+            "{half:?}"
+        );
+        assert!(half.braking_onset && half.target_mps == 0.0);
+        let held = stop.demand(5.0, 10.0, 0.01);
+        assert!((held.brake_torque_nm - full).abs() < 1e-9 * full, "{held:?} vs {full}");
+    }
+}

@@ -395,6 +395,37 @@ mod tests {
     use super::*;
     use crate::fault::{Axle, Fault, FaultKind, Signal};
 
+    /// The time series' power columns are the plant's outputs in kW (W / 1000), and its
+    /// speeds in km/h.
+    #[test]
+    fn a_sample_reports_powers_in_kilowatts() {
+        let cfg = crate::config::VehicleConfig::default();
+        let plant = crate::plant::Plant::new(&cfg, crate::config::Road::Dry).unwrap();
+        let s = plant.rolling_state(10.0, 0.5);
+        let o = StepOutputs {
+            power_motor_wheel_w: -1500.0,
+            power_friction_front_w: 2500.0,
+            power_friction_rear_w: 3500.0,
+            electrical_power_w: -4500.0,
+            ..StepOutputs::default()
+        };
+        let metrics = Metrics::new(&plant, &s);
+        let x = Sample::new(&s, &o, &ActuatorCommand::default(), 5.0, 0.0, &metrics);
+        assert_eq!(
+            (
+                x.motor_wheel_power_kw,
+                x.friction_front_power_kw,
+                x.friction_rear_power_kw,
+                x.electrical_power_kw
+            ),
+            (-1.5, 2.5, 3.5, -4.5)
+        );
+        assert!(
+            (x.speed_kmh - 36.0).abs() < 1e-12 && (x.target_speed_kmh - 18.0).abs() < 1e-12,
+            "{x:?}"
+        );
+    }
+
     #[test]
     fn each_fault_is_credited_with_its_own_detection() {
         // A battery fault at 1 s and a motor fault at 2 s; the ECU sees the battery at 1.0 s

@@ -286,6 +286,21 @@ mod tests {
         }
     }
 
+    /// The fallback walks a plan for min(`fallback_periods`, N − 1) periods: a plan of N
+    /// stages has N − 1 moves after the one applied.
+    #[test]
+    fn the_fallback_limit_is_at_most_the_plans_remaining_moves() {
+        for (horizon, periods, limit) in [(4, 50, 3), (1, 50, 0), (10, 2, 2), (10, 9, 9)] {
+            let settings = NmpcSettings {
+                horizon,
+                fallback_periods: periods,
+                ..NmpcSettings::default()
+            };
+            let p: Planner<Power, 2> = Planner::new(horizon, (), &settings);
+            assert_eq!(p.fallback_limit, limit, "N = {horizon}, fallback_periods = {periods}");
+        }
+    }
+
     /// The budgets: [`Planner::set_budget`] replaces the settings' iteration budget; a frame
     /// that grants less time than the settings' budget (here none: unlimited) is held to it,
     /// and one that grants more is not.
