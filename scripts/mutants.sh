@@ -1,12 +1,11 @@
 #!/usr/bin/env bash
 # Mutation testing (issue 8): cargo-mutants injects one bug at a time into the plant, the
-# metrics, the series strategy, the driver, nmpc-actuators' and nmpc-bbw's OCPs, their shared
+# metrics and the braking-quality metrics, the series strategy, the driver, the brake ECU and
+# its supervisor, the cycle reader, nmpc-actuators' and nmpc-bbw's OCPs, their shared
 # Hessian kernel and their strategies, the
 # R13-H distribution rules, the paper's OCP, prediction model, solver and strategy with the
 # planner the three NMPCs share, and the constructors (functions named `new`, which
-# cargo-mutants skips elsewhere) of the cycle, the loss map and motor, the prediction model
-# and its smooth loss, the actuator OCP, the plant and the body, and runs only the tests
-# that cover that code;
+# cargo-mutants skips elsewhere; two groups), and runs only the tests that cover that code;
 # a mutant no test catches is a gap in the evidence (docs/testing.md lists every survivor and
 # what was done about it). Not part of the default test command.
 #

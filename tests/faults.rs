@@ -172,3 +172,29 @@ fn an_undetected_noisy_wheel_speed_starves_braking_only_without_the_withdrawal_f
     assert!(with[0].excess_short_s <= 1e-9, "{:?}", with[0]);
     assert!(without[0].excess_short_s > 0.5, "{:?}", without[0]);
 }
+
+/// The named fault scenarios act on the front wheel; the rear wheel-speed sensor reaches the
+/// ECU through the same closed loop, and its faults are detected as the rear's (a stuck
+/// reading once the car's speed has moved 0.05 m/s away from it, a NaN at once).
+#[test]
+fn rear_wheel_speed_sensor_faults_are_detected_as_the_rears() {
+    use brakeblend::fault::{Axle, Signal};
+    use brakeblend::fault_sweep::{run, SweepGrid};
+    let grid = SweepGrid {
+        faults: vec![
+            FaultKind::WheelSpeedStuck { axle: Axle::Rear },
+            FaultKind::SensorNan {
+                signal: Signal::WheelRear,
+            },
+        ],
+        onsets_s: vec![0.15],
+        strategies: vec![StrategyKind::Series],
+        stops: vec![(80.0, 0.3)],
+    };
+    let rows = run(&VehicleConfig::default(), &grid, &|| {}).unwrap();
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        let after = r.detected_after_s.unwrap_or_else(|| panic!("not detected: {r:?}"));
+        assert!((0.0..=0.2).contains(&after), "{r:?}");
+    }
+}
