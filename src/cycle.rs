@@ -849,13 +849,20 @@ mod tests {
 
     #[test]
     fn error_missing_header() {
-        assert_names(&err("0,0\n1,5\n"), 1, &["missing header", "`time_s`"]);
+        assert_names(
+            &err("0,0\n1,5\n"),
+            1,
+            &["missing header row (found data `0,0`)", "`time_s`"],
+        );
     }
 
     #[test]
     fn error_unknown_column() {
         let msg = err("time_s,speed_kmh,grade\n0,0,0\n1,1,0\n");
-        assert_names(&msg, 1, &["unknown column", "`grade`"]);
+        assert_names(&msg, 1, &["unknown column `grade`;"]);
+        // Two unknown columns are "columns".
+        let msg = err("time_s,speed_kmh,grade,gear\n0,0,0,1\n1,1,0,1\n");
+        assert_names(&msg, 1, &["unknown columns `grade`, `gear`;"]);
         let msg = err("time_s,velocity\n0,0\n1,1\n");
         assert_names(&msg, 1, &["unknown column", "`velocity`"]);
         let msg = err("time_s,speed_kmh,\n0,0,\n1,1,\n");
@@ -879,7 +886,7 @@ mod tests {
     #[test]
     fn error_wrong_cell_count() {
         let msg = err("time_s,speed_kmh\n0,0\n1,2,3\n");
-        assert_names(&msg, 3, &["expected 2 cells", "found 3"]);
+        assert_names(&msg, 3, &["expected 2 cells (time_s,speed_kmh)", "found 3"]);
         let msg = err("time_s,speed_kmh\n0,0\n1,2\n2\n");
         assert_names(&msg, 4, &["expected 2 cells", "found 1"]);
     }
@@ -945,6 +952,41 @@ mod tests {
     fn error_too_few_rows() {
         assert_names(&err("time_s,speed_kmh\n"), 1, &["at least 2 rows", "found 0"]);
         assert_names(&err("time_s,speed_kmh\n0,0\n"), 2, &["at least 2 rows", "found 1"]);
+    }
+
+    /// The CSV reader's own bounds at their edges (as `Cycle::new`'s): exactly 500 km/h and
+    /// exactly one week after the first sample are accepted, and the week is counted from the
+    /// first sample, so epoch time stamps are read.
+    #[test]
+    fn csv_bounds_hold_at_their_edges_and_epoch_stamps_are_read() {
+        let c = Cycle::from_csv_str("time_s,speed_kmh\n0,0\n1,500\n", "edge.csv").unwrap();
+        assert_eq!(c.max_speed_mps(), MAX_CYCLE_SPEED_MPS);
+        assert_names(&err("time_s,speed_kmh\n0,0\n1,500.001\n"), 3, &["above 500 km/h"]);
+        let c = Cycle::from_csv_str("time_s,speed_kmh\n0,0\n604800,1\n", "week.csv").unwrap();
+        assert_eq!(c.duration_s(), MAX_CYCLE_DURATION_S);
+        assert_names(&err("time_s,speed_kmh\n0,0\n604801,1\n"), 3, &["one week"]);
+        let c = Cycle::from_csv_str("time_s,speed_kmh\n1700000000,0\n1700000001,36\n", "epoch.csv").unwrap();
+        assert_eq!((c.duration_s(), c.speed_at(1_700_000_001.0)), (1.0, 10.0));
+    }
+
+    /// The acceleration is the slope of the segment that starts at or before t, and 0 from
+    /// the last sample on and before the first: on (0, 0), (1, 2), (3, 8) m/s the slopes are
+    /// 2 and 3 m/s².
+    #[test]
+    fn acceleration_is_the_segments_slope_and_zero_outside() {
+        let c = Cycle::new("x", vec![0.0, 1.0, 3.0], vec![0.0, 2.0, 8.0]).unwrap();
+        for (t, a) in [
+            (-1.0, 0.0),
+            (0.0, 2.0),
+            (0.5, 2.0),
+            (1.0, 3.0),
+            (2.9, 3.0),
+            (3.0, 0.0),
+            (4.0, 0.0),
+            (f64::NAN, 0.0),
+        ] {
+            assert_eq!(c.acceleration_at(t), a, "t = {t}");
+        }
     }
 
     #[test]
