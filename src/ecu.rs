@@ -265,6 +265,23 @@ mod tests {
         (m, ecu, s)
     }
 
+    /// Runs `periods` control periods on frame `f` with a healthy motor: its measured torque
+    /// follows each command through the lag τ_m, as the supervisor expects (else it would
+    /// see the motor fail).
+    fn run_healthy(
+        m: &VehicleModel,
+        ecu: &mut BrakeEcu,
+        f: &mut SensorFrame,
+        strategy: &mut dyn Strategy,
+        periods: usize,
+    ) {
+        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
+        for _ in 0..periods {
+            let out = ecu.control(f, 0.0, strategy);
+            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
+        }
+    }
+
     #[test]
     fn healthy_braking_passes_the_strategy_through() {
         let (m, mut ecu, mut s) = setup();
@@ -457,11 +474,7 @@ mod tests {
         // handover withdraws 10 % per period, the floor does not hold the motor.
         let (m, mut ecu, mut s) = setup();
         let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
-        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
-        for _ in 0..30 {
-            let out = ecu.control(&f, 0.0, s.as_mut());
-            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
-        }
+        run_healthy(&m, &mut ecu, &mut f, s.as_mut(), 30);
         assert!(!ecu.supervisor().motor_limited());
         f.omega_front = 15.0 * (1.0 - 0.15) / m.tire_radius_m();
         f.abs_active = [true, false];
@@ -484,13 +497,8 @@ mod tests {
             friction_front_nm: front,
             friction_rear_nm: Some(rear),
         });
-        // 200 periods: the ECU's model of both circuits settles on the commands (e^(−25)),
-        // the measured motor torque following its command through τ_m (a healthy motor).
-        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
-        for _ in 0..200 {
-            let out = ecu.control(&f, 0.0, &mut strategy);
-            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
-        }
+        // 200 periods: the ECU's model of both circuits settles on the commands (e^(−25)).
+        run_healthy(&m, &mut ecu, &mut f, &mut strategy, 200);
         assert!(!ecu.supervisor().motor_limited());
         strategy.0 = BrakeCommand {
             motor_torque_nm: 0.0,
@@ -516,11 +524,7 @@ mod tests {
     fn a_motor_that_falls_short_has_its_deficit_sent_to_friction() {
         let (m, mut ecu, mut s) = setup();
         let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
-        let alpha_m = 1.0 - (-f.dt_s / m.motor().time_constant_s).exp();
-        for _ in 0..30 {
-            let out = ecu.control(&f, 0.0, s.as_mut());
-            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
-        }
+        run_healthy(&m, &mut ecu, &mut f, s.as_mut(), 30);
         // `series` regenerates all of 1000 N·m (117.15 N·m at the motor): no friction. The
         // motor now gives nothing; the ECU's model expects what it gave (the same lag).
         let expected = f.motor_torque_nm;
@@ -535,10 +539,7 @@ mod tests {
         // β·T_total and no more.
         let (m, mut ecu, mut s) = setup();
         let mut f = m.rolling_frame(15.0, 0.5, 1000.0);
-        for _ in 0..30 {
-            let out = ecu.control(&f, 0.0, s.as_mut());
-            f.motor_torque_nm += alpha_m * (out.command.motor_torque_nm - f.motor_torque_nm);
-        }
+        run_healthy(&m, &mut ecu, &mut f, s.as_mut(), 30);
         f.motor_torque_nm = 0.0;
         f.charge_current_limit_a = 0.0;
         let out = ecu.control(&f, 0.0, s.as_mut());
