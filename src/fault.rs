@@ -407,11 +407,23 @@ impl Sensors {
 mod tests {
     use super::*;
 
-    /// The generator against an independent implementation: xorshift64* (Vigna 2016, the
-    /// 12/25/27 shifts and the 0x2545F4914F6CDD1D multiplier) with Box–Muller, written out
-    /// again in Python from those definitions; its first three samples for seed 0 (whose
-    /// scrambled state is 0 before the `| 1`) and seed 7 (whose is odd). Seed 0 is a stream,
-    /// not a constant: mean and variance of 20 000 samples within 4σ of 0 and 1.
+    /// The generator against an independent implementation: xorshift64* (Vigna, ACM TOMS
+    /// 2016: the 12/25/27 shifts and the 0x2545F4914F6CDD1D multiplier) with Box–Muller,
+    /// written out again in Python from those definitions; its first three samples for seed
+    /// 0 (whose scrambled state is 0 before the `| 1`) and seed 7 (whose is odd). Seed 0 is a
+    /// stream, not a constant: mean and variance of 20 000 samples within 4σ of 0 and 1.
+    /// The reference values come from (Python 3, `M = 2**64 - 1`):
+    ///
+    /// ```text
+    /// s = (seed * 0x9E3779B97F4A7C15 & M) | 1
+    /// def u():
+    ///     global s
+    ///     s ^= s >> 12; s ^= (s << 25) & M; s ^= s >> 27
+    ///     return (((s * 0x2545F4914F6CDD1D & M) >> 11) + 0.5) / 2**53
+    /// def g():
+    ///     u1, u2 = u(), u()
+    ///     return math.sqrt(-2 * math.log(u1)) * math.cos(2 * math.pi * u2)
+    /// ```
     #[test]
     fn noise_is_xorshift64_star_with_box_muller_for_any_seed() {
         let cases = [

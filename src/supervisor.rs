@@ -379,14 +379,14 @@ mod tests {
         assert_eq!(deficit(&sup, &mut f, -101.0), 0.0, "more than expected");
         assert_eq!(deficit(&sup, &mut f, 5.0), 100.0, "driving: all of the regeneration");
         assert_eq!(deficit(&sup, &mut f, f64::NAN), 0.0);
-        // The motor gives nothing for two periods: seen to fail on the second, noted once,
-        // and the mode is not latched.
+        // The motor gives nothing: seen to fail on the second period, noted once (a third
+        // adds no record), and the mode is not latched.
         f.motor_torque_nm = 0.0;
         sup.check(&f, false);
         assert!(!sup.motor_limited());
         sup.check(&f, false);
-        sup.check(&f, false);
         assert!(sup.motor_limited() && !sup.degraded());
+        sup.check(&f, false);
         assert_eq!(sup.detections.len(), 1, "{:?}", sup.detections);
         assert!(sup.detections[0].reason.contains("motor torque not achieved"));
         // From then on a deficit inside the deadband counts too.
