@@ -245,6 +245,124 @@ mod tests {
         assert_eq!((loose.rejected, out.len(), out[0].units), (0, 2, 4));
     }
 
+    /// The cruise of [`a_steady_cruise_takes_the_whole_period_in_two_halves`]: the car at
+    /// 20 m/s under 40 N·m, its slip settled at the fine step.
+    fn cruise(p: &Plant) -> (PlantState, ActuatorCommand) {
+        let mut s = p.rolling_state(20.0, 0.8);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 40.0,
+            ..Default::default()
+        };
+        for _ in 0..200 {
+            p.step(&mut s, &cmd, 1e-3);
+        }
+        (s, cmd)
+    }
+
+    /// The size control by hand: the error of a trial of `units` fine steps from `s` is the
+    /// difference between one whole step and two halves. With that error e, a tolerance of
+    /// 8·e doubles the next trial (e < tol/4), 4·e (e = tol/4 exactly) and 2·e keep it.
+    #[test]
+    fn the_trial_doubles_below_a_quarter_of_the_tolerance_and_holds_above() {
+        let p = plant();
+        let (s0, cmd) = cruise(&p);
+        let r = p.tire_radius_m;
+        let err = |units: usize| {
+            let (mut whole, mut end) = (s0, s0);
+            p.step(&mut whole, &cmd, units as f64 * 1e-3);
+            p.step(&mut end, &cmd, units as f64 * 0.5e-3);
+            p.step(&mut end, &cmd, units as f64 * 0.5e-3);
+            (whole.v_mps - end.v_mps)
+                .abs()
+                .max(r * (whole.omega_front - end.omega_front).abs())
+                .max(r * (whole.omega_rear - end.omega_rear).abs())
+        };
+        let e = err(4);
+        assert!(e > 0.0 && e < 1e-3, "{e}");
+        for (k, next) in [(8.0, 8), (4.0, 4), (2.0, 4)] {
+            let mut c = StepControl::new(&p, k * e, 16);
+            c.next_units = 4;
+            let (mut s, mut out) = (s0, Vec::new());
+            c.advance(&p, &mut s, &cmd, 1e-3, 16, &mut out);
+            assert_eq!((out.len(), out[0].units, c.rejected), (2, 2, 0), "tol {k}·e");
+            assert_eq!(c.next_units, next, "tol {k}·e");
+        }
+    }
+
+    /// What is left of the period bounds the trial to an even number of units: 7 left is a
+    /// trial of 6 (two halves of 3), 2 left a trial of 2 (two halves of 1), not a fine step.
+    #[test]
+    fn the_trial_is_the_even_part_of_what_is_left() {
+        let p = plant();
+        let (s0, cmd) = cruise(&p);
+        for (left, half) in [(7, 3), (2, 1)] {
+            let mut c = StepControl::new(&p, 1e-4, 10);
+            let (mut s, mut out) = (s0, Vec::new());
+            c.advance(&p, &mut s, &cmd, 1e-3, left, &mut out);
+            let units: Vec<usize> = out.iter().map(|o| o.units).collect();
+            assert_eq!(
+                (units, c.plant_steps, c.rejected),
+                (vec![half, half], 3, 0),
+                "{left} left"
+            );
+        }
+    }
+
+    /// A trial that fails at every size is halved down to two units and then taken as one
+    /// fine step: 8, 4 and 2 rejected, 3 trials of 3 plant steps and the fine one.
+    #[test]
+    fn a_trial_failing_at_every_size_ends_in_one_fine_step() {
+        let p = plant();
+        let mut s = p.rolling_state(20.0, 0.8);
+        let cmd = ActuatorCommand {
+            motor_torque_nm: 250.0,
+            ..Default::default()
+        };
+        let mut c = StepControl::new(&p, 1e-12, 8);
+        let mut out = Vec::new();
+        c.advance(&p, &mut s, &cmd, 1e-3, 8, &mut out);
+        assert_eq!((out.len(), out[0].units), (1, 1));
+        assert_eq!((c.rejected, c.plant_steps, c.next_units), (3, 10, 2));
+    }
+
+    /// A trial whose second half ends in the fine-step region, its first half not, is
+    /// rejected for the fine step even where its error passes (a loose tolerance): hard
+    /// friction braking from just below s_fine, the start searched for where the slip
+    /// crosses s_fine between the trial's middle and its end.
+    #[test]
+    fn a_trial_that_ends_in_the_fine_step_region_is_rejected() {
+        let p = plant();
+        let c0 = StepControl::new(&p, 1.0, 10);
+        let cmd = ActuatorCommand {
+            friction_front_nm: 2500.0,
+            ..Default::default()
+        };
+        let start = |frac: f64| {
+            let mut s = p.rolling_state(20.0, 0.8);
+            s.omega_front = (1.0 - frac * c0.fine_slip()) * 20.0 / p.tire_radius_m;
+            s.friction_front_nm = 2500.0;
+            s
+        };
+        let crossing = (1..100).map(|k| 1.0 - 0.01 * k as f64).find(|&frac| {
+            let s = start(frac);
+            let mut mid = s;
+            p.step(&mut mid, &cmd, 5e-3);
+            let mut end = mid;
+            p.step(&mut end, &cmd, 5e-3);
+            !c0.needs_fine(&p, &s) && !c0.needs_fine(&p, &mid) && c0.needs_fine(&p, &end)
+        });
+        let frac = crossing.expect("a start whose slip crosses s_fine in the second half");
+        let mut s = start(frac);
+        let mut c = c0.clone();
+        let mut out = Vec::new();
+        c.advance(&p, &mut s, &cmd, 1e-3, 10, &mut out);
+        assert_eq!(
+            (out.len(), out[0].units, c.rejected),
+            (1, 1, 1),
+            "start at {frac}·s_fine"
+        );
+    }
+
     /// Hard braking past s_fine, and ABS acting, take the fine step without a trial.
     #[test]
     fn near_the_peak_and_under_abs_the_fine_step_is_used() {
