@@ -194,15 +194,7 @@ mod tests {
     #[test]
     fn a_steady_cruise_takes_the_whole_period_in_two_halves() {
         let p = plant();
-        let mut s = p.rolling_state(20.0, 0.8);
-        let cmd = ActuatorCommand {
-            motor_torque_nm: 40.0,
-            ..Default::default()
-        };
-        // Settle the slip at the fine step first.
-        for _ in 0..200 {
-            p.step(&mut s, &cmd, 1e-3);
-        }
+        let (mut s, cmd) = cruise(&p);
         let mut c = StepControl::new(&p, 1e-4, 10);
         let mut out = Vec::new();
         let start = s;
@@ -220,7 +212,8 @@ mod tests {
     }
 
     /// A torque step right after a change of command is a fast slip transient: the trial at
-    /// the whole period fails the tolerance and the step is halved until it passes.
+    /// the whole period fails the tolerance and the step is halved until it passes (a loose
+    /// tolerance takes it whole, an impossible one ends in the fine step).
     #[test]
     fn a_transient_is_refused_at_a_coarse_step_and_halved() {
         let p = plant();
@@ -243,10 +236,16 @@ mod tests {
         let mut loose = StepControl::new(&p, 1.0, 8);
         loose.advance(&p, &mut s, &cmd, 1e-3, 8, &mut out);
         assert_eq!((loose.rejected, out.len(), out[0].units), (0, 2, 4));
+        // One that fails at every size is halved down to two units and then taken as one
+        // fine step: 8, 4 and 2 rejected, 3 trials of 3 plant steps and the fine one.
+        let mut s = p.rolling_state(20.0, 0.8);
+        let mut tight = StepControl::new(&p, 1e-12, 8);
+        tight.advance(&p, &mut s, &cmd, 1e-3, 8, &mut out);
+        assert_eq!((out.len(), out[0].units), (1, 1));
+        assert_eq!((tight.rejected, tight.plant_steps, tight.next_units), (3, 10, 2));
     }
 
-    /// The cruise of [`a_steady_cruise_takes_the_whole_period_in_two_halves`]: the car at
-    /// 20 m/s under 40 N·m, its slip settled at the fine step.
+    /// A cruise: the car at 20 m/s under 40 N·m, its slip settled at the fine step.
     fn cruise(p: &Plant) -> (PlantState, ActuatorCommand) {
         let mut s = p.rolling_state(20.0, 0.8);
         let cmd = ActuatorCommand {
@@ -306,23 +305,6 @@ mod tests {
                 "{left} left"
             );
         }
-    }
-
-    /// A trial that fails at every size is halved down to two units and then taken as one
-    /// fine step: 8, 4 and 2 rejected, 3 trials of 3 plant steps and the fine one.
-    #[test]
-    fn a_trial_failing_at_every_size_ends_in_one_fine_step() {
-        let p = plant();
-        let mut s = p.rolling_state(20.0, 0.8);
-        let cmd = ActuatorCommand {
-            motor_torque_nm: 250.0,
-            ..Default::default()
-        };
-        let mut c = StepControl::new(&p, 1e-12, 8);
-        let mut out = Vec::new();
-        c.advance(&p, &mut s, &cmd, 1e-3, 8, &mut out);
-        assert_eq!((out.len(), out[0].units), (1, 1));
-        assert_eq!((c.rejected, c.plant_steps, c.next_units), (3, 10, 2));
     }
 
     /// A trial whose second half ends in the fine-step region, its first half not, is
