@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Mutation testing (issue 8): cargo-mutants injects one bug at a time into the plant, the
 # metrics and the braking-quality metrics, the series strategy, the driver, the brake ECU and
-# its supervisor, the cycle reader, the adaptive plant step, nmpc-actuators' and nmpc-bbw's
-# OCPs, their shared Hessian kernel and their strategies, the
+# its supervisor, the cycle reader, the adaptive plant step, the vehicle file's validation,
+# nmpc-actuators' and nmpc-bbw's OCPs, their shared Hessian kernel and their strategies, the
 # R13-H distribution rules, the paper's OCP, prediction model, solver and strategy with the
 # planner the three NMPCs share, and the constructors (functions named `new`, which
 # cargo-mutants skips elsewhere; two groups), and runs only the tests that cover that code;
@@ -41,6 +41,7 @@ declare -A MUTANT_GROUPS=(
   [ecu]="src/ecu.rs src/supervisor.rs|--lib --test=faults --test=stops --test=architecture"
   [cycle]="src/cycle.rs|--lib --test=cli --test=regression_cycle_uniform_lookup"
   [step-control]="src/sim/step_control.rs|--lib --test=adaptive_step"
+  [config]="src/config/mod.rs|--lib --test=cli"
 )
 # cargo-mutants (27.1) leaves the body of every associated function named `new` unmutated,
 # which would hide the checks and tables built there (the loss interpolant's node slopes, the
@@ -50,7 +51,7 @@ declare -A MUTANT_GROUPS=(
 MUTANT_GROUPS[constructors]="src/optimizer/model.rs src/cycle.rs src/plant/motor.rs src/optimizer/actuator_ocp.rs src/plant/mod.rs src/plant/vehicle.rs|--lib --test=cli --test=nmpc_doc_formula --test=nmpc_actuators --test=plant_physics --test=regression_loss_map_points --test=regression_cycle_uniform_lookup"
 # The other files with a `new` (the first group's six were run first, docs/testing.md).
 MUTANT_GROUPS[constructors-rest]="src/braking_quality.rs src/drive_quality.rs src/driver.rs src/ecu.rs src/fault.rs src/metrics.rs src/optimizer/bbw_ocp.rs src/optimizer/ocp.rs src/optimizer/solver.rs src/plant/abs.rs src/plant/battery.rs src/plant/brake.rs src/provenance.rs src/sim/demand.rs src/sim/mod.rs src/sim/record.rs src/sim/step_control.rs src/strategy/friction.rs src/strategy/mod.rs src/strategy/nmpc.rs src/strategy/nmpc_actuators.rs src/strategy/nmpc_bbw.rs src/strategy/parallel.rs src/strategy/planner.rs src/strategy/series.rs src/supervisor.rs src/timeseries.rs src/vehicle_model.rs|--lib --test=faults --test=stops --test=cli --test=nmpc_strategy --test=nmpc_bbw --test=nmpc_actuators --test=properties"
-ORDER=(series driver metrics braking-quality plant-parts plant-step plant-motor-battery ecu cycle step-control nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors constructors-rest)
+ORDER=(series driver metrics braking-quality plant-parts plant-step plant-motor-battery ecu cycle step-control config nmpc-actuators nmpc-adjoint brake-by-wire nmpc-ocp nmpc-model nmpc-solver nmpc-strategy constructors constructors-rest)
 
 run_group() {
   local group=$1 shard=${2:-}

@@ -976,7 +976,9 @@ impl VehicleConfig {
             "motor.max_speed_rpm",
             m.max_speed_rpm,
             top_speed_mps > 20.0,
-            "high enough for at least 20 m/s at the wheels",
+            &format!(
+                "high enough for at least 20 m/s at the wheels ({top_speed_mps:.1} m/s with driveline.gear_ratio and wheels.tire_radius_m)"
+            ),
         )?;
         if m.loss_map_csv.is_empty() {
             // The generated table's far corner: its loss and T·ω must be finite numbers.
@@ -1285,6 +1287,335 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("x.toml") && e.contains("mu"), "{e}");
+    }
+
+    /// One scalar numeric key of the template with the range its comment documents.
+    struct Documented {
+        /// Dotted key, e.g. `roads.dry.b`.
+        key: String,
+        /// An integer key (written without a decimal point).
+        integer: bool,
+        /// (value, closed) of each end; an infinite value is no bound.
+        lo: (f64, bool),
+        hi: (f64, bool),
+    }
+
+    /// Every scalar numeric key of [`DEFAULT_VEHICLE_TOML`] with the `Range: [lo, hi]` of its
+    /// comment (`(` or `)` for an open end, `inf` for none). Panics on a numeric key whose
+    /// comment documents no range, so that a new key cannot go undocumented.
+    fn documented_ranges() -> Vec<Documented> {
+        let lines: Vec<&str> = DEFAULT_VEHICLE_TOML.lines().collect();
+        let mut section = "";
+        let mut out = Vec::new();
+        for (i, l) in lines.iter().enumerate() {
+            let t = l.trim();
+            if t.starts_with('[') {
+                section = t.trim_matches(|c| c == '[' || c == ']');
+                continue;
+            }
+            if t.starts_with('#') {
+                continue;
+            }
+            let Some((name, value)) = t.split_once('=') else {
+                continue;
+            };
+            let value = value.trim();
+            if value.parse::<f64>().is_err() {
+                continue; // arrays, strings, booleans
+            }
+            let key = format!("{section}.{}", name.trim());
+            let comment = lines[i - 1];
+            let range = comment
+                .split_once("Range: ")
+                .unwrap_or_else(|| panic!("line {}: `{key}` documents no range", i))
+                .1;
+            let open = range.chars().next().unwrap();
+            let close_at = range.find([']', ')']).unwrap();
+            let (a, b) = range[1..close_at].split_once(", ").unwrap();
+            let num = |x: &str| x.parse::<f64>().unwrap_or_else(|_| panic!("`{key}`: bad bound {x}"));
+            let (lo, hi) = (num(a), num(b));
+            out.push(Documented {
+                key,
+                integer: !value.contains(['.', 'e']),
+                lo: (lo, open == '['),
+                hi: (hi, range.as_bytes()[close_at] == b']'),
+            });
+        }
+        out
+    }
+
+    /// The template's value `v` for `key` alone in a file: Ok, or the key the refusal names
+    /// and the whole message. The key sits on line 2, under its section's header.
+    fn with_value(key: &str, v: &str) -> std::result::Result<(), (String, String)> {
+        let (section, field) = key.rsplit_once('.').unwrap();
+        let text = format!("[{section}]\n{field} = {v}\n");
+        match VehicleConfig::from_toml_str(&text, "car.toml") {
+            Ok(_) => Ok(()),
+            Err(e @ Error::Invalid { .. }) => {
+                let Error::Invalid { ref key, .. } = e else {
+                    unreachable!()
+                };
+                Err((key.clone(), e.to_string()))
+            }
+            Err(e) => panic!("`{key} = {v}`: not a validation error: {e}"),
+        }
+    }
+
+    /// Every scalar numeric key of the template documents its range, and the validation is
+    /// that range: each closed end is accepted and each open end refused, and a value just
+    /// beyond either end (relative 1e-9, or 1 for integers) is refused naming the key and its
+    /// line; NaN and ±∞ are refused as not finite. A check the code lacks, a bound that
+    /// differs from the documented one, or `<` where the comment says `]` fails it.
+    ///
+    /// Where another key's check refuses a documented end at the defaults (the car's other
+    /// values bound it), that refusal is listed below with the key and words it must name.
+    #[test]
+    fn every_documented_range_is_the_validated_one() {
+        // (key, end) → (key refused, words of its message): a documented end (or, for an open
+        // one, the value just inside it) that the defaults' cross-field checks refuse.
+        const LO: bool = false;
+        const HI: bool = true;
+        let cross = [
+            // 4·20 kg·m² of wheels: 871 kg of equivalent rotating mass, above 30 % of 1928 kg.
+            ("wheels.wheel_inertia_kgm2", HI, "wheels.wheel_inertia_kgm2", "(871 kg"),
+            // The rotor's J·i_t² = 137 kg·m² at 2 kg·m²: 1493 kg equivalent.
+            (
+                "driveline.rotor_inertia_kgm2",
+                HI,
+                "wheels.wheel_inertia_kgm2",
+                "(1493 kg",
+            ),
+            // i_t = 25: 12 000 rpm gives 15.5 m/s at the wheels.
+            (
+                "driveline.gear_ratio",
+                HI,
+                "motor.max_speed_rpm",
+                "20 m/s at the wheels (15.5 m/s",
+            ),
+            // 1000 rpm: 3.9 m/s at the wheels.
+            (
+                "motor.max_speed_rpm",
+                LO,
+                "motor.max_speed_rpm",
+                "20 m/s at the wheels (3.9 m/s",
+            ),
+            // 1 kW of rated power against 3.7 kW of idle loss at top speed.
+            (
+                "motor.peak_power_w",
+                LO,
+                "motor.loss_constant_w",
+                "idle loss at top speed (3655 W",
+            ),
+            // k_w = 1e-4: 198 kW of windage at 12 000 rpm, 201 kW in all, against 150 kW rated.
+            (
+                "motor.loss_windage_w_per_radps3",
+                HI,
+                "motor.loss_constant_w",
+                "idle loss at top speed (201103 W",
+            ),
+            // Just below 1, above the default release slip 0.3.
+            (
+                "brakes.abs_min_slip",
+                HI,
+                "brakes.abs_release_slip",
+                "above brakes.abs_min_slip",
+            ),
+        ];
+        let ranges = documented_ranges();
+        assert!(ranges.len() >= 60, "{} keys", ranges.len());
+        let mut crossed = Vec::new();
+        let fmt = |r: &Documented, x: f64| {
+            if r.integer {
+                format!("{}", x as i64)
+            } else {
+                format!("{x:e}")
+            }
+        };
+        for r in &ranges {
+            let refused_here = |v: &str| match with_value(&r.key, v) {
+                Err((k, m)) => {
+                    assert_eq!(k, r.key, "`{} = {v}` refused naming another key: {m}", r.key);
+                    assert!(
+                        m.starts_with(&format!("car.toml:2: invalid value for `{}`", r.key)),
+                        "{m}"
+                    );
+                    m
+                }
+                Ok(()) => panic!("`{} = {v}` accepted, outside its documented range", r.key),
+            };
+            let accepted_here = |x: f64, end: bool, crossed: &mut Vec<(String, bool)>| {
+                let v = fmt(r, x);
+                if let Err((k, m)) = with_value(&r.key, &v) {
+                    let Some(c) = cross.iter().find(|c| c.0 == r.key && c.1 == end) else {
+                        panic!("`{} = {v}` refused, inside its documented range: {m}", r.key)
+                    };
+                    assert!(k == c.2 && m.contains(c.3), "`{} = {v}`: {m}", r.key);
+                    crossed.push((r.key.clone(), end));
+                }
+            };
+            let step = |x: f64| if r.integer { 1.0 } else { 1e-9 * x.abs().max(1.0) };
+            for (end, (x, closed), sign) in [(LO, r.lo, -1.0), (HI, r.hi, 1.0)] {
+                if x.is_infinite() {
+                    continue;
+                }
+                let out = x + sign * step(x);
+                let inside = x - sign * step(x);
+                assert!(out != x && inside != x, "`{}`: step below the resolution at {x}", r.key);
+                refused_here(&fmt(r, out));
+                if closed {
+                    accepted_here(x, end, &mut crossed);
+                } else {
+                    refused_here(&fmt(r, x));
+                    accepted_here(inside, end, &mut crossed);
+                }
+            }
+            if !r.integer {
+                for v in ["nan", "inf", "-inf"] {
+                    let m = refused_here(v);
+                    assert!(m.contains("finite"), "{m}");
+                }
+            }
+        }
+        // Every listed cross-field refusal happened (the list holds no stale entry).
+        for c in cross {
+            assert!(
+                crossed.iter().any(|(k, end)| *k == c.0 && *end == c.1),
+                "`{}`'s {} end was accepted: drop it from the list",
+                c.0,
+                if c.1 { "upper" } else { "lower" }
+            );
+        }
+    }
+
+    /// The battery's tables at the edges of their checks: what is accepted exactly at each
+    /// edge (two points, a span of exactly 0 to 1, a flat OCV step, fractions of exactly 0 and
+    /// 1 and a flat step, one temperature row) and each refusal with its key and words.
+    #[test]
+    fn the_battery_tables_are_checked_at_their_edges() {
+        let ok = |text: &str| {
+            if let Err(e) = VehicleConfig::from_toml_str(text, "car.toml") {
+                panic!("refused:\n{text}\n{e}");
+            }
+        };
+        ok("[battery]\nocv_soc = [0.0, 1.0]\nocv_cell_v = [3.0, 4.2]\n");
+        ok("[battery]\nocv_soc = [0.0, 0.5, 1.0]\nocv_cell_v = [3.6, 3.6, 4.2]\n");
+        ok(
+            "[battery]\ncharge_limit_soc = [0.0, 0.5, 1.0]\ncharge_limit_temperature_c = [25.0]\n\
+            charge_limit_fraction = [[1.0, 1.0, 0.0]]\n",
+        );
+        let refused = |text: &str, key: &str, words: &str| {
+            let e = err(text);
+            assert!(
+                e.contains(&format!("invalid value for `{key}`")) && e.contains(words),
+                "{text}\nwanted `{key}` and \"{words}\": {e}"
+            );
+        };
+        let b = "[battery]\n";
+        refused(
+            &format!("{b}ocv_soc = [0.0]\nocv_cell_v = [4.2]\n"),
+            "battery.ocv_soc",
+            "at least 2 points, has 1",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.0, 0.5, 0.5, 1.0]\nocv_cell_v = [3.0, 3.5, 3.6, 4.2]\n"),
+            "battery.ocv_soc[2]",
+            "strictly increasing",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.0, nan, 1.0]\nocv_cell_v = [3.0, 3.5, 4.2]\n"),
+            "battery.ocv_soc[1]",
+            "not a finite number",
+        );
+        refused(
+            &format!("{b}ocv_cell_v = [3.0, 3.5, 4.2]\n"),
+            "battery.ocv_cell_v",
+            "has 3 values but battery.ocv_soc has 9",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.0, 1.0]\nocv_cell_v = [0.0, 4.2]\n"),
+            "battery.ocv_cell_v[0]",
+            "> 0",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.0, 0.5, 1.0]\nocv_cell_v = [3.6, 3.5, 4.2]\n"),
+            "battery.ocv_cell_v[1]",
+            "must not decrease",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.01, 1.0]\nocv_cell_v = [3.0, 4.2]\n"),
+            "battery.ocv_soc",
+            "span SOC 0 to 1",
+        );
+        refused(
+            &format!("{b}ocv_soc = [0.0, 0.99]\nocv_cell_v = [3.0, 4.2]\n"),
+            "battery.ocv_soc",
+            "span SOC 0 to 1",
+        );
+        refused(
+            &format!("{b}charge_limit_soc = [0.5]\n"),
+            "battery.charge_limit_soc",
+            "at least 2 points",
+        );
+        refused(
+            &format!("{b}charge_limit_temperature_c = [25.0, 10.0]\ncharge_limit_fraction = [[1.0, 1.0, 0.8, 0.68, 0.36, 0.0], [1.0, 1.0, 0.8, 0.68, 0.36, 0.0]]\n"),
+            "battery.charge_limit_temperature_c[1]",
+            "strictly increasing",
+        );
+        refused(
+            &format!(
+                "{b}charge_limit_temperature_c = [nan]\ncharge_limit_fraction = [[1.0, 1.0, 0.8, 0.68, 0.36, 0.0]]\n"
+            ),
+            "battery.charge_limit_temperature_c[0]",
+            "not a finite number",
+        );
+        refused(
+            &format!("{b}charge_limit_temperature_c = [25.0]\n"),
+            "battery.charge_limit_fraction",
+            "has 4 rows but battery.charge_limit_temperature_c has 1 temperatures",
+        );
+        refused(
+            &format!("{b}charge_limit_temperature_c = [10.0, 25.0]\ncharge_limit_fraction = [[1.0, 1.0, 0.8, 0.68, 0.36, 0.0], [1.0, 0.5]]\n"),
+            "battery.charge_limit_fraction[1]",
+            "has 2 values but battery.charge_limit_soc has 6",
+        );
+        for (row, at) in [("[1.000000001, 1.0, 0.0]", 0), ("[1.0, -1e-9, -1e-9]", 1)] {
+            refused(
+                &format!("{b}charge_limit_soc = [0.0, 0.5, 1.0]\ncharge_limit_temperature_c = [25.0]\ncharge_limit_fraction = [{row}]\n"),
+                &format!("battery.charge_limit_fraction[0][{at}]"),
+                "in [0, 1]",
+            );
+        }
+        refused(
+            &format!("{b}charge_limit_soc = [0.0, 0.5, 1.0]\ncharge_limit_temperature_c = [25.0]\ncharge_limit_fraction = [[0.5, 0.6, 0.0]]\n"),
+            "battery.charge_limit_fraction[0][1]",
+            "must not rise",
+        );
+    }
+
+    /// The idle-loss check at its edge: with no iron or windage loss the idle loss at top
+    /// speed is the constant loss alone, so C₀ = P_peak = 1000 W is exactly allowed and one
+    /// watt more is refused, naming the constant loss.
+    #[test]
+    fn the_idle_loss_may_equal_the_rated_power() {
+        let text = |c0: f64| {
+            format!(
+                "[motor]\npeak_power_w = 1000.0\nloss_iron_w_per_radps = 0.0\n\
+                 loss_windage_w_per_radps3 = 0.0\nloss_constant_w = {c0:?}\n"
+            )
+        };
+        VehicleConfig::from_toml_str(&text(1000.0), "car.toml").unwrap();
+        let e = err(&text(1001.0));
+        assert!(
+            e.contains("`motor.loss_constant_w`") && e.contains("idle loss at top speed (1001 W"),
+            "{e}"
+        );
+    }
+
+    /// A road prints as its command-line name.
+    #[test]
+    fn a_road_displays_as_its_name() {
+        let shown: Vec<String> = Road::ALL.iter().map(|r| r.to_string()).collect();
+        assert_eq!(shown, ["dry", "wet", "snow", "ice"]);
     }
 
     #[test]
