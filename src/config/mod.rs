@@ -980,25 +980,11 @@ impl VehicleConfig {
                 "high enough for at least 20 m/s at the wheels ({top_speed_mps:.1} m/s with driveline.gear_ratio and wheels.tire_radius_m)"
             ),
         )?;
-        if m.loss_map_csv.is_empty() {
-            // The generated table's far corner: its loss and T·ω must be finite numbers.
-            let (t, w) = (
-                m.peak_torque_nm.max(m.regen_peak_torque_nm),
-                crate::units::rpm_to_radps(m.max_speed_rpm),
-            );
-            let p = m.loss_copper_w_per_nm2 * t * t
-                + m.loss_iron_w_per_radps * w
-                + m.loss_windage_w_per_radps3 * w * w * w
-                + m.loss_constant_w
-                + t * w;
-            if !p.is_finite() {
-                return Err(Error::invalid(
-                    file,
-                    "motor",
-                    format!("the loss model at {t} N·m and {w} rad/s (max_speed_rpm) overflows to {p} W"),
-                ));
-            }
-        }
+        // The generated table's far corner (the larger peak torque, the top speed) cannot
+        // overflow: the ranges above bound its loss and T·ω to 2.7e8 W at most
+        // (`the_loss_models_far_corner_is_finite_across_the_stated_ranges`). A check here for a
+        // non-finite corner, from before those ranges, could no longer fail (cargo-mutants,
+        // docs/testing.md) and is gone.
         Ok(())
     }
 
@@ -1609,6 +1595,59 @@ mod tests {
             e.contains("`motor.loss_constant_w`") && e.contains("idle loss at top speed (1001 W"),
             "{e}"
         );
+    }
+
+    /// The centre of gravity below the wheelbase, at its edge: on a 1.8 m wheelbase (where
+    /// the 2 m bound does not decide) a height of exactly 1.8 m is refused and 1.79 m is not.
+    #[test]
+    fn the_cg_height_must_be_below_a_short_wheelbase() {
+        let text = |h: f64| format!("[body]\nwheelbase_m = 1.8\ncg_height_m = {h:?}\n");
+        VehicleConfig::from_toml_str(&text(1.79), "car.toml").unwrap();
+        let e = err(&text(1.8));
+        assert!(
+            e.starts_with("car.toml:3: invalid value for `body.cg_height_m`") && e.contains("below the wheelbase"),
+            "{e}"
+        );
+    }
+
+    /// The iron-loss term of the idle check: with only iron loss, 100 W/(rad/s) at 12 000 rpm
+    /// idles at 100 × 1256.6 = 125 664 W, refused against 125 kW of rated power and allowed
+    /// against 126 kW.
+    #[test]
+    fn the_idle_loss_counts_the_iron_loss_at_top_speed() {
+        let text = |p: f64| {
+            format!(
+                "[motor]\npeak_power_w = {p:?}\nloss_iron_w_per_radps = 100.0\n\
+                 loss_windage_w_per_radps3 = 0.0\nloss_constant_w = 0.0\n"
+            )
+        };
+        VehicleConfig::from_toml_str(&text(126000.0), "car.toml").unwrap();
+        let e = err(&text(125000.0));
+        assert!(
+            e.contains("`motor.loss_constant_w`") && e.contains("idle loss at top speed (125664 W"),
+            "{e}"
+        );
+    }
+
+    /// The ranges alone keep the generated loss table finite: every loss coefficient, both
+    /// peak torques and the top speed at their stated upper ends (which the cross-checks would
+    /// refuse together) give a finite loss and T·ω at the table's far corner, below 1e9 W.
+    #[test]
+    fn the_loss_models_far_corner_is_finite_across_the_stated_ranges() {
+        let m = MotorConfig {
+            peak_torque_nm: 5000.0,
+            regen_peak_torque_nm: 5000.0,
+            max_speed_rpm: 30000.0,
+            loss_copper_w_per_nm2: 10.0,
+            loss_iron_w_per_radps: 100.0,
+            loss_windage_w_per_radps3: 1e-4,
+            loss_constant_w: 20000.0,
+            ..MotorConfig::default()
+        };
+        let w = crate::units::rpm_to_radps(m.max_speed_rpm);
+        let corner = crate::plant::motor::parametric_loss(&m, 5000.0, w) + 5000.0 * w;
+        assert!(corner.is_finite() && corner < 1e9, "{corner}");
+        assert!((corner - 2.691e8).abs() < 1e5, "{corner}");
     }
 
     /// A road prints as its command-line name.
