@@ -1313,7 +1313,7 @@ mod tests {
             let comment = lines[i - 1];
             let range = comment
                 .split_once("Range: ")
-                .unwrap_or_else(|| panic!("line {}: `{key}` documents no range", i))
+                .unwrap_or_else(|| panic!("line {}: `{key}` documents no range", i + 1))
                 .1;
             let open = range.chars().next().unwrap();
             let close_at = range.find([']', ')']).unwrap();
@@ -1330,8 +1330,8 @@ mod tests {
         out
     }
 
-    /// The template's value `v` for `key` alone in a file: Ok, or the key the refusal names
-    /// and the whole message. The key sits on line 2, under its section's header.
+    /// A file holding `key = v` alone, validated: Ok, or the key the refusal names and the
+    /// whole message. The key sits on line 2, under its section's header.
     fn with_value(key: &str, v: &str) -> std::result::Result<(), (String, String)> {
         let (section, field) = key.rsplit_once('.').unwrap();
         let text = format!("[{section}]\n{field} = {v}\n");
@@ -1578,23 +1578,30 @@ mod tests {
         );
     }
 
-    /// The idle-loss check at its edge: with no iron or windage loss the idle loss at top
-    /// speed is the constant loss alone, so C₀ = P_peak = 1000 W is exactly allowed and one
-    /// watt more is refused, naming the constant loss.
+    /// The idle-loss check (the loss at top speed, windage off, against the rated power) at
+    /// its edges. The constant loss alone: C₀ = P_peak = 1000 W is exactly allowed and 1001 W
+    /// refused. The iron loss alone: 100 W/(rad/s) at 12 000 rpm idles at 100 × 1256.6 =
+    /// 125 664 W, refused against 125 kW of rated power and allowed against 126 kW. Each
+    /// refusal names the constant loss and prints the idle loss.
     #[test]
-    fn the_idle_loss_may_equal_the_rated_power() {
-        let text = |c0: f64| {
+    fn the_idle_loss_check_at_its_edges() {
+        let text = |peak: f64, iron: f64, c0: f64| {
             format!(
-                "[motor]\npeak_power_w = 1000.0\nloss_iron_w_per_radps = 0.0\n\
+                "[motor]\npeak_power_w = {peak:?}\nloss_iron_w_per_radps = {iron:?}\n\
                  loss_windage_w_per_radps3 = 0.0\nloss_constant_w = {c0:?}\n"
             )
         };
-        VehicleConfig::from_toml_str(&text(1000.0), "car.toml").unwrap();
-        let e = err(&text(1001.0));
-        assert!(
-            e.contains("`motor.loss_constant_w`") && e.contains("idle loss at top speed (1001 W"),
-            "{e}"
-        );
+        for (allowed, refused, idle) in [
+            (text(1000.0, 0.0, 1000.0), text(1000.0, 0.0, 1001.0), "1001 W"),
+            (text(126000.0, 100.0, 0.0), text(125000.0, 100.0, 0.0), "125664 W"),
+        ] {
+            VehicleConfig::from_toml_str(&allowed, "car.toml").unwrap();
+            let e = err(&refused);
+            assert!(
+                e.contains("`motor.loss_constant_w`") && e.contains(&format!("idle loss at top speed ({idle}")),
+                "{e}"
+            );
+        }
     }
 
     /// The centre of gravity below the wheelbase, at its edge: on a 1.8 m wheelbase (where
@@ -1606,25 +1613,6 @@ mod tests {
         let e = err(&text(1.8));
         assert!(
             e.starts_with("car.toml:3: invalid value for `body.cg_height_m`") && e.contains("below the wheelbase"),
-            "{e}"
-        );
-    }
-
-    /// The iron-loss term of the idle check: with only iron loss, 100 W/(rad/s) at 12 000 rpm
-    /// idles at 100 × 1256.6 = 125 664 W, refused against 125 kW of rated power and allowed
-    /// against 126 kW.
-    #[test]
-    fn the_idle_loss_counts_the_iron_loss_at_top_speed() {
-        let text = |p: f64| {
-            format!(
-                "[motor]\npeak_power_w = {p:?}\nloss_iron_w_per_radps = 100.0\n\
-                 loss_windage_w_per_radps3 = 0.0\nloss_constant_w = 0.0\n"
-            )
-        };
-        VehicleConfig::from_toml_str(&text(126000.0), "car.toml").unwrap();
-        let e = err(&text(125000.0));
-        assert!(
-            e.contains("`motor.loss_constant_w`") && e.contains("idle loss at top speed (125664 W"),
             "{e}"
         );
     }
