@@ -175,7 +175,9 @@ fn an_undetected_noisy_wheel_speed_starves_braking_only_without_the_withdrawal_f
 
 /// The named fault scenarios act on the front wheel; the rear wheel-speed sensor reaches the
 /// ECU through the same closed loop, and its faults are detected as the rear's (a stuck
-/// reading once the car's speed has moved 0.05 m/s away from it, a NaN at once).
+/// reading once the car's speed has moved 0.05 m/s away from it, a NaN at once). A case's
+/// detection time is set only by a detection that explains its fault
+/// (`brakeblend::sim::record::explains`: one naming the rear wheel, or both wheel speeds).
 #[test]
 fn rear_wheel_speed_sensor_faults_are_detected_as_the_rears() {
     use brakeblend::fault::{Axle, Signal};

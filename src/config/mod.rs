@@ -1618,23 +1618,33 @@ mod tests {
     }
 
     /// The ranges alone keep the generated loss table finite: every loss coefficient, both
-    /// peak torques and the top speed at their stated upper ends (which the cross-checks would
-    /// refuse together) give a finite loss and T·ω at the table's far corner, below 1e9 W.
+    /// peak torques and the top speed at the upper ends the template states (which the
+    /// cross-checks would refuse together) give a finite loss and T·ω at the table's far
+    /// corner, below 1e9 W. Widening a stated range past that fails it.
     #[test]
     fn the_loss_models_far_corner_is_finite_across_the_stated_ranges() {
+        let ranges = documented_ranges();
+        let hi = |key: &str| {
+            let r = ranges.iter().find(|r| r.key == key).unwrap_or_else(|| panic!("{key}"));
+            r.hi.0
+        };
         let m = MotorConfig {
-            peak_torque_nm: 5000.0,
-            regen_peak_torque_nm: 5000.0,
-            max_speed_rpm: 30000.0,
-            loss_copper_w_per_nm2: 10.0,
-            loss_iron_w_per_radps: 100.0,
-            loss_windage_w_per_radps3: 1e-4,
-            loss_constant_w: 20000.0,
+            peak_torque_nm: hi("motor.peak_torque_nm"),
+            regen_peak_torque_nm: hi("motor.regen_peak_torque_nm"),
+            max_speed_rpm: hi("motor.max_speed_rpm"),
+            loss_copper_w_per_nm2: hi("motor.loss_copper_w_per_nm2"),
+            loss_iron_w_per_radps: hi("motor.loss_iron_w_per_radps"),
+            loss_windage_w_per_radps3: hi("motor.loss_windage_w_per_radps3"),
+            loss_constant_w: hi("motor.loss_constant_w"),
             ..MotorConfig::default()
         };
+        let t = m.peak_torque_nm.max(m.regen_peak_torque_nm);
         let w = crate::units::rpm_to_radps(m.max_speed_rpm);
-        let corner = crate::plant::motor::parametric_loss(&m, 5000.0, w) + 5000.0 * w;
+        let corner = crate::plant::motor::parametric_loss(&m, t, w) + t * w;
         assert!(corner.is_finite() && corner < 1e9, "{corner}");
+        // The 2.7e8 W that `validate_motor` cites, by hand at today's ends (5000 N·m,
+        // 30 000 rpm = 3141.6 rad/s): 10·5000² + 100·3141.6 + 1e-4·3141.6³ + 20 000 +
+        // 5000·3141.6 = 2.691e8 W.
         assert!((corner - 2.691e8).abs() < 1e5, "{corner}");
     }
 
